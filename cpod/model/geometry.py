@@ -1,0 +1,225 @@
+"""Kinematics of the half-circular leg (paper, section 2 and Table 1).
+
+Conventions (docs/model.md derives each one):
+
+* The leg angle phi is the angle between the vertical and the diameter of the leg
+  circle through the hip; phi > 0 puts the contact point ahead (+x) of the hip.
+* A point of the leg circle (radius r, centre O = hip + r (sin phi, -cos phi)) is named
+  by its circle angle psi: P(psi) = O + r (sin psi, -cos psi), so psi = 0 is the
+  circle's lowest point.  The hip is at psi = phi - pi and the leg runs from there
+  (backwards, +psi) over its whole arc length l0 to the toe at psi = phi - pi + l0/r.
+* In both stance phases the compressed arc (hip to contact) has central angle
+  theta = l / r.  We solve for half of it, the *half arc angle* (u = (pi - phi)/2 in
+  rolling stance, s = l0 / (2 r) in toe stance): the half-angle forms stay exact where
+  phi -> pi, and both root problems become monotone in it.
+"""
+
+from __future__ import annotations
+
+import math
+
+from cpod.model._jit import compiled
+
+PI = math.pi
+HALF_PI = 0.5 * math.pi
+
+_ROLLING = 0
+_TOE = 1
+
+
+@compiled
+def angle_minus_sine(w: float) -> float:
+    """w - sin(w), summed from its Taylor series for |w| < 0.5 where the two cancel."""
+    if abs(w) >= 0.5:
+        return w - math.sin(w)
+    w2 = w * w
+    total = 0.0
+    term = w
+    for n in range(1, 10):  # (-1)^(n+1) w^(2n+1) / (2n+1)!
+        term *= -w2 / ((2.0 * n) * (2.0 * n + 1.0))
+        total -= term
+    return total
+
+
+@compiled
+def rolling_constraint_ratio(u: float) -> float:
+    """(pi - phi - sin phi) / (1 + cos phi) in half-angle form, u = (pi - phi)/2.
+
+    Eq. (1) divided by y (1 + cos phi) reads D / y = this ratio, with
+    D = x_h - x_c,td + l_td; in u it is (2u - sin 2u) / (2 sin^2 u), which rises
+    strictly from 0 (u -> 0, phi -> pi) to +inf (u -> pi, phi -> -pi).
+    """
+    s = math.sin(u)
+    return angle_minus_sine(2.0 * u) / (2.0 * s * s)
+
+
+@compiled
+def _residual_and_slope(kind: int, x: float, target: float) -> tuple[float, float]:
+    """Residual of one of the two leg-angle equations and its derivative in x.
+
+    Both residuals are negative left of their root and positive right of it on the
+    search interval, which is what the bracketing in _solve_bracketed relies on.
+    """
+    if kind == _ROLLING:
+        s = math.sin(x)
+        n = angle_minus_sine(2.0 * x)
+        return n / (2.0 * s * s) - target, 2.0 - n * math.cos(x) / (s * s * s)
+    # toe stance: sin(s)/s = rho_c/l0 = target, written as target*s - sin(s)
+    return target * x - math.sin(x), target - math.cos(x)
+
+
+@compiled
+def _solve_bracketed(kind: int, target: float, x: float) -> float:
+    """Newton's method kept inside the shrinking bracket (0, pi), bisecting when a
+    Newton step would leave it.  Converges to the last bit, deterministically."""
+    lo = 0.0
+    hi = PI
+    for _ in range(200):
+        f, slope = _residual_and_slope(kind, x, target)
+        if f == 0.0:
+            return x
+        if f < 0.0:
+            lo = x
+        else:
+            hi = x
+        x_new = x - f / slope if slope > 0.0 else -1.0
+        if not (lo < x_new < hi):
+            x_new = 0.5 * (lo + hi)
+        if abs(x_new - x) <= 2.0e-16 * x_new or hi - lo <= 4.0e-16 * hi:
+            return x_new
+        x = x_new
+    return x
+
+
+@compiled
+def rolling_half_arc_angle(x_h: float, y_h: float, x_ctd: float, l_td: float) -> float:
+    """Half the central angle of the compressed arc in rolling stance, u = (pi - phi)/2.
+
+    The unique root in (0, pi) of eq. (1), y_h (sin phi - pi + phi) + (1 + cos phi) D = 0
+    with D = x_h - x_c,td + l_td (the no-slip constraint l - l_td = x_c - x_c,td).  The
+    spurious root phi = pi (u = 0) is excluded by solving D / y_h = ratio(u) instead.
+    NaN when D <= 0 (no rolling configuration exists).
+    """
+    q = (x_h - x_ctd + l_td) / y_h
+    if not (q > 0.0) or not math.isfinite(q):
+        return math.nan
+    guess = 1.5 * q / (1.0 + 1.5 * q / PI)  # right at both ends: 1.5 q near 0, -> pi
+    return _solve_bracketed(_ROLLING, q, guess)
+
+
+@compiled
+def rolling_leg_angle(x_h: float, y_h: float, x_ctd: float, l_td: float) -> float:
+    """Leg angle phi during rolling stance: the root of eq. (1) in (-pi, pi)."""
+    return PI - 2.0 * rolling_half_arc_angle(x_h, y_h, x_ctd, l_td)
+
+
+@compiled
+def rolling_radius(y_h: float, u: float) -> float:
+    """Table 1: r = y_h / (1 + cos phi), as y_h / (2 sin^2 u) with u = (pi - phi)/2."""
+    s = math.sin(u)
+    return y_h / (2.0 * s * s)
+
+
+@compiled
+def compressed_arc_length(r: float, u: float) -> float:
+    """Table 1: l = (pi - phi) r = 2 u r, the arc from the hip to the contact point."""
+    return 2.0 * u * r
+
+
+@compiled
+def rolling_contact_x(l: float, l_td: float, x_ctd: float) -> float:
+    """Table 1 / no-slip constraint: x_c = l - l_td + x_c,td."""
+    return l - l_td + x_ctd
+
+
+@compiled
+def rolling_virtual_leg_length(y_h: float, u: float) -> float:
+    """Table 1: rho_c = 2 r cos(phi/2) = y_h / sin u (hip to contact point)."""
+    return y_h / math.sin(u)
+
+
+@compiled
+def rolling_virtual_leg_angle(u: float) -> float:
+    """Table 1: phi_c = phi / 2 = pi/2 - u (angle of hip-to-contact from the vertical)."""
+    return HALF_PI - u
+
+
+@compiled
+def virtual_leg_length(x_h: float, y_h: float, x_c: float, y_c: float) -> float:
+    """Section 2: rho_c = |v_c|, v_c = [x_c, y_c] - [x_h, y_h]."""
+    return math.hypot(x_c - x_h, y_c - y_h)
+
+
+@compiled
+def virtual_leg_angle(x_h: float, y_h: float, x_c: float, y_c: float) -> float:
+    """Section 2: phi_c = atan2(v_c(1), -v_c(2)), v_c = [x_c, y_c] - [x_h, y_h]."""
+    return math.atan2(x_c - x_h, -(y_c - y_h))
+
+
+@compiled
+def toe_half_arc_angle(rho_c: float, l0: float) -> float:
+    """Half the leg's central angle in toe stance, s = l0 / (2 r) = beta + pi/2.
+
+    Section 2's pi + 2 (phi_c - phi) - 2 l0 cos(phi_c - phi) / rho_c = 0, with
+    beta = phi_c - phi and s = beta + pi/2, is sin(s) / s = rho_c / l0: the chord of an
+    arc of length l0.  sin(s)/s falls strictly on (0, pi), so the root is unique there
+    (the spurious root beta = -pi/2, s = 0, is excluded).  NaN unless 0 < rho_c < l0.
+    """
+    a = rho_c / l0
+    if not (0.0 < a < 1.0):
+        return math.nan
+    # Linear in a about the rest configuration a = 2/pi, s = pi/2 (slope -pi^2/4).
+    guess = min(max(HALF_PI + (2.0 / PI - a) * (PI * PI / 4.0), 0.05), PI - 1.0e-3)
+    return _solve_bracketed(_TOE, a, guess)
+
+
+@compiled
+def toe_stance_leg_angle(phi_c: float, s: float) -> float:
+    """Leg angle in toe stance, phi = phi_c - beta with beta = s - pi/2 (section 2)."""
+    return phi_c - (s - HALF_PI)
+
+
+@compiled
+def toe_stance_radius(l0: float, s: float) -> float:
+    """Leg radius in toe stance, r = rho_c / (2 cos beta) = l0 / (2 s) (section 2)."""
+    return l0 / (2.0 * s)
+
+
+@compiled
+def toe_circle_angle(phi: float, r: float, l0: float) -> float:
+    """Circle angle of the toe, psi_T = phi - pi + l0 / r (0 at the circle's bottom).
+
+    In rolling stance psi_T > 0 (the toe lies beyond the contact); it falls to 0 exactly
+    when l reaches l0.  In toe stance psi_T = phi_c + beta; psi_T > 0 there means the
+    leg's arc passes below the ground.
+    """
+    return phi - PI + l0 / r
+
+
+@compiled
+def leg_circle_centre(x_h: float, y_h: float, phi: float, r: float) -> tuple[float, float]:
+    """Centre O = hip + r (sin phi, -cos phi) of the leg circle."""
+    return x_h + r * math.sin(phi), y_h - r * math.cos(phi)
+
+
+@compiled
+def toe_position(x_h: float, y_h: float, phi: float, r: float, l0: float) -> tuple[float, float]:
+    """Toe of a leg of arc length l0 bent to radius r: P(psi_T) on the leg circle.
+
+    For the uncompressed leg (r = r0) this is hip + 2 r0 (sin phi, -cos phi).
+    """
+    ox, oy = leg_circle_centre(x_h, y_h, phi, r)
+    psi = toe_circle_angle(phi, r, l0)
+    return ox + r * math.sin(psi), oy - r * math.cos(psi)
+
+
+@compiled
+def touchdown_height(phi_td: float, r0: float) -> float:
+    """Hip height at which the uncompressed leg at angle phi_td meets the ground.
+
+    phi_td >= 0: the circle's lowest point lies on the leg, y = r0 (1 + cos phi_td);
+    phi_td < 0: the toe is the leg's lowest point, y = 2 r0 cos phi_td.
+    """
+    if phi_td >= 0.0:
+        return r0 * (1.0 + math.cos(phi_td))
+    return 2.0 * r0 * math.cos(phi_td)

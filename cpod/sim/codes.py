@@ -1,0 +1,100 @@
+"""Plain integer codes shared by the compiled kernel and the Python layers.
+
+The kernel writes one float64 row per stride; the column indices and the codes for
+phases and statuses live here so that every layer reads the same layout.
+"""
+
+from __future__ import annotations
+
+# Phases.
+FLIGHT = 0
+ROLLING = 1
+TOE = 2
+PHASE_TOKENS = {ROLLING: "rolling", TOE: "toe"}
+
+# Stride outcomes (a physical outcome is a status, never an exception).
+OK = 0
+INFEASIBLE = 1
+SCUFF = 2
+FALL = 3
+NO_APEX = 4
+NO_LIFTOFF = 5
+ZENO = 6
+ERROR = 7
+STATUS_NAMES = ("ok", "infeasible", "scuff", "fall", "no_apex", "no_liftoff", "zeno", "error")
+
+# Solver failures behind status ERROR.
+ERR_NONE = 0
+ERR_STEP_TOO_SMALL = 1
+ERR_NOT_FINITE = 2
+ERR_TOO_MANY_STEPS = 3
+ERR_TRAJECTORY_FULL = 4
+ERROR_MESSAGES = {
+    ERR_STEP_TOO_SMALL: "step size fell below the floating-point resolution",
+    ERR_NOT_FINITE: "the stance dynamics returned a non-finite value (no leg configuration)",
+    ERR_TOO_MANY_STEPS: "more integration steps than the limit",
+    ERR_TRAJECTORY_FULL: "trajectory buffer full",
+}
+
+# Limits of one stance.
+MAX_SWITCHES = 20
+MAX_STEPS = 200_000
+
+# Columns of the kernel's output row.
+STATUS = 0
+PHASES = 1  # base-3 digits, first phase least significant: 1 rolling, 2 toe
+N_SWITCHES = 2
+E0 = 3
+E1 = 4
+PE = 5
+APEX_HEIGHT_NEXT = 6
+APEX_SPEED_NEXT = 7
+T_STANCE = 8
+T_TOUCHDOWN = 9
+TD_X = 10
+TD_Y = 11
+TD_VX = 12
+TD_VY = 13
+LO_X = 14
+LO_Y = 15
+LO_VX = 16
+LO_VY = 17
+T_APEX_NEXT = 18
+X_APEX_NEXT = 19
+ERR_CODE = 20
+ERR_TIME = 21
+N_STEPS = 22
+N_OUT = 23
+
+# Options vector given to the kernel (floats, so a sweep passes one array).
+OPT_TOE_TO_ROLLING = 0
+OPT_FALL_HEIGHT = 1  # in units of r0
+OPT_T_MAX = 2
+OPT_RTOL = 3
+OPT_ATOL = 4
+N_OPT = 5
+
+# Trajectory buffer columns.
+TRAJ_T, TRAJ_X, TRAJ_Y, TRAJ_VX, TRAJ_VY, TRAJ_PHASE = range(6)
+N_TRAJ = 6
+
+
+def decode_phases(code: int) -> str:
+    """'rolling>toe'-style string from the base-3 phase code."""
+    tokens = []
+    while code > 0:
+        tokens.append(PHASE_TOKENS[code % 3])
+        code //= 3
+    return ">".join(tokens)
+
+
+def stride_class(phases: str) -> str:
+    """Table 2's groups: rolling_only, toe_only or both ('' when there was no stance)."""
+    tokens = set(phases.split(">")) - {""}
+    if tokens == {"rolling"}:
+        return "rolling_only"
+    if tokens == {"toe"}:
+        return "toe_only"
+    if tokens == {"rolling", "toe"}:
+        return "both"
+    return ""

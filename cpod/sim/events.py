@@ -1,0 +1,82 @@
+"""Event location on the dense output of an accepted step.
+
+A guard that changed sign over a step is solved for its zero on the step's
+7th-order interpolant by Brent's method to a few ulps in the step fraction, so an
+event is placed to the integrator's own accuracy and never at a step end.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cpod.model._jit import compiled
+from cpod.sim.dop853 import dense_state
+from cpod.sim.stance import stance_guard
+
+_XTOL = 4.0 * 2.220446049250313e-16
+
+
+@compiled
+def _guard_on_step(
+    phase: int, k: int, c: float, r0: float, fall_y: float,
+    F: np.ndarray, y_old: np.ndarray, x: float, tmp: np.ndarray,
+) -> float:
+    dense_state(F, y_old, x, tmp)
+    return stance_guard(phase, k, c, r0, fall_y, tmp)
+
+
+@compiled
+def locate_guard_zero(
+    phase: int, k: int, c: float, r0: float, fall_y: float,
+    F: np.ndarray, y_old: np.ndarray, g_start: float, g_end: float, tmp: np.ndarray,
+) -> float:
+    """Step fraction in (0, 1] where guard k crosses zero, given its values at the
+    step's ends (of opposite sign or zero at the end).  Brent's method, as
+    scipy.optimize.brentq, with xtol = rtol = 4 eps."""
+    xa, xb = 0.0, 1.0
+    fa, fb = g_start, g_end
+    if fb == 0.0:
+        return xb
+    xc, fc = xa, fa
+    d = e = xb - xa
+    for _ in range(200):
+        if (fb > 0.0) == (fc > 0.0):
+            xc, fc = xa, fa
+            d = e = xb - xa
+        if abs(fc) < abs(fb):
+            xa, xb, xc = xb, xc, xb
+            fa, fb, fc = fb, fc, fb
+        tol = 2.0 * _XTOL * abs(xb) + 0.5 * _XTOL
+        m = 0.5 * (xc - xb)
+        if abs(m) <= tol or fb == 0.0:
+            break
+        if abs(e) >= tol and abs(fa) > abs(fb):
+            s = fb / fa
+            if xa == xc:
+                pn = 2.0 * m * s
+                qd = 1.0 - s
+            else:
+                qa = fa / fc
+                r = fb / fc
+                pn = s * (2.0 * m * qa * (qa - r) - (xb - xa) * (r - 1.0))
+                qd = (qa - 1.0) * (r - 1.0) * (s - 1.0)
+            if pn > 0.0:
+                qd = -qd
+            else:
+                pn = -pn
+            if 2.0 * pn < min(3.0 * m * qd - abs(tol * qd), abs(e * qd)):
+                e = d
+                d = pn / qd
+            else:
+                d = m
+                e = m
+        else:
+            d = m
+            e = m
+        xa, fa = xb, fb
+        if abs(d) > tol:
+            xb += d
+        else:
+            xb += tol if m > 0.0 else -tol
+        fb = _guard_on_step(phase, k, c, r0, fall_y, F, y_old, xb, tmp)
+    return min(max(xb, 0.0), 1.0)

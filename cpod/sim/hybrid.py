@@ -1,0 +1,201 @@
+"""The hybrid stride's discrete part, shared by the compiled and the scipy paths:
+flight to touchdown, choice of the first stance phase, phase switches, the scuff
+test and the flight from liftoff to the next apex.  (Section 2 of the paper and the
+conventions in docs/model.md.)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cpod.model._jit import compiled
+from cpod.model.dynamics import mechanical_energy, rolling_stance_rates, toe_stance_rates
+from cpod.model.geometry import (
+    PI,
+    compressed_arc_length,
+    rolling_half_arc_angle,
+    rolling_radius,
+    touchdown_height,
+)
+from cpod.sim import codes
+
+
+@compiled
+def flight_to_touchdown(
+    height: float, speed: float, phi_td: float, r0: float, g: float
+) -> tuple[float, float, float]:
+    """Ballistic fall from the apex (y = height, vy = 0) to the touchdown height.
+
+    Returns (time of flight, touchdown height, vertical velocity); time is NaN when
+    the apex is at or below the touchdown height (status infeasible).
+    """
+    y_td = touchdown_height(phi_td, r0)
+    if not (height > y_td):
+        return math.nan, y_td, 0.0
+    t = math.sqrt(2.0 * (height - y_td) / g)
+    return t, y_td, -g * t
+
+
+@compiled
+def first_stance(phi_td: float, x_td: float, r0: float) -> tuple[int, float, float]:
+    """Phase and contact at touchdown: (phase, x_ref, c).
+
+    phi_td >= 0: rolling stance about the circle's lowest point, x_c,td = x + r0 sin
+    phi_td, l_td = (pi - phi_td) r0 (c = l_td).  phi_td < 0: toe stance with the toe at
+    x + 2 r0 sin phi_td.
+    """
+    if phi_td >= 0.0:
+        return codes.ROLLING, x_td + r0 * math.sin(phi_td), (PI - phi_td) * r0
+    return codes.TOE, x_td + 2.0 * r0 * math.sin(phi_td), 0.0
+
+
+@compiled
+def switch_stance(phase: int, c: float, s: np.ndarray, r0: float) -> tuple[int, float, float]:
+    """rolling -> toe (the toe stays where the contact was) or toe -> rolling (with
+    x_c,td at the toe and l_td = l0).  Returns (phase, c, shift of x_ref)."""
+    if phase == codes.ROLLING:
+        u = rolling_half_arc_angle(s[0], s[1], 0.0, c)
+        contact = compressed_arc_length(rolling_radius(s[1], u), u) - c
+        return codes.TOE, 0.0, contact
+    return codes.ROLLING, PI * r0, 0.0
+
+
+@compiled
+def leaves_boundary_into_other_phase(
+    phase: int, c: float, s: np.ndarray, r0: float, toe_to_rolling: bool
+) -> bool:
+    """At the rolling/toe boundary (psi_T = 0), whether this phase would cross it at
+    once: rolling that would roll past the toe, or (with toe_to_rolling) toe stance
+    whose arc would dip below the ground."""
+    if phase == codes.ROLLING:
+        return rolling_stance_rates(s[0], s[1], s[2], s[3], 0.0, c, r0)[1] < 0.0
+    if toe_to_rolling:
+        return toe_stance_rates(s[0], s[1], s[2], s[3], 0.0, r0)[1] > 0.0
+    return False
+
+
+@compiled
+def touchdown_scuffs(phase: int, c: float, s: np.ndarray, r0: float) -> bool:
+    """The contact cannot bear load at touchdown: the leg would lengthen at once
+    (toe stance: d rho_c/dt >= 0; rolling: d(rho_c0 - rho_c)/dt <= 0)."""
+    if phase == codes.ROLLING:
+        return rolling_stance_rates(s[0], s[1], s[2], s[3], 0.0, c, r0)[0] <= 0.0
+    return toe_stance_rates(s[0], s[1], s[2], s[3], 0.0, r0)[0] >= 0.0
+
+
+@compiled
+def append_phase(code: float, n_tokens: int, last: int, phase: int) -> tuple[float, int, int]:
+    """Add a phase to the base-3 phase code unless it repeats the last one."""
+    if phase == last:
+        return code, n_tokens, last
+    return code + phase * 3.0**n_tokens, n_tokens + 1, phase
+
+
+@compiled
+def finish_at_apex(
+    out: np.ndarray, x_lo: float, s: np.ndarray, t_lo: float, mass: float, g: float
+) -> None:
+    """Liftoff state into ``out`` and, with vy > 0, the ballistic flight to the next
+    apex and the apex-to-apex energy change PE = 100 |E_k - E_k+1| / E_k (section 4)."""
+    out[codes.LO_X] = x_lo
+    out[codes.LO_Y] = s[1]
+    out[codes.LO_VX] = s[2]
+    out[codes.LO_VY] = s[3]
+    if not (s[3] > 0.0):
+        out[codes.STATUS] = codes.NO_APEX
+        return
+    t_rise = s[3] / g
+    out[codes.STATUS] = codes.OK
+    # Flight conserves E exactly, so E_k+1 is the liftoff energy.
+    out[codes.E1] = mechanical_energy(s[1], s[2], s[3], mass, g)
+    out[codes.PE] = 100.0 * abs(out[codes.E0] - out[codes.E1]) / out[codes.E0]
+    out[codes.APEX_HEIGHT_NEXT] = s[1] + 0.5 * s[3] * t_rise
+    out[codes.APEX_SPEED_NEXT] = s[2]
+    out[codes.T_APEX_NEXT] = t_lo + t_rise
+    out[codes.X_APEX_NEXT] = x_lo + s[2] * t_rise
+
+
+@compiled
+def settle_on_boundary(
+    phase: int, c: float, s: np.ndarray, r0: float, toe_to_rolling: bool, n_switches: int
+) -> tuple[int, float, float, int]:
+    """At the rolling/toe boundary, switch (in zero time) as long as the current phase
+    would leave it into the other one; more than MAX_SWITCHES is Zeno chattering.
+
+    ``s[0]`` is moved to the new phase's x_ref.  Returns (phase, c, total shift of
+    x_ref, switch count).
+    """
+    shift = 0.0
+    while n_switches <= codes.MAX_SWITCHES and leaves_boundary_into_other_phase(
+        phase, c, s, r0, toe_to_rolling
+    ):
+        phase, c, dx = switch_stance(phase, c, s, r0)
+        s[0] -= dx
+        shift += dx
+        n_switches += 1
+    return phase, c, shift, n_switches
+
+
+@compiled
+def cross_boundary(
+    phase: int, c: float, s: np.ndarray, r0: float, toe_to_rolling: bool, n_switches: int
+) -> tuple[int, float, float, int]:
+    """The switch guard fired: change phase, then settle on the boundary."""
+    phase, c, dx = switch_stance(phase, c, s, r0)
+    s[0] -= dx
+    phase, c, shift, n_switches = settle_on_boundary(
+        phase, c, s, r0, toe_to_rolling, n_switches + 1
+    )
+    return phase, c, dx + shift, n_switches
+
+
+@compiled
+def begin_stride(
+    height: float, speed: float, angle_deg: float, x0: float, p: np.ndarray,
+    toe_to_rolling: bool, out: np.ndarray, s: np.ndarray,
+) -> tuple[bool, int, float, float, float, int]:
+    """Reset ``out``, fly from the apex to touchdown and choose the first stance phase.
+
+    Writes the touchdown state and, if the stride ends before stance (infeasible,
+    scuff, zeno at touchdown), its status.  ``s`` receives the stance state (xi, y,
+    vx, vy).  Returns (goes on into stance, phase, c, x_ref, t_td, switches).
+    """
+    mass, r0, g = p[0], p[1], p[3]
+    out[:] = math.nan
+    out[codes.PHASES] = 0.0
+    out[codes.N_SWITCHES] = 0.0
+    out[codes.ERR_CODE] = codes.ERR_NONE
+    out[codes.N_STEPS] = 0.0
+    out[codes.E0] = mechanical_energy(height, speed, 0.0, mass, g)
+    phi_td = math.radians(angle_deg)
+    t_td, y_td, vy_td = flight_to_touchdown(height, speed, phi_td, r0, g)
+    if math.isnan(t_td):
+        out[codes.STATUS] = codes.INFEASIBLE
+        return False, codes.FLIGHT, 0.0, 0.0, 0.0, 0
+    x_td = x0 + speed * t_td
+    out[codes.T_TOUCHDOWN] = t_td
+    out[codes.TD_X] = x_td
+    out[codes.TD_Y] = y_td
+    out[codes.TD_VX] = speed
+    out[codes.TD_VY] = vy_td
+    phase, x_ref, c = first_stance(phi_td, x_td, r0)
+    s[0] = x_td - x_ref
+    s[1] = y_td
+    s[2] = speed
+    s[3] = vy_td
+    n_switches = 0
+    if phi_td == 0.0:  # the toe is the circle's lowest point: rolling or toe stance
+        phase, c, shift, n_switches = settle_on_boundary(
+            phase, c, s, r0, toe_to_rolling, n_switches
+        )
+        x_ref += shift
+        out[codes.N_SWITCHES] = n_switches
+        if n_switches > codes.MAX_SWITCHES:
+            out[codes.STATUS] = codes.ZENO
+            return False, phase, c, x_ref, t_td, n_switches
+    if touchdown_scuffs(phase, c, s, r0):
+        out[codes.STATUS] = codes.SCUFF
+        return False, phase, c, x_ref, t_td, n_switches
+    return True, phase, c, x_ref, t_td, n_switches

@@ -1,0 +1,164 @@
+"""Integrate one stance phase until its first guard fires (compiled).
+
+The loop is scipy.integrate.solve_ivp's, specialised: adaptive DOP853 steps, the
+guards checked after every accepted step, and a crossing located on that step's
+dense output.  Trajectory samples, when asked for, come from the same interpolant.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cpod.model._jit import compiled
+from cpod.sim.codes import (
+    ERR_NOT_FINITE,
+    ERR_STEP_TOO_SMALL,
+    ERR_TOO_MANY_STEPS,
+    ERR_TRAJECTORY_FULL,
+    MAX_STEPS,
+    N_TRAJ,
+)
+from cpod.sim.dop853 import (
+    attempt_step,
+    dense_coefficients,
+    dense_state,
+    initial_step,
+    new_workspace,
+    step_factor,
+)
+from cpod.sim.events import locate_guard_zero
+from cpod.sim.stance import N_GUARDS, guard_crossed, guard_direction, stance_guard, stance_rhs
+
+# What integrate_stance returns besides the guard index (0..N_GUARDS-1).
+REACHED_END = N_GUARDS
+FAILED = N_GUARDS + 1
+
+
+@compiled
+def _all_finite(v: np.ndarray) -> bool:
+    for i in range(v.shape[0]):
+        if not math.isfinite(v[i]):
+            return False
+    return True
+
+
+@compiled
+def record_sample(
+    traj: np.ndarray, n: int, t: float, x_ref: float, s: np.ndarray, phase: int
+) -> int:
+    """Append one trajectory row (absolute x); -1 once the buffer is full."""
+    if n < 0 or n >= traj.shape[0]:
+        return -1
+    traj[n, 0] = t
+    traj[n, 1] = x_ref + s[0]
+    traj[n, 2] = s[1]
+    traj[n, 3] = s[2]
+    traj[n, 4] = s[3]
+    traj[n, 5] = phase
+    return n + 1
+
+
+@compiled
+def integrate_stance(
+    phase: int, c: float, p: np.ndarray, fall_y: float, switch_active: bool,
+    t0: float, t_end: float, y: np.ndarray, rtol: float, atol: float,
+    traj: np.ndarray, n_traj: int, traj_dt: float, x_ref: float,
+) -> tuple[int, float, int, int, int]:
+    """Integrate stance ``phase`` from (t0, y) until a guard fires or t_end.
+
+    ``y`` is overwritten with the state at the end.  Returns (what, t, steps, n_traj,
+    error) where ``what`` is the guard index that fired, REACHED_END or FAILED (then
+    ``error`` is an ERR_* code).
+    """
+    r0 = p[1]
+    K, F, tmp = new_workspace()
+    n = y.shape[0]
+    f = np.empty(n)
+    y_new = np.empty(n)
+    g_old = np.empty(N_GUARDS)
+    g_new = np.empty(N_GUARDS)
+    recording = traj_dt > 0.0
+    stance_rhs(phase, c, p, y, f)
+    if not _all_finite(f):
+        return FAILED, t0, 0, n_traj, ERR_NOT_FINITE
+    for k in range(N_GUARDS):
+        g_old[k] = stance_guard(phase, k, c, r0, fall_y, y)
+    h_abs = initial_step(phase, c, p, y, f, t_end - t0, rtol, atol, tmp)
+    t = t0
+    steps = 0
+    while True:
+        if t >= t_end:
+            return REACHED_END, t, steps, n_traj, 0
+        if steps >= MAX_STEPS:
+            return FAILED, t, steps, n_traj, ERR_TOO_MANY_STEPS
+        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+        h_abs = max(h_abs, min_step)
+        rejected = False
+        while True:
+            if h_abs < min_step:
+                return FAILED, t, steps, n_traj, ERR_STEP_TOO_SMALL
+            t_new = min(t + h_abs, t_end)
+            h = t_new - t
+            err = attempt_step(phase, c, p, y, f, h, rtol, atol, K, y_new, tmp)
+            if not math.isfinite(err):
+                # An unusable trial point (no leg configuration there): shrink.
+                h_abs *= 0.25
+                rejected = True
+                continue
+            factor = step_factor(err, rejected)
+            h_abs = h * factor
+            if err < 1.0:
+                break
+            rejected = True
+        steps += 1
+        fired = -1
+        x_fire = 2.0
+        need_dense = recording
+        for k in range(N_GUARDS):
+            g_new[k] = stance_guard(phase, k, c, r0, fall_y, y_new)
+            if k == 1 and not switch_active:
+                continue
+            if guard_crossed(guard_direction(phase, k), g_old[k], g_new[k]):
+                need_dense = True
+        if need_dense:
+            dense_coefficients(phase, c, p, y, y_new, h, K, F, tmp)
+        for k in range(N_GUARDS):
+            if k == 1 and not switch_active:
+                continue
+            if guard_crossed(guard_direction(phase, k), g_old[k], g_new[k]):
+                xk = locate_guard_zero(phase, k, c, r0, fall_y, F, y, g_old[k], g_new[k], tmp)
+                if xk < x_fire:
+                    x_fire = xk
+                    fired = k
+        t_stop = t_new if fired < 0 else t + x_fire * h
+        if recording:
+            k0 = math.floor(t / traj_dt) + 1.0
+            while k0 * traj_dt < t_stop:
+                dense_state(F, y, (k0 * traj_dt - t) / h, tmp)
+                n_traj = record_sample(traj, n_traj, k0 * traj_dt, x_ref, tmp, phase)
+                k0 += 1.0
+        if fired >= 0:
+            dense_state(F, y, x_fire, tmp)
+            for i in range(n):
+                y[i] = tmp[i]
+            if recording:
+                n_traj = record_sample(traj, n_traj, t_stop, x_ref, y, phase)
+                if n_traj < 0:
+                    return FAILED, t_stop, steps, n_traj, ERR_TRAJECTORY_FULL
+            return fired, t_stop, steps, n_traj, 0
+        for i in range(n):
+            y[i] = y_new[i]
+            f[i] = K[12, i]
+        for k in range(N_GUARDS):
+            g_old[k] = g_new[k]
+        t = t_new
+        if recording and n_traj < 0:
+            return FAILED, t, steps, n_traj, ERR_TRAJECTORY_FULL
+
+
+@compiled
+def empty_trajectory() -> np.ndarray:
+    """A zero-row trajectory buffer, for strides that record none."""
+    return np.empty((0, N_TRAJ))

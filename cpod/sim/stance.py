@@ -1,0 +1,84 @@
+"""The stance phases as an ODE: right-hand side and guard functions.
+
+During stance the state is (xi, y, vx, vy), xi = x - x_ref, where x_ref is the
+touchdown contact x_c,td (rolling stance) or the toe x_t (toe stance).  Measuring x
+from the contact makes every stance computation independent of where the stride
+started, and keeps the tolerance scale (atol + rtol |xi|) the same for every stride.
+The phase's only other datum, ``c``, is l_td in rolling stance (unused in toe stance).
+
+Guards, each a function of the state that the event locator drives to zero:
+  0  liftoff   rolling: delta = rho_c0 - rho_c falls to 0;  toe: 2 r0 - rho_c falls to 0
+  1  switch    rolling: psi_T falls to 0 (l = l0, on to the toe);
+               toe: psi_T rises to 0 (arc would pass below ground; only with toe_to_rolling)
+  2  fall      y - fall_height r0 falls to 0
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cpod.model._jit import compiled
+from cpod.model.dynamics import (
+    rolling_deflection,
+    rolling_stance_force,
+    rolling_toe_circle_angle,
+    stance_acceleration,
+    toe_stance_force,
+    toe_stance_toe_circle_angle,
+)
+from cpod.sim.codes import ROLLING
+
+N_GUARDS = 3
+GUARD_LIFTOFF = 0
+GUARD_SWITCH = 1
+GUARD_FALL = 2
+
+
+@compiled
+def stance_rhs(phase: int, c: float, p: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:
+    """d/dt (xi, y, vx, vy) in stance, into ``out``; p = (mass, r0, EI, g)."""
+    mass, r0, EI, g = p[0], p[1], p[2], p[3]
+    xi, y = s[0], s[1]
+    if phase == ROLLING:
+        force, vc_x, vc_y = rolling_stance_force(xi, y, 0.0, c, r0, EI)
+    else:
+        force, vc_x, vc_y = toe_stance_force(xi, y, 0.0, r0, EI)
+    ax, ay = stance_acceleration(vc_x, vc_y, math.hypot(vc_x, vc_y), force, mass, g)
+    out[0] = s[2]
+    out[1] = s[3]
+    out[2] = ax
+    out[3] = ay
+
+
+@compiled
+def stance_guard(phase: int, k: int, c: float, r0: float, fall_y: float, s: np.ndarray) -> float:
+    """Value of guard ``k`` (see the module docstring) at state ``s``."""
+    xi, y = s[0], s[1]
+    if k == GUARD_FALL:
+        return y - fall_y
+    if phase == ROLLING:
+        if k == GUARD_LIFTOFF:
+            return rolling_deflection(xi, y, 0.0, c, r0)
+        return rolling_toe_circle_angle(xi, y, 0.0, c, r0)
+    if k == GUARD_LIFTOFF:
+        return 2.0 * r0 - math.hypot(xi, y)
+    return toe_stance_toe_circle_angle(xi, y, 0.0, r0)
+
+
+@compiled
+def guard_direction(phase: int, k: int) -> int:
+    """+1: the guard fires rising through 0; -1: falling through 0."""
+    if phase != ROLLING and k == GUARD_SWITCH:
+        return 1
+    return -1
+
+
+@compiled
+def guard_crossed(direction: int, before: float, after: float) -> bool:
+    """A crossing in ``direction`` during a step.  The value before must be strictly on
+    the quiet side: a guard that is zero where a phase starts does not fire there."""
+    if direction < 0:
+        return before > 0.0 and after <= 0.0
+    return before < 0.0 and after >= 0.0
