@@ -75,8 +75,13 @@ OPT_ATOL = 4
 N_OPT = 5
 
 # Trajectory buffer columns.
-TRAJ_T, TRAJ_X, TRAJ_Y, TRAJ_VX, TRAJ_VY, TRAJ_PHASE = range(6)
-N_TRAJ = 6
+# (x_ref and c are the phase's contact data: x_c,td and l_td rolling, x_t toe.)
+TRAJ_T, TRAJ_X, TRAJ_Y, TRAJ_VX, TRAJ_VY, TRAJ_PHASE, TRAJ_X_REF, TRAJ_C = range(8)
+N_TRAJ = 8
+
+# What a stance phase ended with: a guard index (cpod.sim.stance), or one of these.
+REACHED_END = 3
+FAILED = 4
 
 
 def decode_phases(code: int) -> str:

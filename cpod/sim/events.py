@@ -11,27 +11,32 @@ import numpy as np
 
 from cpod.model._jit import compiled
 from cpod.sim.dop853 import dense_state
-from cpod.sim.stance import stance_guard
+from cpod.sim.stance import phase_guard
 
 _XTOL = 4.0 * 2.220446049250313e-16
 
 
 @compiled
 def _guard_on_step(
-    phase: int, k: int, c: float, r0: float, fall_y: float,
-    F: np.ndarray, y_old: np.ndarray, x: float, tmp: np.ndarray,
+    phase: int, k: int, c: float, r0: float, fall_y: float, F: np.ndarray,
+    y_old: np.ndarray, x: float, tmp: np.ndarray, since: float, h: float,
+    zero_at_start: int, rate_at_start: float,
 ) -> float:
     dense_state(F, y_old, x, tmp)
-    return stance_guard(phase, k, c, r0, fall_y, tmp)
+    return phase_guard(
+        phase, k, c, r0, fall_y, tmp, since + x * h, zero_at_start, rate_at_start
+    )
 
 
 @compiled
 def locate_guard_zero(
-    phase: int, k: int, c: float, r0: float, fall_y: float,
-    F: np.ndarray, y_old: np.ndarray, g_start: float, g_end: float, tmp: np.ndarray,
+    phase: int, k: int, c: float, r0: float, fall_y: float, F: np.ndarray,
+    y_old: np.ndarray, g_start: float, g_end: float, tmp: np.ndarray, since: float,
+    h: float, zero_at_start: int, rate_at_start: float,
 ) -> float:
-    """Step fraction in (0, 1] where guard k crosses zero, given its values at the
-    step's ends (of opposite sign or zero at the end).  Brent's method, as
+    """Step fraction in (0, 1] where guard k (as cpod.sim.stance.phase_guard) crosses
+    zero, given its values at the step's ends (of opposite sign or zero at the end);
+    ``since`` is the time from the phase start to the step start.  Brent's method, as
     scipy.optimize.brentq, with xtol = rtol = 4 eps."""
     xa, xb = 0.0, 1.0
     fa, fb = g_start, g_end
@@ -78,5 +83,7 @@ def locate_guard_zero(
             xb += d
         else:
             xb += tol if m > 0.0 else -tol
-        fb = _guard_on_step(phase, k, c, r0, fall_y, F, y_old, xb, tmp)
+        fb = _guard_on_step(
+            phase, k, c, r0, fall_y, F, y_old, xb, tmp, since, h, zero_at_start, rate_at_start
+        )
     return min(max(xb, 0.0), 1.0)

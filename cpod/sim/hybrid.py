@@ -20,6 +20,7 @@ from cpod.model.geometry import (
     touchdown_height,
 )
 from cpod.sim import codes
+from cpod.sim.stance import GUARD_FALL, GUARD_LIFTOFF, GUARD_SWITCH
 
 
 @compiled
@@ -154,13 +155,14 @@ def cross_boundary(
 @compiled
 def begin_stride(
     height: float, speed: float, angle_deg: float, x0: float, p: np.ndarray,
-    toe_to_rolling: bool, out: np.ndarray, s: np.ndarray,
-) -> tuple[bool, int, float, float, float, int]:
+    toe_to_rolling: bool, fall_y: float, out: np.ndarray, s: np.ndarray,
+) -> tuple[bool, int, float, float, float, int, int]:
     """Reset ``out``, fly from the apex to touchdown and choose the first stance phase.
 
     Writes the touchdown state and, if the stride ends before stance (infeasible,
-    scuff, zeno at touchdown), its status.  ``s`` receives the stance state (xi, y,
-    vx, vy).  Returns (goes on into stance, phase, c, x_ref, t_td, switches).
+    fall, scuff, zeno at touchdown), its status.  ``s`` receives the stance state (xi,
+    y, vx, vy).  Returns (goes on into stance, phase, c, x_ref, t_td, switches, mask
+    of the guards that are zero by construction at touchdown).
     """
     mass, r0, g = p[0], p[1], p[3]
     out[:] = math.nan
@@ -173,7 +175,7 @@ def begin_stride(
     t_td, y_td, vy_td = flight_to_touchdown(height, speed, phi_td, r0, g)
     if math.isnan(t_td):
         out[codes.STATUS] = codes.INFEASIBLE
-        return False, codes.FLIGHT, 0.0, 0.0, 0.0, 0
+        return False, codes.FLIGHT, 0.0, 0.0, 0.0, 0, 0
     x_td = x0 + speed * t_td
     out[codes.T_TOUCHDOWN] = t_td
     out[codes.TD_X] = x_td
@@ -186,16 +188,52 @@ def begin_stride(
     s[2] = speed
     s[3] = vy_td
     n_switches = 0
+    zero_at_start = 1 << GUARD_LIFTOFF
+    if not (y_td > fall_y):  # a leg nearly horizontal meets the ground below fall height
+        out[codes.STATUS] = codes.FALL
+        return False, phase, c, x_ref, t_td, n_switches, zero_at_start
     if phi_td == 0.0:  # the toe is the circle's lowest point: rolling or toe stance
         phase, c, shift, n_switches = settle_on_boundary(
             phase, c, s, r0, toe_to_rolling, n_switches
         )
         x_ref += shift
+        zero_at_start |= 1 << GUARD_SWITCH
         out[codes.N_SWITCHES] = n_switches
         if n_switches > codes.MAX_SWITCHES:
             out[codes.STATUS] = codes.ZENO
-            return False, phase, c, x_ref, t_td, n_switches
+            return False, phase, c, x_ref, t_td, n_switches, zero_at_start
     if touchdown_scuffs(phase, c, s, r0):
         out[codes.STATUS] = codes.SCUFF
-        return False, phase, c, x_ref, t_td, n_switches
-    return True, phase, c, x_ref, t_td, n_switches
+        return False, phase, c, x_ref, t_td, n_switches, zero_at_start
+    return True, phase, c, x_ref, t_td, n_switches, zero_at_start
+
+
+@compiled
+def end_of_stance_phase(
+    what: int, err: int, t: float, t_td: float, phase: int, c: float, s: np.ndarray,
+    x_ref: float, p: np.ndarray, toe_to_rolling: bool, n_switches: int, out: np.ndarray,
+) -> tuple[bool, int, float, float, int, int]:
+    """Act on how a stance phase ended (a guard index, REACHED_END or FAILED): write
+    the stride's status, or switch phase.  Returns (stride over, phase, c, x_ref,
+    switches, mask of the new phase's guards that are zero by construction)."""
+    out[codes.N_SWITCHES] = n_switches
+    if what == codes.FAILED:
+        out[codes.STATUS] = codes.ERROR
+        out[codes.ERR_CODE] = err
+        out[codes.ERR_TIME] = t
+    elif what == codes.REACHED_END:
+        out[codes.STATUS] = codes.NO_LIFTOFF
+    elif what == GUARD_FALL:
+        out[codes.STATUS] = codes.FALL
+    elif what == GUARD_LIFTOFF:
+        out[codes.T_STANCE] = t - t_td
+        finish_at_apex(out, x_ref + s[0], s, t, p[0], p[3])
+    else:
+        phase, c, shift, n_switches = cross_boundary(
+            phase, c, s, p[1], toe_to_rolling, n_switches
+        )
+        out[codes.N_SWITCHES] = n_switches
+        if n_switches <= codes.MAX_SWITCHES:
+            return False, phase, c, x_ref + shift, n_switches, 1 << GUARD_SWITCH
+        out[codes.STATUS] = codes.ZENO
+    return True, phase, c, x_ref, n_switches, 0

@@ -17,8 +17,9 @@ from cpod.sim.codes import (
     ERR_STEP_TOO_SMALL,
     ERR_TOO_MANY_STEPS,
     ERR_TRAJECTORY_FULL,
+    FAILED,
     MAX_STEPS,
-    N_TRAJ,
+    REACHED_END,
 )
 from cpod.sim.dop853 import (
     attempt_step,
@@ -29,11 +30,15 @@ from cpod.sim.dop853 import (
     step_factor,
 )
 from cpod.sim.events import locate_guard_zero
-from cpod.sim.stance import N_GUARDS, guard_crossed, guard_direction, stance_guard, stance_rhs
-
-# What integrate_stance returns besides the guard index (0..N_GUARDS-1).
-REACHED_END = N_GUARDS
-FAILED = N_GUARDS + 1
+from cpod.sim.stance import (
+    GUARD_SWITCH,
+    N_GUARDS,
+    guard_crossed,
+    guard_direction,
+    phase_guard,
+    stance_guard_rate,
+    stance_rhs,
+)
 
 
 @compiled
@@ -46,7 +51,7 @@ def _all_finite(v: np.ndarray) -> bool:
 
 @compiled
 def record_sample(
-    traj: np.ndarray, n: int, t: float, x_ref: float, s: np.ndarray, phase: int
+    traj: np.ndarray, n: int, t: float, x_ref: float, s: np.ndarray, phase: int, c: float
 ) -> int:
     """Append one trajectory row (absolute x); -1 once the buffer is full."""
     if n < 0 or n >= traj.shape[0]:
@@ -57,16 +62,21 @@ def record_sample(
     traj[n, 3] = s[2]
     traj[n, 4] = s[3]
     traj[n, 5] = phase
+    traj[n, 6] = x_ref
+    traj[n, 7] = c
     return n + 1
 
 
 @compiled
 def integrate_stance(
     phase: int, c: float, p: np.ndarray, fall_y: float, switch_active: bool,
-    t0: float, t_end: float, y: np.ndarray, rtol: float, atol: float,
+    zero_at_start: int, t0: float, t_end: float, y: np.ndarray, rtol: float, atol: float,
     traj: np.ndarray, n_traj: int, traj_dt: float, x_ref: float,
 ) -> tuple[int, float, int, int, int]:
     """Integrate stance ``phase`` from (t0, y) until a guard fires or t_end.
+
+    Bit k of ``zero_at_start`` marks guard k as zero by construction at t0 (see
+    cpod.sim.stance.phase_guard).
 
     ``y`` is overwritten with the state at the end.  Returns (what, t, steps, n_traj,
     error) where ``what`` is the guard index that fired, REACHED_END or FAILED (then
@@ -79,12 +89,17 @@ def integrate_stance(
     y_new = np.empty(n)
     g_old = np.empty(N_GUARDS)
     g_new = np.empty(N_GUARDS)
+    crossed = np.zeros(N_GUARDS, dtype=np.bool_)
     recording = traj_dt > 0.0
     stance_rhs(phase, c, p, y, f)
     if not _all_finite(f):
         return FAILED, t0, 0, n_traj, ERR_NOT_FINITE
+    rate0 = np.empty(N_GUARDS)
     for k in range(N_GUARDS):
-        g_old[k] = stance_guard(phase, k, c, r0, fall_y, y)
+        rate0[k] = stance_guard_rate(phase, k, c, r0, y)
+        g_old[k] = phase_guard(phase, k, c, r0, fall_y, y, 0.0, zero_at_start, rate0[k])
+    if recording:
+        n_traj = record_sample(traj, n_traj, t0, x_ref, y, phase, c)
     h_abs = initial_step(phase, c, p, y, f, t_end - t0, rtol, atol, tmp)
     t = t0
     steps = 0
@@ -113,22 +128,25 @@ def integrate_stance(
                 break
             rejected = True
         steps += 1
+        any_crossed = False
+        for k in range(N_GUARDS):
+            g_new[k] = phase_guard(
+                phase, k, c, r0, fall_y, y_new, t_new - t0, zero_at_start, rate0[k]
+            )
+            crossed[k] = (k != GUARD_SWITCH or switch_active) and guard_crossed(
+                guard_direction(phase, k), g_old[k], g_new[k]
+            )
+            any_crossed = any_crossed or crossed[k]
+        if any_crossed or recording:
+            dense_coefficients(phase, c, p, y, y_new, h, K, F, tmp)
         fired = -1
         x_fire = 2.0
-        need_dense = recording
         for k in range(N_GUARDS):
-            g_new[k] = stance_guard(phase, k, c, r0, fall_y, y_new)
-            if k == 1 and not switch_active:
-                continue
-            if guard_crossed(guard_direction(phase, k), g_old[k], g_new[k]):
-                need_dense = True
-        if need_dense:
-            dense_coefficients(phase, c, p, y, y_new, h, K, F, tmp)
-        for k in range(N_GUARDS):
-            if k == 1 and not switch_active:
-                continue
-            if guard_crossed(guard_direction(phase, k), g_old[k], g_new[k]):
-                xk = locate_guard_zero(phase, k, c, r0, fall_y, F, y, g_old[k], g_new[k], tmp)
+            if crossed[k]:
+                xk = locate_guard_zero(
+                    phase, k, c, r0, fall_y, F, y, g_old[k], g_new[k], tmp,
+                    t - t0, h, zero_at_start, rate0[k],
+                )
                 if xk < x_fire:
                     x_fire = xk
                     fired = k
@@ -137,14 +155,14 @@ def integrate_stance(
             k0 = math.floor(t / traj_dt) + 1.0
             while k0 * traj_dt < t_stop:
                 dense_state(F, y, (k0 * traj_dt - t) / h, tmp)
-                n_traj = record_sample(traj, n_traj, k0 * traj_dt, x_ref, tmp, phase)
+                n_traj = record_sample(traj, n_traj, k0 * traj_dt, x_ref, tmp, phase, c)
                 k0 += 1.0
         if fired >= 0:
             dense_state(F, y, x_fire, tmp)
             for i in range(n):
                 y[i] = tmp[i]
             if recording:
-                n_traj = record_sample(traj, n_traj, t_stop, x_ref, y, phase)
+                n_traj = record_sample(traj, n_traj, t_stop, x_ref, y, phase, c)
                 if n_traj < 0:
                     return FAILED, t_stop, steps, n_traj, ERR_TRAJECTORY_FULL
             return fired, t_stop, steps, n_traj, 0
@@ -156,9 +174,3 @@ def integrate_stance(
         t = t_new
         if recording and n_traj < 0:
             return FAILED, t, steps, n_traj, ERR_TRAJECTORY_FULL
-
-
-@compiled
-def empty_trajectory() -> np.ndarray:
-    """A zero-row trajectory buffer, for strides that record none."""
-    return np.empty((0, N_TRAJ))

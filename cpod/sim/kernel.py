@@ -7,9 +7,8 @@ import numpy as np
 
 from cpod.model._jit import compiled
 from cpod.sim import codes
-from cpod.sim.hybrid import append_phase, begin_stride, cross_boundary, finish_at_apex
-from cpod.sim.integrate import FAILED, REACHED_END, integrate_stance
-from cpod.sim.stance import GUARD_FALL, GUARD_LIFTOFF
+from cpod.sim.hybrid import append_phase, begin_stride, end_of_stance_phase
+from cpod.sim.integrate import integrate_stance
 
 
 @compiled
@@ -25,8 +24,8 @@ def run_stride(
     toe_to_rolling = opts[codes.OPT_TOE_TO_ROLLING] != 0.0
     fall_y = opts[codes.OPT_FALL_HEIGHT] * p[1]
     s = np.empty(4)
-    going, phase, c, x_ref, t, n_sw = begin_stride(
-        height, speed, angle_deg, x0, p, toe_to_rolling, out, s
+    going, phase, c, x_ref, t, n_sw, zero_at_start = begin_stride(
+        height, speed, angle_deg, x0, p, toe_to_rolling, fall_y, out, s
     )
     if not going:
         return 0
@@ -39,32 +38,16 @@ def run_stride(
         code, n_tokens, last = append_phase(code, n_tokens, last, phase)
         switch_active = phase == codes.ROLLING or toe_to_rolling
         what, t, n, n_traj, err = integrate_stance(
-            phase, c, p, fall_y, switch_active, t, t_end, s,
+            phase, c, p, fall_y, switch_active, zero_at_start, t, t_end, s,
             opts[codes.OPT_RTOL], opts[codes.OPT_ATOL], traj, n_traj, traj_dt, x_ref,
         )
         steps += n
-        if what == FAILED:
-            out[codes.STATUS] = codes.ERROR
-            out[codes.ERR_CODE] = err
-            out[codes.ERR_TIME] = t
-            break
-        if what == REACHED_END:
-            out[codes.STATUS] = codes.NO_LIFTOFF
-            break
-        if what == GUARD_FALL:
-            out[codes.STATUS] = codes.FALL
-            break
-        if what == GUARD_LIFTOFF:
-            out[codes.T_STANCE] = t - t_td
-            finish_at_apex(out, x_ref + s[0], s, t, p[0], p[3])
-            break
-        phase, c, shift, n_sw = cross_boundary(phase, c, s, p[1], toe_to_rolling, n_sw)
-        x_ref += shift
-        if n_sw > codes.MAX_SWITCHES:
-            out[codes.STATUS] = codes.ZENO
+        done, phase, c, x_ref, n_sw, zero_at_start = end_of_stance_phase(
+            what, err, t, t_td, phase, c, s, x_ref, p, toe_to_rolling, n_sw, out
+        )
+        if done:
             break
     out[codes.PHASES] = code
-    out[codes.N_SWITCHES] = n_sw
     out[codes.N_STEPS] = steps
     return max(n_traj, 0)
 

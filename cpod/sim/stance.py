@@ -11,6 +11,12 @@ Guards, each a function of the state that the event locator drives to zero:
   1  switch    rolling: psi_T falls to 0 (l = l0, on to the toe);
                toe: psi_T rises to 0 (arc would pass below ground; only with toe_to_rolling)
   2  fall      y - fall_height r0 falls to 0
+
+A guard that is zero by construction where a phase starts (liftoff at touchdown, the
+switch guard after a switch) is only zero to rounding there, and a root finder may
+converge onto that spurious root at t0.  Such a guard is *desingularized*: tracked as
+g(t) / (t - t0), which has the same sign and the same later roots, and whose value at
+t0 is the guard's analytic rate (stance_guard_rate), strictly on the quiet side.
 """
 
 from __future__ import annotations
@@ -23,9 +29,11 @@ from cpod.model._jit import compiled
 from cpod.model.dynamics import (
     rolling_deflection,
     rolling_stance_force,
+    rolling_stance_rates,
     rolling_toe_circle_angle,
     stance_acceleration,
     toe_stance_force,
+    toe_stance_rates,
     toe_stance_toe_circle_angle,
 )
 from cpod.sim.codes import ROLLING
@@ -82,3 +90,37 @@ def guard_crossed(direction: int, before: float, after: float) -> bool:
     if direction < 0:
         return before > 0.0 and after <= 0.0
     return before < 0.0 and after >= 0.0
+
+
+@compiled
+def stance_guard_rate(phase: int, k: int, c: float, r0: float, s: np.ndarray) -> float:
+    """Time derivative of guard ``k`` at state ``s`` (analytic)."""
+    if k == GUARD_FALL:
+        return s[3]
+    if phase == ROLLING:
+        deflection_rate, psi_rate = rolling_stance_rates(s[0], s[1], s[2], s[3], 0.0, c, r0)
+        return deflection_rate if k == GUARD_LIFTOFF else psi_rate
+    rho_rate, psi_rate = toe_stance_rates(s[0], s[1], s[2], s[3], 0.0, r0)
+    return -rho_rate if k == GUARD_LIFTOFF else psi_rate
+
+
+@compiled
+def desingularized(g: float, elapsed: float, rate_at_start: float) -> float:
+    """g / (t - t0) for a guard that is zero at the phase start t0; its limit there,
+    the guard's rate, at t = t0."""
+    if elapsed > 0.0:
+        return g / elapsed
+    return rate_at_start
+
+
+@compiled
+def phase_guard(
+    phase: int, k: int, c: float, r0: float, fall_y: float, s: np.ndarray,
+    elapsed: float, zero_at_start: int, rate_at_start: float,
+) -> float:
+    """The guard as the event locator sees it: desingularized if bit k of
+    ``zero_at_start`` says it was zero by construction at the phase start."""
+    g = stance_guard(phase, k, c, r0, fall_y, s)
+    if zero_at_start & (1 << k):
+        return desingularized(g, elapsed, rate_at_start)
+    return g

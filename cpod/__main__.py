@@ -1,0 +1,3 @@
+from cpod.cli import main
+
+main()

@@ -1,0 +1,122 @@
+"""The ``cpod`` command line.  Thin: each command parses, calls one function, prints.
+
+Every error from bad input is one line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from cpod import __version__
+from cpod.params import ParameterError
+
+app = typer.Typer(
+    name="cpod",
+    help="Simulate the C-Pod, a one-legged runner with RHex's half-circular compliant leg.",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+
+
+class InputError(Exception):
+    """Bad input from the user: reported as one line, exit code 2."""
+
+    def __init__(self, command: str, message: str) -> None:
+        super().__init__(message)
+        self.command = command
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"cpod {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Show the version and exit."),
+    ] = False,
+) -> None:
+    """Simulate the C-Pod, a one-legged runner with RHex's half-circular compliant leg."""
+
+
+@app.command()
+def stride(
+    height: Annotated[float, typer.Option(help="Apex hip height [m].")],
+    speed: Annotated[float, typer.Option(help="Apex horizontal speed [m/s].")],
+    angle: Annotated[float, typer.Option(help="Touchdown leg angle [deg]; > 0 puts the contact ahead.")],
+    toe_to_rolling: Annotated[
+        bool, typer.Option("--toe-to-rolling", help="Let toe stance switch back to rolling.")
+    ] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    plot: Annotated[
+        Path | None, typer.Option(help="Draw the stride (Fig. 2 style) to this PNG file.")
+    ] = None,
+    mass: Annotated[float, typer.Option(help="Body mass [kg].")] = 1.5,
+    r0: Annotated[float, typer.Option("--r0", help="Uncompressed leg radius [m].")] = 0.19,
+    EI: Annotated[float, typer.Option("--EI", help="Leg bending stiffness [N m^2].")] = 2.7859,
+    g: Annotated[float, typer.Option("--g", help="Gravity [m/s^2].")] = 9.81,
+    integrator: Annotated[str, typer.Option(help="fast (compiled) or scipy (solve_ivp).")] = "fast",
+) -> None:
+    """Simulate one apex-to-apex stride and print what happened."""
+    from cpod.params import Params
+    from cpod.sim.stride import simulate_stride
+    from cpod.sim.summary import format_stride
+
+    try:
+        params = Params(mass=mass, r0=r0, EI=EI, g=g)
+        result = simulate_stride(
+            height, speed, angle, params, toe_to_rolling, trajectory=plot is not None,
+            integrator=integrator,
+        )
+    except ParameterError as error:
+        raise InputError("cpod stride", str(error)) from None
+    if plot is not None:
+        from cpod.report.stride_plot import save_stride_plot
+
+        try:
+            save_stride_plot(result, params, plot)
+        except OSError as error:
+            raise InputError(
+                "cpod stride", f"--plot {plot}: cannot write: {error.strerror or error}"
+            ) from None
+    if as_json:
+        typer.echo(json.dumps(result.to_dict(), indent=2))
+    else:
+        typer.echo(format_stride(height, speed, angle, result))
+        if plot is not None:
+            typer.echo(f"plot        {plot}")
+
+
+def _fail(command: str, message: str) -> None:
+    typer.echo(f"{command}: error: {message}", err=True)
+    raise SystemExit(2)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point: run the app, turning every input error into one line."""
+    try:
+        code = app(args=argv, prog_name="cpod", standalone_mode=False)
+    except typer.Abort:
+        typer.echo("cpod: aborted", err=True)
+        raise SystemExit(130) from None
+    except InputError as error:
+        _fail(error.command, str(error))
+    except typer.TyperException as error:  # usage errors: bad or missing flags, values
+        ctx = getattr(error, "ctx", None)
+        if not error.format_message():  # bare `cpod`: the help was shown
+            raise SystemExit(2) from None
+        _fail(ctx.command_path if ctx is not None else "cpod", error.format_message())
+    raise SystemExit(code if isinstance(code, int) else 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main(sys.argv[1:])

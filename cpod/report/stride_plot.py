@@ -1,0 +1,92 @@
+"""A Fig. 2-style picture of one stride: the body's path, and leg snapshots in each
+phase drawn as their real circular arcs from hip to toe, labelled I / II / III."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from cpod.params import Params  # noqa: E402
+from cpod.sim.stride import StrideResult  # noqa: E402
+
+PHASE_NUMERALS = {"flight": "I", "rolling": "II", "toe": "III"}
+PHASE_COLOURS = {"flight": "tab:blue", "rolling": "tab:orange", "toe": "tab:green"}
+# PNG metadata without a software version or date, so the same stride gives the same file.
+PNG_METADATA = {"Software": None}
+
+
+def leg_arc(x_h: float, y_h: float, phi: float, r: float, l0: float, n: int = 60):
+    """Points of the leg from the hip (circle angle phi - pi) over arc length l0 to the
+    toe, on the circle of radius r centred at hip + r (sin phi, -cos phi)."""
+    cx, cy = x_h + r * math.sin(phi), y_h - r * math.cos(phi)
+    psi = np.linspace(phi - math.pi, phi - math.pi + l0 / r, n)
+    return cx + r * np.sin(psi), cy - r * np.cos(psi)
+
+
+def snapshot_rows(trajectory: pd.DataFrame) -> list[int]:
+    """Row indices of the snapshots: flight at the apex, the middle of every stance
+    phase (in order), flight at the next apex (or the last row)."""
+    rows = [0]
+    phase = trajectory["phase"].to_numpy()
+    start = 0
+    for i in range(1, len(phase) + 1):
+        if i == len(phase) or phase[i] != phase[start]:
+            if phase[start] != "flight":
+                rows.append((start + i - 1) // 2)
+            start = i
+    if len(phase) > 1:
+        rows.append(len(phase) - 1)
+    return rows
+
+
+def draw_stride(ax, result: StrideResult, params: Params) -> None:
+    """Draw the stride of ``result`` (which must carry its trajectory) onto ``ax``."""
+    traj = result.trajectory
+    if traj is None:
+        raise ValueError("the stride has no trajectory: simulate it with trajectory=True")
+    l0 = params.l0
+    ax.plot(traj["x"], traj["y"], color="black", lw=1.2, label="hip path")
+    for i in snapshot_rows(traj):
+        row = traj.iloc[i]
+        phase = row["phase"]
+        xs, ys = leg_arc(row["x"], row["y"], math.radians(row["leg_angle"]), row["r"], l0)
+        ax.plot(xs, ys, color=PHASE_COLOURS[phase], lw=2.5)
+        ax.plot([row["x"]], [row["y"]], "o", color="black", ms=7)
+        if phase != "flight":
+            ax.plot([row["contact_x"]], [0.0], "v", color=PHASE_COLOURS[phase], ms=6)
+        ax.annotate(PHASE_NUMERALS[phase], (row["x"], row["y"]), xytext=(0, 10),
+                    textcoords="offset points", ha="center", fontsize=12, weight="bold")
+    x_lo, x_hi = float(np.nanmin(traj["x"])) - 2 * params.r0, float(np.nanmax(traj["x"])) + 2 * params.r0
+    ax.axhline(0.0, color="0.3", lw=1.0)
+    ax.fill_between([x_lo, x_hi], [0, 0], [-0.05 * params.r0] * 2, color="0.85")
+    ax.set_xlim(x_lo, x_hi)
+    ax.set_ylim(-0.1 * params.r0, float(traj["y"].max()) + 0.4 * params.r0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(
+        f"{result.status}, phases {result.phases or '-'}"
+        + (f", PE = {result.PE:.3g} %" if result.status == "ok" else "")
+        + "   (I flight, II rolling stance, III toe stance)",
+        fontsize=9,
+    )
+
+
+def save_stride_plot(result: StrideResult, params: Params, path: Path | str) -> Path:
+    """Write the Fig. 2-style picture of a stride to a PNG file."""
+    path = Path(path)
+    fig, ax = plt.subplots(figsize=(8, 4), dpi=120)
+    try:
+        draw_stride(ax, result, params)
+        fig.tight_layout()
+        fig.savefig(path, metadata=PNG_METADATA)
+    finally:
+        plt.close(fig)
+    return path

@@ -1,0 +1,106 @@
+"""The cross-check path: the same stride with scipy.integrate.solve_ivp (DOP853)
+doing the stance integration and event location.
+
+Only the continuous part differs from the compiled kernel: the right-hand side, the
+guards and every discrete decision (touchdown, switches, scuff, apex) are the very
+functions the kernel calls.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from cpod.sim import codes
+from cpod.sim.hybrid import append_phase, begin_stride, end_of_stance_phase
+from cpod.sim.stance import (
+    GUARD_SWITCH,
+    N_GUARDS,
+    guard_direction,
+    phase_guard,
+    stance_guard_rate,
+    stance_rhs,
+)
+
+
+def _stance_events(
+    phase: int, c: float, r0: float, fall_y: float, switch_active: bool,
+    zero_at_start: int, t0: float, s0: np.ndarray,
+) -> tuple[list, list[int]]:
+    events, which = [], []
+    for k in range(N_GUARDS):
+        if k == GUARD_SWITCH and not switch_active:
+            continue
+        rate0 = stance_guard_rate(phase, k, c, r0, s0)
+
+        def event(t: float, y: np.ndarray, k: int = k, rate0: float = rate0) -> float:
+            return phase_guard(phase, k, c, r0, fall_y, y, t - t0, zero_at_start, rate0)
+
+        event.terminal = True
+        event.direction = guard_direction(phase, k)
+        events.append(event)
+        which.append(k)
+    return events, which
+
+
+def _integrate_stance_scipy(
+    phase: int, c: float, p: np.ndarray, fall_y: float, switch_active: bool,
+    zero_at_start: int, t0: float, t_end: float, s: np.ndarray, rtol: float, atol: float,
+) -> tuple[int, float, int, int]:
+    """One stance phase by solve_ivp: (what, t, steps, error) as integrate_stance."""
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        out = np.empty(4)
+        stance_rhs(phase, c, p, y, out)
+        return out
+
+    events, which = _stance_events(
+        phase, c, float(p[1]), fall_y, switch_active, zero_at_start, t0, s.copy()
+    )
+    sol = solve_ivp(rhs, (t0, t_end), s, method="DOP853", rtol=rtol, atol=atol, events=events)
+    steps = len(sol.t) - 1
+    if sol.status == -1:
+        return codes.FAILED, float(sol.t[-1]), steps, codes.ERR_STEP_TOO_SMALL
+    if sol.status == 0:
+        s[:] = sol.y[:, -1]
+        return codes.REACHED_END, float(sol.t[-1]), steps, 0
+    fired = min(
+        (float(te[0]), k) for te, k in zip(sol.t_events, which, strict=True) if len(te)
+    )
+    index = which.index(fired[1])
+    s[:] = sol.y_events[index][0]
+    return fired[1], fired[0], steps, 0
+
+
+def run_stride_scipy(
+    height: float, speed: float, angle_deg: float, x0: float, p: np.ndarray,
+    opts: np.ndarray, out: np.ndarray,
+) -> None:
+    """cpod.sim.kernel.run_stride with solve_ivp for the stance phases."""
+    toe_to_rolling = bool(opts[codes.OPT_TOE_TO_ROLLING] != 0.0)
+    fall_y = float(opts[codes.OPT_FALL_HEIGHT] * p[1])
+    s = np.empty(4)
+    going, phase, c, x_ref, t, n_sw, zero_at_start = begin_stride(
+        height, speed, angle_deg, x0, p, toe_to_rolling, fall_y, out, s
+    )
+    if not going:
+        return
+    t_td = t
+    t_end = t_td + float(opts[codes.OPT_T_MAX])
+    code, n_tokens, last = 0.0, 0, codes.FLIGHT
+    steps = 0
+    while True:
+        code, n_tokens, last = append_phase(code, n_tokens, last, phase)
+        switch_active = phase == codes.ROLLING or toe_to_rolling
+        what, t, n, err = _integrate_stance_scipy(
+            phase, c, p, fall_y, switch_active, zero_at_start, t, t_end, s,
+            float(opts[codes.OPT_RTOL]), float(opts[codes.OPT_ATOL]),
+        )
+        steps += n
+        done, phase, c, x_ref, n_sw, zero_at_start = end_of_stance_phase(
+            what, err, t, t_td, phase, c, s, x_ref, p, toe_to_rolling, n_sw, out
+        )
+        if done:
+            break
+    out[codes.PHASES] = code
+    out[codes.N_STEPS] = steps

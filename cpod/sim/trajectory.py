@@ -1,0 +1,101 @@
+"""A whole stride as a table: flight, the stance samples the kernel recorded on its
+dense output, flight to the next apex, with the leg's angle, radius, contact point
+and force on every row."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from cpod.model._jit import compiled
+from cpod.model.geometry import (
+    PI,
+    compressed_arc_length,
+    rolling_contact_x,
+    rolling_half_arc_angle,
+    rolling_radius,
+    rolling_virtual_leg_length,
+    toe_half_arc_angle,
+    toe_stance_leg_angle,
+    toe_stance_radius,
+    virtual_leg_angle,
+)
+from cpod.model.stiffness import leg_force
+from cpod.sim import codes
+
+TRAJECTORY_DT = 1.0e-3
+PHASE_NAMES = {codes.FLIGHT: "flight", codes.ROLLING: "rolling", codes.TOE: "toe"}
+COLUMNS = ("t", "x", "y", "vx", "vy", "phase", "leg_angle", "r", "contact_x", "force")
+
+
+@compiled
+def stance_leg_columns(rows: np.ndarray, r0: float, EI: float, out: np.ndarray) -> None:
+    """Leg angle [rad], radius, contact x and leg force for recorded stance rows."""
+    l0 = PI * r0
+    for i in range(rows.shape[0]):
+        x, y = rows[i, codes.TRAJ_X], rows[i, codes.TRAJ_Y]
+        x_ref, c = rows[i, codes.TRAJ_X_REF], rows[i, codes.TRAJ_C]
+        if rows[i, codes.TRAJ_PHASE] == codes.ROLLING:
+            u = rolling_half_arc_angle(x, y, x_ref, c)
+            r = rolling_radius(y, u)
+            l = compressed_arc_length(r, u)
+            out[i, 0] = PI - 2.0 * u
+            out[i, 1] = r
+            out[i, 2] = rolling_contact_x(l, c, x_ref)
+            out[i, 3] = leg_force(r, l, rolling_virtual_leg_length(y, u), EI, r0)
+        else:
+            rho_c = math.hypot(x_ref - x, y)
+            s = toe_half_arc_angle(rho_c, l0)
+            r = toe_stance_radius(l0, s)
+            out[i, 0] = toe_stance_leg_angle(virtual_leg_angle(x, y, x_ref, 0.0), s)
+            out[i, 1] = r
+            out[i, 2] = x_ref
+            out[i, 3] = leg_force(r, l0, rho_c, EI, r0)
+
+
+def _flight(t: np.ndarray, t0: float, x0: float, y0: float, vx: float, vy0: float, g: float):
+    tau = t - t0
+    return x0 + vx * tau, y0 + vy0 * tau - 0.5 * g * tau * tau, np.full_like(t, vx), vy0 - g * tau
+
+
+def _flight_rows(t, t0, state, g, leg_angle, r0) -> pd.DataFrame:
+    x, y, vx, vy = _flight(t, t0, *state, g)
+    return pd.DataFrame(
+        {"t": t, "x": x, "y": y, "vx": vx, "vy": vy, "phase": "flight",
+         "leg_angle": leg_angle, "r": r0, "contact_x": math.nan, "force": 0.0}
+    )
+
+
+def assemble_trajectory(
+    height: float, speed: float, angle: float, p: np.ndarray, row: np.ndarray,
+    stance: np.ndarray, dt: float,
+) -> pd.DataFrame:
+    """The stride's table (COLUMNS; leg_angle in degrees, SI otherwise)."""
+    r0, EI, g = float(p[1]), float(p[2]), float(p[3])
+    t_td = float(row[codes.T_TOUCHDOWN])
+    t_fall = t_td if math.isfinite(t_td) else math.sqrt(2.0 * height / g)
+    t = np.arange(0.0, t_fall, dt)
+    if not math.isfinite(t_td):  # infeasible: the apex only
+        t = np.array([0.0])
+    parts = [_flight_rows(t, 0.0, (0.0, height, speed, 0.0), g, angle, r0)]
+    if len(stance):
+        legs = np.empty((len(stance), 4))
+        stance_leg_columns(stance, r0, EI, legs)
+        parts.append(pd.DataFrame({
+            "t": stance[:, codes.TRAJ_T], "x": stance[:, codes.TRAJ_X],
+            "y": stance[:, codes.TRAJ_Y], "vx": stance[:, codes.TRAJ_VX],
+            "vy": stance[:, codes.TRAJ_VY],
+            "phase": [PHASE_NAMES[int(k)] for k in stance[:, codes.TRAJ_PHASE]],
+            "leg_angle": np.degrees(legs[:, 0]), "r": legs[:, 1],
+            "contact_x": legs[:, 2], "force": legs[:, 3],
+        }))
+        if int(row[codes.STATUS]) == codes.OK:
+            t_lo = float(stance[-1, codes.TRAJ_T])
+            t_apex = float(row[codes.T_APEX_NEXT])
+            t_up = np.append(np.arange(math.floor(t_lo / dt) * dt + dt, t_apex, dt), t_apex)
+            state = tuple(float(row[k]) for k in (codes.LO_X, codes.LO_Y, codes.LO_VX, codes.LO_VY))
+            parts.append(_flight_rows(t_up, t_lo, state, g, float(legs[-1, 0] * 180.0 / PI), r0))
+    table = pd.concat(parts, ignore_index=True)
+    return table[list(COLUMNS)]
