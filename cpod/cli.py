@@ -42,7 +42,9 @@ def _version(value: bool) -> None:
 def _root(
     version: Annotated[
         bool,
-        typer.Option("--version", callback=_version, is_eager=True, help="Show the version and exit."),
+        typer.Option(
+            "--version", callback=_version, is_eager=True, help="Show the version and exit."
+        ),
     ] = False,
 ) -> None:
     """Simulate the C-Pod, a one-legged runner with RHex's half-circular compliant leg."""
@@ -52,7 +54,9 @@ def _root(
 def stride(
     height: Annotated[float, typer.Option(help="Apex hip height [m].")],
     speed: Annotated[float, typer.Option(help="Apex horizontal speed [m/s].")],
-    angle: Annotated[float, typer.Option(help="Touchdown leg angle [deg]; > 0 puts the contact ahead.")],
+    angle: Annotated[
+        float, typer.Option(help="Touchdown leg angle [deg]; > 0 puts the contact ahead.")
+    ],
     toe_to_rolling: Annotated[
         bool, typer.Option("--toe-to-rolling", help="Let toe stance switch back to rolling.")
     ] = False,

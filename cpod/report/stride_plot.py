@@ -63,7 +63,8 @@ def draw_stride(ax, result: StrideResult, params: Params) -> None:
             ax.plot([row["contact_x"]], [0.0], "v", color=PHASE_COLOURS[phase], ms=6)
         ax.annotate(PHASE_NUMERALS[phase], (row["x"], row["y"]), xytext=(0, 10),
                     textcoords="offset points", ha="center", fontsize=12, weight="bold")
-    x_lo, x_hi = float(np.nanmin(traj["x"])) - 2 * params.r0, float(np.nanmax(traj["x"])) + 2 * params.r0
+    x_lo = float(np.nanmin(traj["x"])) - 2 * params.r0
+    x_hi = float(np.nanmax(traj["x"])) + 2 * params.r0
     ax.axhline(0.0, color="0.3", lw=1.0)
     ax.fill_between([x_lo, x_hi], [0, 0], [-0.05 * params.r0] * 2, color="0.85")
     ax.set_xlim(x_lo, x_hi)

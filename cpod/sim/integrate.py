@@ -43,7 +43,7 @@ from cpod.sim.stance import (
 
 @compiled
 def _all_finite(v: np.ndarray) -> bool:
-    for i in range(v.shape[0]):
+    for i in range(v.shape[0]):  # noqa: SIM110 (a plain loop compiles; a generator does not)
         if not math.isfinite(v[i]):
             return False
     return True

@@ -29,7 +29,9 @@ class StrideOptions:
 
     def __post_init__(self) -> None:
         if not isinstance(self.toe_to_rolling, bool | np.bool_):
-            raise ParameterError(f"toe_to_rolling must be true or false, got {self.toe_to_rolling!r}")
+            raise ParameterError(
+                f"toe_to_rolling must be true or false, got {self.toe_to_rolling!r}"
+            )
         for name in ("fall_height", "t_max", "rtol", "atol"):
             object.__setattr__(self, name, require_positive_finite(name, getattr(self, name)))
         if self.integrator not in INTEGRATORS:
