@@ -4,8 +4,58 @@ Every compiled function is cached on disk (``cache=True``) so that a second proc
 loads machine code instead of compiling, and is compiled lazily at its first call so
 that ``import cpod`` stays quick.  fastmath stays off: the physics must be
 bit-reproducible and IEEE-exact, not merely close.
+
+numba checks a cached function against its own source file only, not against the
+files of the functions it calls and inlines (cpod.sim.kernel calls into a dozen
+modules).  So on import the compiled sources are fingerprinted, and when the
+fingerprint differs from the one the caches were built from, cpod's cache files are
+dropped before anything loads them: an edited or upgraded core can never run with
+machine code built from an older one.
 """
 
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numba
 from numba import njit
+
+_PACKAGE = Path(__file__).resolve().parents[1]
+_COMPILED_PACKAGES = ("model", "sim")
+_STAMP = _PACKAGE / "__pycache__" / "numba-sources.sha256"
+
+
+def compiled_sources_fingerprint() -> str:
+    """SHA-256 of every source file that holds compiled code, and numba's version."""
+    digest = hashlib.sha256(numba.__version__.encode())
+    for folder in _COMPILED_PACKAGES:
+        for path in sorted((_PACKAGE / folder).glob("*.py")):
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def drop_stale_caches() -> bool:
+    """Delete cpod's numba cache files if they were built from other sources.
+    Returns whether anything was dropped.  A read-only install is left alone."""
+    fingerprint = compiled_sources_fingerprint()
+    try:
+        if _STAMP.read_text() == fingerprint:
+            return False
+    except OSError:
+        pass
+    try:
+        for folder in _COMPILED_PACKAGES:
+            for cached in (_PACKAGE / folder / "__pycache__").glob("*.nb[ic]"):
+                cached.unlink(missing_ok=True)
+        _STAMP.parent.mkdir(exist_ok=True)
+        _STAMP.write_text(fingerprint)
+    except OSError:
+        return False
+    return True
+
+
+drop_stale_caches()
 
 compiled = njit(cache=True, nogil=True)

@@ -12,15 +12,17 @@ import math
 from cpod.model._jit import compiled
 from cpod.model.geometry import (
     PI,
-    angle_minus_sine,
+    angle_minus_known_sine,
     compressed_arc_length,
-    rolling_half_arc_angle,
+    double_angle,
+    rolling_contact_offset,
+    rolling_half_arc,
     rolling_radius,
     rolling_virtual_leg_length,
-    toe_half_arc_angle,
+    toe_half_arc,
     toe_stance_radius,
 )
-from cpod.model.stiffness import leg_force, rest_leg_length
+from cpod.model.stiffness import castigliano_stiffness_trig, leg_force, rest_leg_length
 
 
 @compiled
@@ -33,35 +35,59 @@ def stance_acceleration(
 
 
 @compiled
+def rolling_leg_shape(
+    x: float, y: float, x_ctd: float, l_td: float
+) -> tuple[float, float, float, float, float, float]:
+    """Rolling stance configuration from the hip (Table 1):
+    (u, sin u, cos u, r, l, rho_c) with u = (pi - phi) / 2."""
+    u, sin_u, cos_u = rolling_half_arc(x, y, x_ctd, l_td)
+    r = rolling_radius(y, sin_u)
+    return u, sin_u, cos_u, r, compressed_arc_length(r, u), rolling_virtual_leg_length(y, sin_u)
+
+
+@compiled
 def rolling_stance_force(
     x: float, y: float, x_ctd: float, l_td: float, r0: float, EI: float
-) -> tuple[float, float, float]:
+) -> tuple[float, float, float, float]:
     """Leg force in rolling stance and the virtual leg v_c = contact - hip.
 
-    Returns (F, v_c,x, v_c,y).  The contact lies on the ground below the circle's
-    centre, so v_c = (r sin phi, -y) with sin phi = sin 2u.
+    Returns (F, v_c,x, v_c,y, rho_c): F = k(r, l) (rho_c0(l) - rho_c), eqs. (2)-(3), with the
+    compressed arc's central angle l / r = 2u; the contact lies on the ground below
+    the circle's centre, so v_c = (r sin phi, -y).
     """
-    u = rolling_half_arc_angle(x, y, x_ctd, l_td)
-    r = rolling_radius(y, u)
-    l = compressed_arc_length(r, u)
-    rho_c = rolling_virtual_leg_length(y, u)
-    return leg_force(r, l, rho_c, EI, r0), r * math.sin(2.0 * u), -y
+    u, sin_u, cos_u, r, l, rho_c = rolling_leg_shape(x, y, x_ctd, l_td)
+    sin_t, cos_t = double_angle(sin_u, cos_u)
+    k = castigliano_stiffness_trig(r, 2.0 * u, sin_t, cos_t, EI)
+    force = leg_force(k, rest_leg_length(l, r0), rho_c)
+    return force, rolling_contact_offset(r, sin_u, cos_u), -y, rho_c
+
+
+@compiled
+def toe_leg_shape(
+    x: float, y: float, x_t: float, l0: float
+) -> tuple[float, float, float, float, float]:
+    """Toe stance configuration from the hip: (s, sin s, cos s, r, rho_c), with
+    s = l0 / (2 r) half the leg's central angle."""
+    dx = x_t - x
+    rho_c = math.sqrt(dx * dx + y * y)  # lengths of order 0.1 m: no hypot scaling needed
+    s, sin_s, cos_s = toe_half_arc(rho_c, l0)
+    return s, sin_s, cos_s, toe_stance_radius(l0, s), rho_c
 
 
 @compiled
 def toe_stance_force(
     x: float, y: float, x_t: float, r0: float, EI: float
-) -> tuple[float, float, float]:
+) -> tuple[float, float, float, float]:
     """Leg force in toe stance, where the leg is a radial spring about the fixed toe.
 
-    Returns (F, v_c,x, v_c,y) with v_c = [x_t, 0] - [x, y]; the compressed arc is the
-    whole leg, l = l0 = pi r0.
+    Returns (F, v_c,x, v_c,y, rho_c) with v_c = [x_t, 0] - [x, y]; the compressed arc is the
+    whole leg, l = l0 = pi r0, of central angle 2s.
     """
     l0 = PI * r0
-    vc_x = x_t - x
-    rho_c = math.hypot(vc_x, y)
-    s = toe_half_arc_angle(rho_c, l0)
-    return leg_force(toe_stance_radius(l0, s), l0, rho_c, EI, r0), vc_x, -y
+    s, sin_s, cos_s, r, rho_c = toe_leg_shape(x, y, x_t, l0)
+    sin_t, cos_t = double_angle(sin_s, cos_s)
+    k = castigliano_stiffness_trig(r, 2.0 * s, sin_t, cos_t, EI)
+    return leg_force(k, rest_leg_length(l0, r0), rho_c), x_t - x, -y, rho_c
 
 
 @compiled
@@ -76,12 +102,10 @@ def rolling_stance_rates(
     psi_T = -2u + l0 / r are differentiated directly.
     """
     l0 = PI * r0
-    u = rolling_half_arc_angle(x, y, x_ctd, l_td)
-    s = math.sin(u)
-    c = math.cos(u)
+    u, s, c = rolling_half_arc(x, y, x_ctd, l_td)
     d = x - x_ctd + l_td
     q_rate = (vx * y - d * vy) / (y * y)
-    u_rate = q_rate / (2.0 - angle_minus_sine(2.0 * u) * c / (s * s * s))
+    u_rate = q_rate / (2.0 - angle_minus_known_sine(2.0 * u, 2.0 * s * c) * c / (s * s * s))
     r = y / (2.0 * s * s)
     r_rate = vy / (2.0 * s * s) - y * c * u_rate / (s * s * s)
     l = 2.0 * u * r
@@ -104,32 +128,30 @@ def toe_stance_rates(
     rho_c = math.sqrt(rho2)
     rho_rate = (-dx * vx + y * vy) / rho_c
     phi_c_rate = (-vx * y - dx * vy) / rho2
-    s = toe_half_arc_angle(rho_c, l0)
-    s_rate = rho_rate * s * s / (l0 * (s * math.cos(s) - math.sin(s)))
+    s, sin_s, cos_s = toe_half_arc(rho_c, l0)
+    s_rate = rho_rate * s * s / (l0 * (s * cos_s - sin_s))
     return rho_rate, phi_c_rate + s_rate
 
 
 @compiled
 def rolling_deflection(x: float, y: float, x_ctd: float, l_td: float, r0: float) -> float:
     """delta = rho_c0 - rho_c in rolling stance; the leg lifts off when it falls to 0."""
-    u = rolling_half_arc_angle(x, y, x_ctd, l_td)
-    return rest_leg_length(compressed_arc_length(rolling_radius(y, u), u), r0) - (
-        rolling_virtual_leg_length(y, u)
-    )
+    l, rho_c = rolling_leg_shape(x, y, x_ctd, l_td)[4:]
+    return rest_leg_length(l, r0) - rho_c
 
 
 @compiled
 def rolling_toe_circle_angle(x: float, y: float, x_ctd: float, l_td: float, r0: float) -> float:
     """psi_T = -2u + l0 / r in rolling stance (> 0 while the toe is beyond the contact)."""
-    u = rolling_half_arc_angle(x, y, x_ctd, l_td)
-    return -2.0 * u + PI * r0 / rolling_radius(y, u)
+    u, _, _, r, _, _ = rolling_leg_shape(x, y, x_ctd, l_td)
+    return -2.0 * u + PI * r0 / r
 
 
 @compiled
 def toe_stance_toe_circle_angle(x: float, y: float, x_t: float, r0: float) -> float:
     """psi_T = phi_c + beta in toe stance (> 0 once the arc would pass below the ground)."""
     dx = x_t - x
-    s = toe_half_arc_angle(math.hypot(dx, y), PI * r0)
+    s = toe_half_arc(math.hypot(dx, y), PI * r0)[0]
     return math.atan2(dx, y) + s - 0.5 * PI
 
 

@@ -18,6 +18,9 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from cpod.model import _inverse_tables as _tab
 from cpod.model._jit import compiled
 
 PI = math.pi
@@ -28,10 +31,11 @@ _TOE = 1
 
 
 @compiled
-def angle_minus_sine(w: float) -> float:
-    """w - sin(w), summed from its Taylor series for |w| < 0.5 where the two cancel."""
+def angle_minus_known_sine(w: float, sin_w: float) -> float:
+    """w - sin(w) given sin(w); from its Taylor series for |w| < 0.5, where the two
+    terms cancel."""
     if abs(w) >= 0.5:
-        return w - math.sin(w)
+        return w - sin_w
     w2 = w * w
     total = 0.0
     term = w
@@ -39,6 +43,18 @@ def angle_minus_sine(w: float) -> float:
         term *= -w2 / ((2.0 * n) * (2.0 * n + 1.0))
         total -= term
     return total
+
+
+@compiled
+def angle_minus_sine(w: float) -> float:
+    """w - sin(w), exact also for small w (see angle_minus_known_sine)."""
+    return angle_minus_known_sine(w, math.sin(w))
+
+
+@compiled
+def double_angle(sin_x: float, cos_x: float) -> tuple[float, float]:
+    """(sin 2x, cos 2x) from (sin x, cos x)."""
+    return 2.0 * sin_x * cos_x, (cos_x - sin_x) * (cos_x + sin_x)
 
 
 @compiled
@@ -54,57 +70,116 @@ def rolling_constraint_ratio(u: float) -> float:
 
 
 @compiled
-def _residual_and_slope(kind: int, x: float, target: float) -> tuple[float, float]:
+def _residual_and_slope(
+    kind: int, x: float, sin_x: float, cos_x: float, target: float
+) -> tuple[float, float]:
     """Residual of one of the two leg-angle equations and its derivative in x.
 
     Both residuals are negative left of their root and positive right of it on the
     search interval, which is what the bracketing in _solve_bracketed relies on.
     """
     if kind == _ROLLING:
-        s = math.sin(x)
-        n = angle_minus_sine(2.0 * x)
-        return n / (2.0 * s * s) - target, 2.0 - n * math.cos(x) / (s * s * s)
+        n = angle_minus_known_sine(2.0 * x, 2.0 * sin_x * cos_x)
+        return (
+            n / (2.0 * sin_x * sin_x) - target,
+            2.0 - n * cos_x / (sin_x * sin_x * sin_x),
+        )
     # toe stance: sin(s)/s = rho_c/l0 = target, written as target*s - sin(s)
-    return target * x - math.sin(x), target - math.cos(x)
+    return target * x - sin_x, target - cos_x
+
+
+_ROLLING_U = _tab.ROLLING_U
+_ROLLING_DU = _tab.ROLLING_DU
+_TOE_S = _tab.TOE_S
+_TOE_DS = _tab.TOE_DS
+_N_INTERVALS = _tab.N_NODES - 1
+# Quadratic convergence: after a Newton step of relative size <= this, what is left
+# of the error is of order its square, far below the last bit.
+_CONVERGED_STEP = 1.0e-9
 
 
 @compiled
-def _solve_bracketed(kind: int, target: float, x: float) -> float:
+def _hermite(values: np.ndarray, slopes: np.ndarray, lo: float, hi: float, x: float) -> float:
+    """Cubic Hermite interpolation of tabulated (value, slope) pairs on [lo, hi]."""
+    h = (hi - lo) / _N_INTERVALS
+    position = (x - lo) * (_N_INTERVALS / (hi - lo))
+    i = min(int(position), _N_INTERVALS - 1)
+    t = position - i
+    t2 = t * t
+    t3 = t2 * t
+    return (
+        (2.0 * t3 - 3.0 * t2 + 1.0) * values[i]
+        + (t3 - 2.0 * t2 + t) * h * slopes[i]
+        + (-2.0 * t3 + 3.0 * t2) * values[i + 1]
+        + (t3 - t2) * h * slopes[i + 1]
+    )
+
+
+@compiled
+def _solve_bracketed(kind: int, target: float, x: float) -> tuple[float, float, float]:
     """Newton's method kept inside the shrinking bracket (0, pi), bisecting when a
-    Newton step would leave it.  Converges to the last bit, deterministically."""
+    Newton step would leave it; done after a Newton step of relative size below
+    _CONVERGED_STEP (or when the bracket has collapsed).
+
+    Returns (root, sin root, cos root).  After the last Newton step d the sine and
+    cosine come from those at the previous iterate by their Taylor series to d^2
+    (error ~ d^3 / 6 < 1e-27): the root's trig functions cost nothing more.
+    """
     lo = 0.0
     hi = PI
+    x = min(max(x, 1e-300), PI * (1.0 - 1e-16))
     for _ in range(200):
-        f, slope = _residual_and_slope(kind, x, target)
+        s = math.sin(x)
+        c = math.cos(x)
+        f, slope = _residual_and_slope(kind, x, s, c, target)
         if f == 0.0:
-            return x
+            return x, s, c
         if f < 0.0:
             lo = x
         else:
             hi = x
         x_new = x - f / slope if slope > 0.0 else -1.0
-        if not (lo < x_new < hi):
+        if lo < x_new < hi:
+            d = x_new - x
+            if abs(d) <= _CONVERGED_STEP * x_new:
+                half_d2 = 0.5 * d * d
+                return x_new, s + d * c - half_d2 * s, c - d * s - half_d2 * c
+        else:
             x_new = 0.5 * (lo + hi)
-        if abs(x_new - x) <= 2.0e-16 * x_new or hi - lo <= 4.0e-16 * hi:
-            return x_new
+        if hi - lo <= 4.0e-16 * hi:
+            return x_new, math.sin(x_new), math.cos(x_new)
         x = x_new
-    return x
+    return x, math.sin(x), math.cos(x)
 
 
 @compiled
-def rolling_half_arc_angle(x_h: float, y_h: float, x_ctd: float, l_td: float) -> float:
-    """Half the central angle of the compressed arc in rolling stance, u = (pi - phi)/2.
+def rolling_half_arc(
+    x_h: float, y_h: float, x_ctd: float, l_td: float
+) -> tuple[float, float, float]:
+    """Half the central angle of the compressed arc in rolling stance, u = (pi - phi)/2,
+    with its sine and cosine: (u, sin u, cos u).
 
     The unique root in (0, pi) of eq. (1), y_h (sin phi - pi + phi) + (1 + cos phi) D = 0
     with D = x_h - x_c,td + l_td (the no-slip constraint l - l_td = x_c - x_c,td).  The
     spurious root phi = pi (u = 0) is excluded by solving D / y_h = ratio(u) instead.
     NaN when D <= 0 (no rolling configuration exists).
     """
-    q = (x_h - x_ctd + l_td) / y_h
+    d = x_h - x_ctd + l_td
+    q = d / y_h
     if not (q > 0.0) or not math.isfinite(q):
-        return math.nan
-    guess = 1.5 * q / (1.0 + 1.5 * q / PI)  # right at both ends: 1.5 q near 0, -> pi
+        return math.nan, math.nan, math.nan
+    w = d / (d + y_h)  # q / (1 + q)
+    if w < _tab.W_MAX:
+        guess = _hermite(_ROLLING_U, _ROLLING_DU, 0.0, _tab.W_MAX, w)
+    else:
+        guess = PI - math.sqrt(PI / q)  # the asymptote as phi -> -pi
     return _solve_bracketed(_ROLLING, q, guess)
+
+
+@compiled
+def rolling_half_arc_angle(x_h: float, y_h: float, x_ctd: float, l_td: float) -> float:
+    """u = (pi - phi)/2 in rolling stance, from eq. (1) (see rolling_half_arc)."""
+    return rolling_half_arc(x_h, y_h, x_ctd, l_td)[0]
 
 
 @compiled
@@ -114,10 +189,9 @@ def rolling_leg_angle(x_h: float, y_h: float, x_ctd: float, l_td: float) -> floa
 
 
 @compiled
-def rolling_radius(y_h: float, u: float) -> float:
+def rolling_radius(y_h: float, sin_u: float) -> float:
     """Table 1: r = y_h / (1 + cos phi), as y_h / (2 sin^2 u) with u = (pi - phi)/2."""
-    s = math.sin(u)
-    return y_h / (2.0 * s * s)
+    return y_h / (2.0 * sin_u * sin_u)
 
 
 @compiled
@@ -133,9 +207,16 @@ def rolling_contact_x(l: float, l_td: float, x_ctd: float) -> float:
 
 
 @compiled
-def rolling_virtual_leg_length(y_h: float, u: float) -> float:
+def rolling_contact_offset(r: float, sin_u: float, cos_u: float) -> float:
+    """x_c - x_h = r sin phi = 2 r sin u cos u: the contact lies below the circle's
+    centre, hip + r (sin phi, -cos phi)."""
+    return 2.0 * r * sin_u * cos_u
+
+
+@compiled
+def rolling_virtual_leg_length(y_h: float, sin_u: float) -> float:
     """Table 1: rho_c = 2 r cos(phi/2) = y_h / sin u (hip to contact point)."""
-    return y_h / math.sin(u)
+    return y_h / sin_u
 
 
 @compiled
@@ -157,8 +238,9 @@ def virtual_leg_angle(x_h: float, y_h: float, x_c: float, y_c: float) -> float:
 
 
 @compiled
-def toe_half_arc_angle(rho_c: float, l0: float) -> float:
-    """Half the leg's central angle in toe stance, s = l0 / (2 r) = beta + pi/2.
+def toe_half_arc(rho_c: float, l0: float) -> tuple[float, float, float]:
+    """Half the leg's central angle in toe stance, s = l0 / (2 r) = beta + pi/2, with
+    its sine and cosine: (s, sin s, cos s).
 
     Section 2's pi + 2 (phi_c - phi) - 2 l0 cos(phi_c - phi) / rho_c = 0, with
     beta = phi_c - phi and s = beta + pi/2, is sin(s) / s = rho_c / l0: the chord of an
@@ -167,10 +249,20 @@ def toe_half_arc_angle(rho_c: float, l0: float) -> float:
     """
     a = rho_c / l0
     if not (0.0 < a < 1.0):
-        return math.nan
-    # Linear in a about the rest configuration a = 2/pi, s = pi/2 (slope -pi^2/4).
-    guess = min(max(HALF_PI + (2.0 / PI - a) * (PI * PI / 4.0), 0.05), PI - 1.0e-3)
+        return math.nan, math.nan, math.nan
+    if _tab.A_MIN <= a <= _tab.A_MAX:
+        guess = _hermite(_TOE_S, _TOE_DS, _tab.A_MIN, _tab.A_MAX, a)
+    elif a > _tab.A_MAX:
+        guess = math.sqrt(6.0 * (1.0 - a))  # sin(s)/s ~ 1 - s^2/6
+    else:
+        guess = PI * (1.0 - a)  # sin(s)/s ~ (pi - s)/pi
     return _solve_bracketed(_TOE, a, guess)
+
+
+@compiled
+def toe_half_arc_angle(rho_c: float, l0: float) -> float:
+    """s = l0 / (2 r) in toe stance (see toe_half_arc)."""
+    return toe_half_arc(rho_c, l0)[0]
 
 
 @compiled

@@ -13,15 +13,16 @@ _SERIES_BELOW = 1.0
 
 
 @compiled
-def castigliano_denominator(theta: float) -> float:
-    """Denominator of eq. (2): -3 sin(theta) + (cos(theta) + 2) theta, theta = l/r.
+def castigliano_denominator_trig(theta: float, sin_theta: float, cos_theta: float) -> float:
+    """Denominator of eq. (2): -3 sin(theta) + (cos(theta) + 2) theta, theta = l/r,
+    given sin(theta) and cos(theta).
 
     For small theta the terms cancel (the value is theta^5/60 - theta^7/1260 + ...),
     so there it is summed from its Taylor series, whose terms are
     (-1)^n (2n - 2) theta^(2n+1) / (2n+1)! for n >= 2.
     """
     if abs(theta) >= _SERIES_BELOW:
-        return -3.0 * math.sin(theta) + (math.cos(theta) + 2.0) * theta
+        return -3.0 * sin_theta + (cos_theta + 2.0) * theta
     t2 = theta * theta
     total = 0.0
     term = theta  # theta^(2n+1)/(2n+1)!, built up from n = 0
@@ -32,13 +33,28 @@ def castigliano_denominator(theta: float) -> float:
 
 
 @compiled
+def castigliano_denominator(theta: float) -> float:
+    """Denominator of eq. (2), -3 sin(theta) + (cos(theta) + 2) theta (see _trig)."""
+    return castigliano_denominator_trig(theta, math.sin(theta), math.cos(theta))
+
+
+@compiled
+def castigliano_stiffness_trig(
+    r: float, theta: float, sin_theta: float, cos_theta: float, EI: float
+) -> float:
+    """Eq. (2), k = (2 EI / r^3) / denominator(theta), theta = l / r, given its trig."""
+    return (2.0 * EI / (r * r * r)) / castigliano_denominator_trig(theta, sin_theta, cos_theta)
+
+
+@compiled
 def castigliano_stiffness(r: float, l: float, EI: float) -> float:
     """Instantaneous leg stiffness k(r, l) of eq. (2) [N/m].
 
     k = (2 EI / r^3) / (-3 sin(l/r) + (cos(l/r) + 2) l/r), for a compressed arc of
     radius r and arc length l.
     """
-    return (2.0 * EI / (r * r * r)) / castigliano_denominator(l / r)
+    theta = l / r
+    return castigliano_stiffness_trig(r, theta, math.sin(theta), math.cos(theta), EI)
 
 
 @compiled
@@ -52,9 +68,10 @@ def rest_leg_length(l: float, r0: float) -> float:
 
 
 @compiled
-def leg_force(r: float, l: float, rho_c: float, EI: float, r0: float) -> float:
-    """Leg force F = k(r, l) (rho_c0 - rho_c) along the hip-contact line (section 3).
+def leg_force(stiffness: float, rest_length: float, rho_c: float) -> float:
+    """Leg force F = k (rho_c0 - rho_c) along the hip-contact line (section 3), the
+    deflection delta = rho_c0 - rho_c times the stiffness k(r, l) of eq. (2).
 
     Positive in compression (the leg pushes the hip away from the contact).
     """
-    return castigliano_stiffness(r, l, EI) * (rest_leg_length(l, r0) - rho_c)
+    return stiffness * (rest_length - rho_c)

@@ -36,7 +36,7 @@ ERROR_MESSAGES = {
     ERR_TRAJECTORY_FULL: "trajectory buffer full",
 }
 
-# Limits of one stance.
+# Limits of one stance (the switch limit is an option; this is its default).
 MAX_SWITCHES = 20
 MAX_STEPS = 200_000
 
@@ -72,7 +72,8 @@ OPT_FALL_HEIGHT = 1  # in units of r0
 OPT_T_MAX = 2
 OPT_RTOL = 3
 OPT_ATOL = 4
-N_OPT = 5
+OPT_MAX_SWITCHES = 5  # more rolling/toe switches than this in one stance: zeno
+N_OPT = 6
 
 # Trajectory buffer columns.
 # (x_ref and c are the phase's contact data: x_c,td and l_td rolling, x_t toe.)

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _tableau
 
 from cpod.model._jit import compiled
-from cpod.sim.stance import stance_rhs
+from cpod.sim.stance import stance_derivatives, stance_rhs
 
 N_STAGES = _tableau.N_STAGES  # 12
 N_STAGES_EXTENDED = _tableau.N_STAGES_EXTENDED  # 16
@@ -35,14 +35,28 @@ ERROR_EXPONENT = -1.0 / 8.0  # error estimator of order 7
 N_STATE = 4
 
 
+# Rows of the one scratch array a stride's integration works in (allocated once per
+# stride, or once per batch in a sweep): stages K, dense-output coefficients F, then
+# one row each for the vectors below.
+ROW_K = 0
+ROW_F = ROW_K + N_STAGES_EXTENDED
+ROW_TMP = ROW_F + N_DENSE
+ROW_F0 = ROW_TMP + 1
+ROW_Y_NEW = ROW_TMP + 2
+ROW_G_OLD = ROW_TMP + 3
+ROW_G_NEW = ROW_TMP + 4
+ROW_RATE0 = ROW_TMP + 5
+ROW_CROSSED = ROW_TMP + 6
+ROW_SCALE = ROW_TMP + 7
+ROW_Y1 = ROW_TMP + 8
+ROW_STATE = ROW_TMP + 9
+N_ROWS = ROW_TMP + 10
+
+
 @compiled
-def new_workspace() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Stage matrix K, dense-output coefficients F and a scratch state."""
-    return (
-        np.empty((N_STAGES_EXTENDED, N_STATE)),
-        np.empty((N_DENSE, N_STATE)),
-        np.empty(N_STATE),
-    )
+def new_workspace() -> np.ndarray:
+    """Scratch space for one stride's integration (rows as ROW_*)."""
+    return np.zeros((N_ROWS, N_STATE))
 
 
 @compiled
@@ -57,18 +71,17 @@ def rms_norm(v: np.ndarray, scale: np.ndarray) -> float:
 @compiled
 def initial_step(
     phase: int, c: float, p: np.ndarray, y0: np.ndarray, f0: np.ndarray,
-    interval: float, rtol: float, atol: float, work: np.ndarray,
+    interval: float, rtol: float, atol: float, scale: np.ndarray, y1: np.ndarray,
+    work: np.ndarray,
 ) -> float:
     """First step size by Hairer's heuristic (as scipy's select_initial_step)."""
     n = y0.shape[0]
-    scale = np.empty(n)
     for i in range(n):
         scale[i] = atol + abs(y0[i]) * rtol
     d0 = rms_norm(y0, scale)
     d1 = rms_norm(f0, scale)
     h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h0 = min(h0, interval)
-    y1 = np.empty(n)
     for i in range(n):
         y1[i] = y0[i] + h0 * f0[i]
     stance_rhs(phase, c, p, y1, work)
@@ -83,31 +96,44 @@ def initial_step(
 
 
 @compiled
+def _stage(
+    phase: int, c: float, p: np.ndarray, y: np.ndarray, h: float, K: np.ndarray, row: int
+) -> None:
+    """Stage ``row``: K[row] = f(y + h sum_j A[row, j] K[j]), in scalars."""
+    s0 = s1 = s2 = s3 = 0.0
+    for j in range(row):
+        a = A[row, j]
+        s0 += a * K[j, 0]
+        s1 += a * K[j, 1]
+        s2 += a * K[j, 2]
+        s3 += a * K[j, 3]
+    K[row, 0], K[row, 1], K[row, 2], K[row, 3] = stance_derivatives(
+        phase, c, p, y[0] + h * s0, y[1] + h * s1, y[2] + h * s2, y[3] + h * s3
+    )
+
+
+@compiled
 def attempt_step(
     phase: int, c: float, p: np.ndarray, y: np.ndarray, f: np.ndarray, h: float,
     rtol: float, atol: float, K: np.ndarray, y_new: np.ndarray, tmp: np.ndarray,
 ) -> float:
     """One DOP853 step of size h from (y, f): writes y_new, its derivative in K[12],
     and returns the scaled error norm (< 1 means the step is accepted)."""
-    n = y.shape[0]
-    for i in range(n):
+    for i in range(N_STATE):
         K[0, i] = f[i]
     for s in range(1, N_STAGES):
-        for i in range(n):
-            acc = 0.0
-            for j in range(s):
-                acc += A[s, j] * K[j, i]
-            tmp[i] = y[i] + h * acc
-        stance_rhs(phase, c, p, tmp, K[s])
-    for i in range(n):
+        _stage(phase, c, p, y, h, K, s)
+    for i in range(N_STATE):
         acc = 0.0
         for j in range(N_STAGES):
             acc += B[j] * K[j, i]
         y_new[i] = y[i] + h * acc
-    stance_rhs(phase, c, p, y_new, K[N_STAGES])
+    K[N_STAGES, 0], K[N_STAGES, 1], K[N_STAGES, 2], K[N_STAGES, 3] = stance_derivatives(
+        phase, c, p, y_new[0], y_new[1], y_new[2], y_new[3]
+    )
     err5 = 0.0
     err3 = 0.0
-    for i in range(n):
+    for i in range(N_STATE):
         e5 = 0.0
         e3 = 0.0
         for j in range(N_STAGES + 1):
@@ -118,7 +144,7 @@ def attempt_step(
         err3 += (e3 / scale) ** 2
     if err5 == 0.0 and err3 == 0.0:
         return 0.0
-    return abs(h) * err5 / math.sqrt((err5 + 0.01 * err3) * n)
+    return abs(h) * err5 / math.sqrt((err5 + 0.01 * err3) * N_STATE)
 
 
 @compiled
@@ -141,12 +167,7 @@ def dense_coefficients(
     step just accepted (K[12] must hold f(y_new))."""
     n = y_old.shape[0]
     for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
-        for i in range(n):
-            acc = 0.0
-            for j in range(s):
-                acc += A[s, j] * K[j, i]
-            tmp[i] = y_old[i] + h * acc
-        stance_rhs(phase, c, p, tmp, K[s])
+        _stage(phase, c, p, y_old, h, K, s)
     for i in range(n):
         dy = y_new[i] - y_old[i]
         F[0, i] = dy

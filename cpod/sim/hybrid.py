@@ -11,14 +11,13 @@ import math
 import numpy as np
 
 from cpod.model._jit import compiled
-from cpod.model.dynamics import mechanical_energy, rolling_stance_rates, toe_stance_rates
-from cpod.model.geometry import (
-    PI,
-    compressed_arc_length,
-    rolling_half_arc_angle,
-    rolling_radius,
-    touchdown_height,
+from cpod.model.dynamics import (
+    mechanical_energy,
+    rolling_leg_shape,
+    rolling_stance_rates,
+    toe_stance_rates,
 )
+from cpod.model.geometry import PI, rolling_contact_x, touchdown_height
 from cpod.sim import codes
 from cpod.sim.stance import GUARD_FALL, GUARD_LIFTOFF, GUARD_SWITCH
 
@@ -40,16 +39,16 @@ def flight_to_touchdown(
 
 
 @compiled
-def first_stance(phi_td: float, x_td: float, r0: float) -> tuple[int, float, float]:
-    """Phase and contact at touchdown: (phase, x_ref, c).
+def first_stance(phi_td: float, r0: float) -> tuple[int, float, float]:
+    """Phase and contact at touchdown: (phase, contact x relative to the hip, c).
 
     phi_td >= 0: rolling stance about the circle's lowest point, x_c,td = x + r0 sin
     phi_td, l_td = (pi - phi_td) r0 (c = l_td).  phi_td < 0: toe stance with the toe at
     x + 2 r0 sin phi_td.
     """
     if phi_td >= 0.0:
-        return codes.ROLLING, x_td + r0 * math.sin(phi_td), (PI - phi_td) * r0
-    return codes.TOE, x_td + 2.0 * r0 * math.sin(phi_td), 0.0
+        return codes.ROLLING, r0 * math.sin(phi_td), (PI - phi_td) * r0
+    return codes.TOE, 2.0 * r0 * math.sin(phi_td), 0.0
 
 
 @compiled
@@ -57,22 +56,21 @@ def switch_stance(phase: int, c: float, s: np.ndarray, r0: float) -> tuple[int, 
     """rolling -> toe (the toe stays where the contact was) or toe -> rolling (with
     x_c,td at the toe and l_td = l0).  Returns (phase, c, shift of x_ref)."""
     if phase == codes.ROLLING:
-        u = rolling_half_arc_angle(s[0], s[1], 0.0, c)
-        contact = compressed_arc_length(rolling_radius(s[1], u), u) - c
+        contact = rolling_contact_x(rolling_leg_shape(s[0], s[1], 0.0, c)[4], c, 0.0)
         return codes.TOE, 0.0, contact
     return codes.ROLLING, PI * r0, 0.0
 
 
 @compiled
 def leaves_boundary_into_other_phase(
-    phase: int, c: float, s: np.ndarray, r0: float, toe_to_rolling: bool
+    phase: int, c: float, s: np.ndarray, r0: float, opts: np.ndarray
 ) -> bool:
     """At the rolling/toe boundary (psi_T = 0), whether this phase would cross it at
     once: rolling that would roll past the toe, or (with toe_to_rolling) toe stance
     whose arc would dip below the ground."""
     if phase == codes.ROLLING:
         return rolling_stance_rates(s[0], s[1], s[2], s[3], 0.0, c, r0)[1] < 0.0
-    if toe_to_rolling:
+    if opts[codes.OPT_TOE_TO_ROLLING] != 0.0:
         return toe_stance_rates(s[0], s[1], s[2], s[3], 0.0, r0)[1] > 0.0
     return False
 
@@ -120,17 +118,17 @@ def finish_at_apex(
 
 @compiled
 def settle_on_boundary(
-    phase: int, c: float, s: np.ndarray, r0: float, toe_to_rolling: bool, n_switches: int
+    phase: int, c: float, s: np.ndarray, r0: float, opts: np.ndarray, n_switches: int
 ) -> tuple[int, float, float, int]:
     """At the rolling/toe boundary, switch (in zero time) as long as the current phase
-    would leave it into the other one; more than MAX_SWITCHES is Zeno chattering.
+    would leave it into the other one; more than opts' max_switches is Zeno chattering.
 
     ``s[0]`` is moved to the new phase's x_ref.  Returns (phase, c, total shift of
     x_ref, switch count).
     """
     shift = 0.0
-    while n_switches <= codes.MAX_SWITCHES and leaves_boundary_into_other_phase(
-        phase, c, s, r0, toe_to_rolling
+    while n_switches <= opts[codes.OPT_MAX_SWITCHES] and leaves_boundary_into_other_phase(
+        phase, c, s, r0, opts
     ):
         phase, c, dx = switch_stance(phase, c, s, r0)
         s[0] -= dx
@@ -141,13 +139,13 @@ def settle_on_boundary(
 
 @compiled
 def cross_boundary(
-    phase: int, c: float, s: np.ndarray, r0: float, toe_to_rolling: bool, n_switches: int
+    phase: int, c: float, s: np.ndarray, r0: float, opts: np.ndarray, n_switches: int
 ) -> tuple[int, float, float, int]:
     """The switch guard fired: change phase, then settle on the boundary."""
     phase, c, dx = switch_stance(phase, c, s, r0)
     s[0] -= dx
     phase, c, shift, n_switches = settle_on_boundary(
-        phase, c, s, r0, toe_to_rolling, n_switches + 1
+        phase, c, s, r0, opts, n_switches + 1
     )
     return phase, c, dx + shift, n_switches
 
@@ -155,7 +153,7 @@ def cross_boundary(
 @compiled
 def begin_stride(
     height: float, speed: float, angle_deg: float, x0: float, p: np.ndarray,
-    toe_to_rolling: bool, fall_y: float, out: np.ndarray, s: np.ndarray,
+    opts: np.ndarray, out: np.ndarray, s: np.ndarray,
 ) -> tuple[bool, int, float, float, float, int, int]:
     """Reset ``out``, fly from the apex to touchdown and choose the first stance phase.
 
@@ -182,24 +180,26 @@ def begin_stride(
     out[codes.TD_Y] = y_td
     out[codes.TD_VX] = speed
     out[codes.TD_VY] = vy_td
-    phase, x_ref, c = first_stance(phi_td, x_td, r0)
-    s[0] = x_td - x_ref
+    phase, ahead, c = first_stance(phi_td, r0)
+    x_ref = x_td + ahead
+    s[0] = -ahead  # not x_td - x_ref: the stance must not see where the stride began
     s[1] = y_td
     s[2] = speed
     s[3] = vy_td
     n_switches = 0
     zero_at_start = 1 << GUARD_LIFTOFF
-    if not (y_td > fall_y):  # a leg nearly horizontal meets the ground below fall height
+    # A leg held nearly horizontal meets the ground below the fall height.
+    if not (y_td > opts[codes.OPT_FALL_HEIGHT] * r0):
         out[codes.STATUS] = codes.FALL
         return False, phase, c, x_ref, t_td, n_switches, zero_at_start
     if phi_td == 0.0:  # the toe is the circle's lowest point: rolling or toe stance
         phase, c, shift, n_switches = settle_on_boundary(
-            phase, c, s, r0, toe_to_rolling, n_switches
+            phase, c, s, r0, opts, n_switches
         )
         x_ref += shift
         zero_at_start |= 1 << GUARD_SWITCH
         out[codes.N_SWITCHES] = n_switches
-        if n_switches > codes.MAX_SWITCHES:
+        if n_switches > opts[codes.OPT_MAX_SWITCHES]:
             out[codes.STATUS] = codes.ZENO
             return False, phase, c, x_ref, t_td, n_switches, zero_at_start
     if touchdown_scuffs(phase, c, s, r0):
@@ -211,7 +211,7 @@ def begin_stride(
 @compiled
 def end_of_stance_phase(
     what: int, err: int, t: float, t_td: float, phase: int, c: float, s: np.ndarray,
-    x_ref: float, p: np.ndarray, toe_to_rolling: bool, n_switches: int, out: np.ndarray,
+    x_ref: float, p: np.ndarray, opts: np.ndarray, n_switches: int, out: np.ndarray,
 ) -> tuple[bool, int, float, float, int, int]:
     """Act on how a stance phase ended (a guard index, REACHED_END or FAILED): write
     the stride's status, or switch phase.  Returns (stride over, phase, c, x_ref,
@@ -230,10 +230,10 @@ def end_of_stance_phase(
         finish_at_apex(out, x_ref + s[0], s, t, p[0], p[3])
     else:
         phase, c, shift, n_switches = cross_boundary(
-            phase, c, s, p[1], toe_to_rolling, n_switches
+            phase, c, s, p[1], opts, n_switches
         )
         out[codes.N_SWITCHES] = n_switches
-        if n_switches <= codes.MAX_SWITCHES:
+        if n_switches <= opts[codes.OPT_MAX_SWITCHES]:
             return False, phase, c, x_ref + shift, n_switches, 1 << GUARD_SWITCH
         out[codes.STATUS] = codes.ZENO
     return True, phase, c, x_ref, n_switches, 0

@@ -22,21 +22,33 @@ from cpod.sim.codes import (
     REACHED_END,
 )
 from cpod.sim.dop853 import (
+    ROW_CROSSED,
+    ROW_F,
+    ROW_F0,
+    ROW_G_NEW,
+    ROW_G_OLD,
+    ROW_K,
+    ROW_RATE0,
+    ROW_SCALE,
+    ROW_TMP,
+    ROW_Y1,
+    ROW_Y_NEW,
     attempt_step,
     dense_coefficients,
     dense_state,
     initial_step,
-    new_workspace,
     step_factor,
 )
 from cpod.sim.events import locate_guard_zero
 from cpod.sim.stance import (
     GUARD_SWITCH,
     N_GUARDS,
+    as_seen,
     guard_crossed,
     guard_direction,
     phase_guard,
     stance_guard_rate,
+    stance_guards,
     stance_rhs,
 )
 
@@ -71,36 +83,40 @@ def record_sample(
 def integrate_stance(
     phase: int, c: float, p: np.ndarray, fall_y: float, switch_active: bool,
     zero_at_start: int, t0: float, t_end: float, y: np.ndarray, rtol: float, atol: float,
-    traj: np.ndarray, n_traj: int, traj_dt: float, x_ref: float,
+    traj: np.ndarray, n_traj: int, traj_dt: float, x_ref: float, work: np.ndarray,
 ) -> tuple[int, float, int, int, int]:
     """Integrate stance ``phase`` from (t0, y) until a guard fires or t_end.
 
     Bit k of ``zero_at_start`` marks guard k as zero by construction at t0 (see
-    cpod.sim.stance.phase_guard).
+    cpod.sim.stance.phase_guard).  ``work`` is scratch space from new_workspace.
 
     ``y`` is overwritten with the state at the end.  Returns (what, t, steps, n_traj,
     error) where ``what`` is the guard index that fired, REACHED_END or FAILED (then
     ``error`` is an ERR_* code).
     """
     r0 = p[1]
-    K, F, tmp = new_workspace()
+    K = work[ROW_K:ROW_F]
+    F = work[ROW_F:ROW_TMP]
+    tmp = work[ROW_TMP]
+    f = work[ROW_F0]
+    y_new = work[ROW_Y_NEW]
+    g_old = work[ROW_G_OLD, :N_GUARDS]
+    g_new = work[ROW_G_NEW, :N_GUARDS]
+    rate0 = work[ROW_RATE0, :N_GUARDS]
+    crossed = work[ROW_CROSSED, :N_GUARDS]
     n = y.shape[0]
-    f = np.empty(n)
-    y_new = np.empty(n)
-    g_old = np.empty(N_GUARDS)
-    g_new = np.empty(N_GUARDS)
-    crossed = np.zeros(N_GUARDS, dtype=np.bool_)
     recording = traj_dt > 0.0
     stance_rhs(phase, c, p, y, f)
     if not _all_finite(f):
         return FAILED, t0, 0, n_traj, ERR_NOT_FINITE
-    rate0 = np.empty(N_GUARDS)
     for k in range(N_GUARDS):
         rate0[k] = stance_guard_rate(phase, k, c, r0, y)
         g_old[k] = phase_guard(phase, k, c, r0, fall_y, y, 0.0, zero_at_start, rate0[k])
     if recording:
         n_traj = record_sample(traj, n_traj, t0, x_ref, y, phase, c)
-    h_abs = initial_step(phase, c, p, y, f, t_end - t0, rtol, atol, tmp)
+    h_abs = initial_step(
+        phase, c, p, y, f, t_end - t0, rtol, atol, work[ROW_SCALE], work[ROW_Y1], tmp
+    )
     t = t0
     steps = 0
     while True:
@@ -129,20 +145,20 @@ def integrate_stance(
             rejected = True
         steps += 1
         any_crossed = False
+        stance_guards(phase, c, r0, fall_y, y_new, g_new)
         for k in range(N_GUARDS):
-            g_new[k] = phase_guard(
-                phase, k, c, r0, fall_y, y_new, t_new - t0, zero_at_start, rate0[k]
-            )
-            crossed[k] = (k != GUARD_SWITCH or switch_active) and guard_crossed(
+            g_new[k] = as_seen(g_new[k], k, t_new - t0, zero_at_start, rate0[k])
+            hit = (k != GUARD_SWITCH or switch_active) and guard_crossed(
                 guard_direction(phase, k), g_old[k], g_new[k]
             )
-            any_crossed = any_crossed or crossed[k]
+            crossed[k] = 1.0 if hit else 0.0
+            any_crossed = any_crossed or hit
         if any_crossed or recording:
             dense_coefficients(phase, c, p, y, y_new, h, K, F, tmp)
         fired = -1
         x_fire = 2.0
         for k in range(N_GUARDS):
-            if crossed[k]:
+            if crossed[k] != 0.0:
                 xk = locate_guard_zero(
                     phase, k, c, r0, fall_y, F, y, g_old[k], g_new[k], tmp,
                     t - t0, h, zero_at_start, rate0[k],

@@ -7,25 +7,22 @@ import numpy as np
 
 from cpod.model._jit import compiled
 from cpod.sim import codes
+from cpod.sim.dop853 import ROW_STATE, new_workspace
 from cpod.sim.hybrid import append_phase, begin_stride, end_of_stance_phase
 from cpod.sim.integrate import integrate_stance
 
 
 @compiled
-def run_stride(
+def run_stride_in(
     height: float, speed: float, angle_deg: float, x0: float, p: np.ndarray,
-    opts: np.ndarray, out: np.ndarray, traj: np.ndarray, traj_dt: float,
+    opts: np.ndarray, out: np.ndarray, traj: np.ndarray, traj_dt: float, work: np.ndarray,
 ) -> int:
-    """Simulate one stride from the apex (x0, height) with horizontal speed ``speed``
-    and touchdown leg angle ``angle_deg``; p = (mass, r0, EI, g), opts as in
-    cpod.sim.codes.  Fills ``out`` (codes.N_OUT columns); returns the number of stance
-    rows written to ``traj`` (sampled every traj_dt seconds; none when traj_dt <= 0).
-    """
+    """run_stride in the scratch space ``work`` (cpod.sim.dop853.new_workspace)."""
     toe_to_rolling = opts[codes.OPT_TOE_TO_ROLLING] != 0.0
     fall_y = opts[codes.OPT_FALL_HEIGHT] * p[1]
-    s = np.empty(4)
+    s = work[ROW_STATE]
     going, phase, c, x_ref, t, n_sw, zero_at_start = begin_stride(
-        height, speed, angle_deg, x0, p, toe_to_rolling, fall_y, out, s
+        height, speed, angle_deg, x0, p, opts, out, s
     )
     if not going:
         return 0
@@ -39,11 +36,11 @@ def run_stride(
         switch_active = phase == codes.ROLLING or toe_to_rolling
         what, t, n, n_traj, err = integrate_stance(
             phase, c, p, fall_y, switch_active, zero_at_start, t, t_end, s,
-            opts[codes.OPT_RTOL], opts[codes.OPT_ATOL], traj, n_traj, traj_dt, x_ref,
+            opts[codes.OPT_RTOL], opts[codes.OPT_ATOL], traj, n_traj, traj_dt, x_ref, work,
         )
         steps += n
         done, phase, c, x_ref, n_sw, zero_at_start = end_of_stance_phase(
-            what, err, t, t_td, phase, c, s, x_ref, p, toe_to_rolling, n_sw, out
+            what, err, t, t_td, phase, c, s, x_ref, p, opts, n_sw, out
         )
         if done:
             break
@@ -53,11 +50,29 @@ def run_stride(
 
 
 @compiled
+def run_stride(
+    height: float, speed: float, angle_deg: float, x0: float, p: np.ndarray,
+    opts: np.ndarray, out: np.ndarray, traj: np.ndarray, traj_dt: float,
+) -> int:
+    """Simulate one stride from the apex (x0, height) with horizontal speed ``speed``
+    and touchdown leg angle ``angle_deg``; p = (mass, r0, EI, g), opts as in
+    cpod.sim.codes.  Fills ``out`` (codes.N_OUT columns); returns the number of stance
+    rows written to ``traj`` (sampled every traj_dt seconds; none when traj_dt <= 0).
+    """
+    return run_stride_in(
+        height, speed, angle_deg, x0, p, opts, out, traj, traj_dt, new_workspace()
+    )
+
+
+@compiled
 def run_strides(
     ics: np.ndarray, params: np.ndarray, opts: np.ndarray, out: np.ndarray
 ) -> None:
     """Strides for rows of initial conditions (height, speed, angle_deg) and of
     parameters (mass, r0, EI, g) into rows of ``out``: the sweep's inner loop."""
     no_traj = np.empty((0, codes.N_TRAJ))
+    work = new_workspace()
     for i in range(ics.shape[0]):
-        run_stride(ics[i, 0], ics[i, 1], ics[i, 2], 0.0, params[i], opts, out[i], no_traj, 0.0)
+        run_stride_in(
+            ics[i, 0], ics[i, 1], ics[i, 2], 0.0, params[i], opts, out[i], no_traj, 0.0, work
+        )

@@ -18,7 +18,8 @@ class StrideOptions:
     """toe_to_rolling: let toe stance switch back to rolling when the arc would pass
     below the ground (not in the paper); fall_height: hip height, in units of r0, at
     which the body has fallen; t_max: longest stance [s]; rtol, atol: tolerances of
-    the adaptive integrator; integrator: 'fast' (compiled) or 'scipy' (solve_ivp)."""
+    the adaptive integrator; integrator: 'fast' (compiled) or 'scipy' (solve_ivp);
+    max_switches: more rolling/toe switches than this in one stance is status zeno."""
 
     toe_to_rolling: bool = False
     fall_height: float = 0.05
@@ -26,6 +27,7 @@ class StrideOptions:
     rtol: float = 1.0e-10
     atol: float = 1.0e-12
     integrator: str = "fast"
+    max_switches: int = codes.MAX_SWITCHES
 
     def __post_init__(self) -> None:
         if not isinstance(self.toe_to_rolling, bool | np.bool_):
@@ -34,6 +36,12 @@ class StrideOptions:
             )
         for name in ("fall_height", "t_max", "rtol", "atol"):
             object.__setattr__(self, name, require_positive_finite(name, getattr(self, name)))
+        if isinstance(self.max_switches, bool) or not isinstance(self.max_switches, int) or (
+            self.max_switches < 0
+        ):
+            raise ParameterError(
+                f"max_switches must be a whole number >= 0, got {self.max_switches!r}"
+            )
         if self.integrator not in INTEGRATORS:
             raise ParameterError(
                 f"integrator must be one of {', '.join(INTEGRATORS)}, got {self.integrator!r}"
@@ -46,6 +54,7 @@ class StrideOptions:
         opts[codes.OPT_T_MAX] = self.t_max
         opts[codes.OPT_RTOL] = self.rtol
         opts[codes.OPT_ATOL] = self.atol
+        opts[codes.OPT_MAX_SWITCHES] = self.max_switches
         return opts
 
 

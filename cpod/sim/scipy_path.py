@@ -81,7 +81,7 @@ def run_stride_scipy(
     fall_y = float(opts[codes.OPT_FALL_HEIGHT] * p[1])
     s = np.empty(4)
     going, phase, c, x_ref, t, n_sw, zero_at_start = begin_stride(
-        height, speed, angle_deg, x0, p, toe_to_rolling, fall_y, out, s
+        height, speed, angle_deg, x0, p, opts, out, s
     )
     if not going:
         return
@@ -98,7 +98,7 @@ def run_stride_scipy(
         )
         steps += n
         done, phase, c, x_ref, n_sw, zero_at_start = end_of_stance_phase(
-            what, err, t, t_td, phase, c, s, x_ref, p, toe_to_rolling, n_sw, out
+            what, err, t, t_td, phase, c, s, x_ref, p, opts, n_sw, out
         )
         if done:
             break

@@ -28,6 +28,7 @@ import numpy as np
 from cpod.model._jit import compiled
 from cpod.model.dynamics import (
     rolling_deflection,
+    rolling_leg_shape,
     rolling_stance_force,
     rolling_stance_rates,
     rolling_toe_circle_angle,
@@ -36,6 +37,8 @@ from cpod.model.dynamics import (
     toe_stance_rates,
     toe_stance_toe_circle_angle,
 )
+from cpod.model.geometry import PI
+from cpod.model.stiffness import rest_leg_length
 from cpod.sim.codes import ROLLING
 
 N_GUARDS = 3
@@ -45,19 +48,25 @@ GUARD_FALL = 2
 
 
 @compiled
-def stance_rhs(phase: int, c: float, p: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:
-    """d/dt (xi, y, vx, vy) in stance, into ``out``; p = (mass, r0, EI, g)."""
+def stance_derivatives(
+    phase: int, c: float, p: np.ndarray, xi: float, y: float, vx: float, vy: float
+) -> tuple[float, float, float, float]:
+    """d/dt (xi, y, vx, vy) in stance; p = (mass, r0, EI, g).  Scalars in and out:
+    the integrator's inner loop creates no array views (each costs reference
+    counting)."""
     mass, r0, EI, g = p[0], p[1], p[2], p[3]
-    xi, y = s[0], s[1]
     if phase == ROLLING:
-        force, vc_x, vc_y = rolling_stance_force(xi, y, 0.0, c, r0, EI)
+        force, vc_x, vc_y, rho_c = rolling_stance_force(xi, y, 0.0, c, r0, EI)
     else:
-        force, vc_x, vc_y = toe_stance_force(xi, y, 0.0, r0, EI)
-    ax, ay = stance_acceleration(vc_x, vc_y, math.hypot(vc_x, vc_y), force, mass, g)
-    out[0] = s[2]
-    out[1] = s[3]
-    out[2] = ax
-    out[3] = ay
+        force, vc_x, vc_y, rho_c = toe_stance_force(xi, y, 0.0, r0, EI)
+    ax, ay = stance_acceleration(vc_x, vc_y, rho_c, force, mass, g)
+    return vx, vy, ax, ay
+
+
+@compiled
+def stance_rhs(phase: int, c: float, p: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:
+    """d/dt (xi, y, vx, vy) in stance, into ``out`` (stance_derivatives on arrays)."""
+    out[0], out[1], out[2], out[3] = stance_derivatives(phase, c, p, s[0], s[1], s[2], s[3])
 
 
 @compiled
@@ -73,6 +82,22 @@ def stance_guard(phase: int, k: int, c: float, r0: float, fall_y: float, s: np.n
     if k == GUARD_LIFTOFF:
         return 2.0 * r0 - math.hypot(xi, y)
     return toe_stance_toe_circle_angle(xi, y, 0.0, r0)
+
+
+@compiled
+def stance_guards(
+    phase: int, c: float, r0: float, fall_y: float, s: np.ndarray, out: np.ndarray
+) -> None:
+    """All three guards at once (as stance_guard), sharing one leg-angle solve."""
+    xi, y = s[0], s[1]
+    out[GUARD_FALL] = y - fall_y
+    if phase == ROLLING:
+        u, _, _, r, l, rho_c = rolling_leg_shape(xi, y, 0.0, c)
+        out[GUARD_LIFTOFF] = rest_leg_length(l, r0) - rho_c
+        out[GUARD_SWITCH] = -2.0 * u + PI * r0 / r
+    else:
+        out[GUARD_LIFTOFF] = 2.0 * r0 - math.hypot(xi, y)
+        out[GUARD_SWITCH] = toe_stance_toe_circle_angle(xi, y, 0.0, r0)
 
 
 @compiled
@@ -114,13 +139,20 @@ def desingularized(g: float, elapsed: float, rate_at_start: float) -> float:
 
 
 @compiled
+def as_seen(g: float, k: int, elapsed: float, zero_at_start: int, rate_at_start: float) -> float:
+    """Guard k's value as the event locator sees it: desingularized if bit k of
+    ``zero_at_start`` says it was zero by construction at the phase start."""
+    if zero_at_start & (1 << k):
+        return desingularized(g, elapsed, rate_at_start)
+    return g
+
+
+@compiled
 def phase_guard(
     phase: int, k: int, c: float, r0: float, fall_y: float, s: np.ndarray,
     elapsed: float, zero_at_start: int, rate_at_start: float,
 ) -> float:
-    """The guard as the event locator sees it: desingularized if bit k of
-    ``zero_at_start`` says it was zero by construction at the phase start."""
-    g = stance_guard(phase, k, c, r0, fall_y, s)
-    if zero_at_start & (1 << k):
-        return desingularized(g, elapsed, rate_at_start)
-    return g
+    """Guard k at state s, as the event locator sees it (see as_seen)."""
+    return as_seen(
+        stance_guard(phase, k, c, r0, fall_y, s), k, elapsed, zero_at_start, rate_at_start
+    )

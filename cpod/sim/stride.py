@@ -82,7 +82,7 @@ def stride_message(row: np.ndarray, height: float, params: Params, options: Stri
     if status == codes.NO_LIFTOFF:
         return f"no liftoff within t_max = {options.t_max:g} s of stance"
     if status == codes.ZENO:
-        return f"more than {codes.MAX_SWITCHES} rolling/toe switches in one stance"
+        return f"more than {options.max_switches} rolling/toe switches in one stance"
     error = codes.ERROR_MESSAGES.get(int(row[codes.ERR_CODE]), "solver failed")
     return f"solver failed at t = {row[codes.ERR_TIME]:.6g} s: {error}"
 
@@ -127,6 +127,7 @@ def simulate_stride(
     atol: float = 1.0e-12,
     fall_height: float = 0.05,
     t_max: float = 5.0,
+    max_switches: int = 20,
     dt: float = TRAJECTORY_DT,
 ) -> StrideResult:
     """Simulate one apex-to-apex stride of the C-Pod.
@@ -141,7 +142,9 @@ def simulate_stride(
 
     height, speed, angle = check_initial_condition(height, speed, angle)
     params = Params() if params is None else params
-    options = StrideOptions(toe_to_rolling, fall_height, t_max, rtol, atol, integrator)
+    options = StrideOptions(
+        toe_to_rolling, fall_height, t_max, rtol, atol, integrator, max_switches
+    )
     p = params_array(params)
     row = np.empty(codes.N_OUT)
     if integrator == "scipy":

@@ -10,19 +10,13 @@ import numpy as np
 import pandas as pd
 
 from cpod.model._jit import compiled
-from cpod.model.geometry import (
-    PI,
-    compressed_arc_length,
-    rolling_contact_x,
-    rolling_half_arc_angle,
-    rolling_radius,
-    rolling_virtual_leg_length,
-    toe_half_arc_angle,
-    toe_stance_leg_angle,
-    toe_stance_radius,
-    virtual_leg_angle,
+from cpod.model.dynamics import (
+    rolling_leg_shape,
+    rolling_stance_force,
+    toe_leg_shape,
+    toe_stance_force,
 )
-from cpod.model.stiffness import leg_force
+from cpod.model.geometry import PI, rolling_contact_x, toe_stance_leg_angle, virtual_leg_angle
 from cpod.sim import codes
 
 TRAJECTORY_DT = 1.0e-3
@@ -38,21 +32,17 @@ def stance_leg_columns(rows: np.ndarray, r0: float, EI: float, out: np.ndarray) 
         x, y = rows[i, codes.TRAJ_X], rows[i, codes.TRAJ_Y]
         x_ref, c = rows[i, codes.TRAJ_X_REF], rows[i, codes.TRAJ_C]
         if rows[i, codes.TRAJ_PHASE] == codes.ROLLING:
-            u = rolling_half_arc_angle(x, y, x_ref, c)
-            r = rolling_radius(y, u)
-            l = compressed_arc_length(r, u)
+            u, _, _, r, l, _ = rolling_leg_shape(x, y, x_ref, c)
             out[i, 0] = PI - 2.0 * u
             out[i, 1] = r
             out[i, 2] = rolling_contact_x(l, c, x_ref)
-            out[i, 3] = leg_force(r, l, rolling_virtual_leg_length(y, u), EI, r0)
+            out[i, 3] = rolling_stance_force(x, y, x_ref, c, r0, EI)[0]
         else:
-            rho_c = math.hypot(x_ref - x, y)
-            s = toe_half_arc_angle(rho_c, l0)
-            r = toe_stance_radius(l0, s)
+            s, _, _, r, _ = toe_leg_shape(x, y, x_ref, l0)
             out[i, 0] = toe_stance_leg_angle(virtual_leg_angle(x, y, x_ref, 0.0), s)
             out[i, 1] = r
             out[i, 2] = x_ref
-            out[i, 3] = leg_force(r, l0, rho_c, EI, r0)
+            out[i, 3] = toe_stance_force(x, y, x_ref, r0, EI)[0]
 
 
 def _flight(t: np.ndarray, t0: float, x0: float, y0: float, vx: float, vy0: float, g: float):

@@ -1,0 +1,110 @@
+"""Strides per second of the compiled path and of the scipy cross-check path.
+
+    python benchmarks/bench_stride.py [--n 1000] [--seed 0]
+
+Both paths simulate the same n feasible initial conditions drawn uniformly from the
+paper's Table 2 domain (height r0..2r0, speed -10..10 r0/s, angle -45..45 deg, apex
+above touchdown), on one core.  The compiled path is timed after a warm-up call; a
+second, fresh process then reports whether it loaded the kernel from numba's cache
+(hits, misses) and how long its first stride took.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from cpod.params import Params
+from cpod.sim import codes
+from cpod.sim.kernel import run_strides
+from cpod.sim.options import StrideOptions, params_array
+from cpod.sim.scipy_path import run_stride_scipy
+
+FRESH_PROCESS = """
+import json, time
+t0 = time.perf_counter()
+from cpod import simulate_stride
+from cpod.sim.kernel import run_stride
+simulate_stride(0.36, 0.7, 35.0)
+first = time.perf_counter() - t0
+s = run_stride.stats
+print(json.dumps({"hits": sum(s.cache_hits.values()), "misses": sum(s.cache_misses.values()),
+                  "first_stride_s": first}))
+"""
+
+
+def feasible_table2_ics(n: int, seed: int, r0: float) -> np.ndarray:
+    """n initial conditions from the Table 2 domain whose apex is above touchdown."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    while len(rows) < n:
+        h = rng.uniform(r0, 2 * r0)
+        v = rng.uniform(-10 * r0, 10 * r0)
+        a = rng.uniform(-45.0, 45.0)
+        phi = math.radians(a)
+        y_td = r0 * (1 + math.cos(phi)) if phi >= 0 else 2 * r0 * math.cos(phi)
+        if h > y_td:
+            rows.append((h, v, a))
+    return np.array(rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeat", type=int, default=5, help="timed runs of the fast path")
+    args = parser.parse_args()
+
+    params = Params()
+    ics = feasible_table2_ics(args.n, args.seed, params.r0)
+    p = params_array(params)
+    opts = StrideOptions().as_array()
+    table = np.tile(p, (len(ics), 1))
+    out_fast = np.empty((len(ics), codes.N_OUT))
+    run_strides(ics[:2], table[:2], opts, out_fast[:2])  # load or compile
+
+    fast = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        run_strides(ics, table, opts, out_fast)
+        fast.append(time.perf_counter() - t0)
+    t_fast = min(fast)
+
+    out_scipy = np.empty_like(out_fast)
+    t0 = time.perf_counter()
+    for i, (h, v, a) in enumerate(ics):
+        run_stride_scipy(h, v, a, 0.0, p, opts, out_scipy[i])
+    t_scipy = time.perf_counter() - t0
+
+    ok = (out_fast[:, codes.STATUS] == codes.OK) & (out_scipy[:, codes.STATUS] == codes.OK)
+    same_status = np.mean(out_fast[:, codes.STATUS] == out_scipy[:, codes.STATUS])
+    max_dpe = float(np.max(np.abs(out_fast[ok, codes.PE] - out_scipy[ok, codes.PE])))
+
+    env = dict(os.environ)
+    fresh = subprocess.run([sys.executable, "-c", FRESH_PROCESS], capture_output=True,
+                           text=True, check=True, env=env)
+    cache = json.loads(fresh.stdout.strip().splitlines()[-1])
+
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}; {len(ics)} feasible Table 2 initial conditions, "
+          f"seed {args.seed}; rtol 1e-10, atol 1e-12; one core")
+    print(f"{'path':<10}{'strides/s':>14}{'s per 1000':>14}")
+    print(f"{'fast':<10}{len(ics) / t_fast:>14,.0f}{1000 * t_fast / len(ics):>14.4f}")
+    print(f"{'scipy':<10}{len(ics) / t_scipy:>14,.0f}{1000 * t_scipy / len(ics):>14.4f}")
+    print(f"speed-up fast/scipy: {t_scipy / t_fast:.0f}x")
+    print(f"same status: {100 * same_status:.1f} %; max |PE fast - PE scipy| over "
+          f"{int(ok.sum())} ok strides: {max_dpe:.2e} percentage points")
+    print(f"fresh process: cache hits {cache['hits']}, misses {cache['misses']}, "
+          f"import + first stride {cache['first_stride_s']:.2f} s")
+
+
+if __name__ == "__main__":
+    main()
