@@ -84,3 +84,10 @@ def test_version_and_help_from_the_installed_command():
     helptext = subprocess.run([sys.executable, "-m", "cpod", "stride", "--help"],
                               capture_output=True, text=True, check=True)
     assert "--toe-to-rolling" in helptext.stdout and "--plot" in helptext.stdout
+
+
+def test_import_and_help_compile_nothing():
+    probe = ("import sys, cpod, cpod.cli; "
+             "print(int(any(m == 'numba' or m.startswith('numba.') for m in sys.modules)))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "0"
