@@ -19,6 +19,7 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check cpod tests benchmarks
+	$(BIN)/ruff format --check cpod tests benchmarks
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_stride.py

@@ -89,21 +89,28 @@ def main() -> None:
     max_dpe = float(np.max(np.abs(out_fast[ok, codes.PE] - out_scipy[ok, codes.PE])))
 
     env = dict(os.environ)
-    fresh = subprocess.run([sys.executable, "-c", FRESH_PROCESS], capture_output=True,
-                           text=True, check=True, env=env)
+    fresh = subprocess.run(
+        [sys.executable, "-c", FRESH_PROCESS], capture_output=True, text=True, check=True, env=env
+    )
     cache = json.loads(fresh.stdout.strip().splitlines()[-1])
 
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}; {len(ics)} feasible Table 2 initial conditions, "
-          f"seed {args.seed}; rtol 1e-10, atol 1e-12; one core")
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}; {len(ics)} feasible Table 2 initial conditions, "
+        f"seed {args.seed}; rtol 1e-10, atol 1e-12; one core"
+    )
     print(f"{'path':<10}{'strides/s':>14}{'s per 1000':>14}")
     print(f"{'fast':<10}{len(ics) / t_fast:>14,.0f}{1000 * t_fast / len(ics):>14.4f}")
     print(f"{'scipy':<10}{len(ics) / t_scipy:>14,.0f}{1000 * t_scipy / len(ics):>14.4f}")
     print(f"speed-up fast/scipy: {t_scipy / t_fast:.0f}x")
-    print(f"same status: {100 * same_status:.1f} %; max |PE fast - PE scipy| over "
-          f"{int(ok.sum())} ok strides: {max_dpe:.2e} percentage points")
-    print(f"fresh process: cache hits {cache['hits']}, misses {cache['misses']}, "
-          f"import + first stride {cache['first_stride_s']:.2f} s")
+    print(
+        f"same status: {100 * same_status:.1f} %; max |PE fast - PE scipy| over "
+        f"{int(ok.sum())} ok strides: {max_dpe:.2e} percentage points"
+    )
+    print(
+        f"fresh process: cache hits {cache['hits']}, misses {cache['misses']}, "
+        f"import + first stride {cache['first_stride_s']:.2f} s"
+    )
 
 
 if __name__ == "__main__":

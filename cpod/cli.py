@@ -78,7 +78,12 @@ def stride(
     try:
         params = Params(mass=mass, r0=r0, EI=EI, g=g)
         result = simulate_stride(
-            height, speed, angle, params, toe_to_rolling, trajectory=plot is not None,
+            height,
+            speed,
+            angle,
+            params,
+            toe_to_rolling,
+            trajectory=plot is not None,
             integrator=integrator,
         )
     except ParameterError as error:
@@ -98,6 +103,62 @@ def stride(
         typer.echo(format_stride(height, speed, angle, result))
         if plot is not None:
             typer.echo(f"plot        {plot}")
+
+
+@app.command()
+def sweep(
+    config: Annotated[Path, typer.Argument(help="The sweep's YAML config.", show_default=False)],
+    out: Annotated[
+        Path | None, typer.Option(help="Output folder [default: results/<name>].")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(help="Worker processes [default: every core].")
+    ] = None,
+    executor: Annotated[str, typer.Option(help="process or dask.")] = "process",
+    address: Annotated[
+        str | None,
+        typer.Option(help="Dask scheduler, e.g. tcp://HOST:8786 (with --executor dask)."),
+    ] = None,
+    chunk_size: Annotated[int, typer.Option(help="Strides per chunk of work.")] = 2000,
+    force: Annotated[
+        bool, typer.Option("--force", help="Replace results of another config.")
+    ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+) -> None:
+    """Run (or resume) a config-driven sweep of strides into strides.parquet/.csv."""
+    from cpod.sweep.config import ConfigError, load_config
+    from cpod.sweep.executors import EXECUTORS, default_workers
+    from cpod.sweep.runner import SweepInterrupted, SweepRefused, run_sweep
+
+    command = "cpod sweep"
+    if executor not in EXECUTORS:
+        raise InputError(
+            command, f"--executor must be one of {', '.join(EXECUTORS)}, got {executor!r}"
+        )
+    if address is not None and executor != "dask":
+        raise InputError(command, "--address needs --executor dask")
+    if workers is not None and workers < 1:
+        raise InputError(command, f"--workers must be >= 1, got {workers}")
+    if chunk_size < 1:
+        raise InputError(command, f"--chunk-size must be >= 1, got {chunk_size}")
+    try:
+        loaded = load_config(config)
+        report = run_sweep(
+            loaded,
+            out,
+            workers=workers or default_workers(),
+            executor=executor,
+            address=address,
+            chunk_size=chunk_size,
+            force=force,
+            quiet=quiet,
+        )
+    except (ConfigError, SweepRefused) as error:
+        raise InputError(command, str(error)) from None
+    except SweepInterrupted as error:
+        typer.echo(f"{command}: {error}", err=True)
+        raise SystemExit(130) from None
+    typer.echo(report.summary())
 
 
 def _fail(command: str, message: str) -> None:

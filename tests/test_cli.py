@@ -18,8 +18,9 @@ def run_cli(capsys, *args):
 
 
 def test_stride_summary(capsys):
-    code, out, err = run_cli(capsys, "stride", "--height", "0.346101", "--speed", "1.437387",
-                             "--angle", "43.8381")
+    code, out, err = run_cli(
+        capsys, "stride", "--height", "0.346101", "--speed", "1.437387", "--angle", "43.8381"
+    )
     assert code == 0 and err == ""
     assert "status      ok" in out
     assert "rolling>toe  (both)" in out
@@ -27,48 +28,106 @@ def test_stride_summary(capsys):
 
 
 def test_stride_json_has_every_field(capsys):
-    code, out, _ = run_cli(capsys, "stride", "--height", "0.299879", "--speed", "-1.375502",
-                           "--angle", "-38.5322", "--toe-to-rolling", "--json")
+    code, out, _ = run_cli(
+        capsys,
+        "stride",
+        "--height",
+        "0.299879",
+        "--speed",
+        "-1.375502",
+        "--angle",
+        "-38.5322",
+        "--toe-to-rolling",
+        "--json",
+    )
     assert code == 0
     data = json.loads(out)
-    for key in ("status", "phases", "stride_class", "E0", "E1", "PE", "apex_height_next",
-                "apex_speed_next", "t_stance", "message", "touchdown", "liftoff"):
+    for key in (
+        "status",
+        "phases",
+        "stride_class",
+        "E0",
+        "E1",
+        "PE",
+        "apex_height_next",
+        "apex_speed_next",
+        "t_stance",
+        "message",
+        "touchdown",
+        "liftoff",
+    ):
         assert key in data
     assert data["phases"] == "toe>rolling>toe" and data["stride_class"] == "both"
     assert abs(data["PE"] - 1.08023) < 1e-5
 
 
 def test_stride_json_of_an_infeasible_stride_uses_null(capsys):
-    code, out, _ = run_cli(capsys, "stride", "--height", "0.3", "--speed", "1", "--angle", "10",
-                           "--json")
+    code, out, _ = run_cli(
+        capsys, "stride", "--height", "0.3", "--speed", "1", "--angle", "10", "--json"
+    )
     data = json.loads(out)
     assert code == 0 and data["status"] == "infeasible" and data["PE"] is None
 
 
 def test_stride_plot_writes_a_png(capsys, tmp_path):
     path = tmp_path / "stride.png"
-    code, out, _ = run_cli(capsys, "stride", "--height", "0.346101", "--speed", "1.437387",
-                           "--angle", "43.8381", "--plot", str(path))
+    code, out, _ = run_cli(
+        capsys,
+        "stride",
+        "--height",
+        "0.346101",
+        "--speed",
+        "1.437387",
+        "--angle",
+        "43.8381",
+        "--plot",
+        str(path),
+    )
     assert code == 0
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the same stride draws the same bytes (no timestamps or versions in the file)
     again = tmp_path / "again.png"
-    run_cli(capsys, "stride", "--height", "0.346101", "--speed", "1.437387",
-            "--angle", "43.8381", "--plot", str(again))
+    run_cli(
+        capsys,
+        "stride",
+        "--height",
+        "0.346101",
+        "--speed",
+        "1.437387",
+        "--angle",
+        "43.8381",
+        "--plot",
+        str(again),
+    )
     assert again.read_bytes() == path.read_bytes()
 
 
-@pytest.mark.parametrize("args, words", [
-    (["stride", "--height", "abc", "--speed", "1", "--angle", "3"], "--height"),
-    (["stride", "--height", "-1", "--speed", "1", "--angle", "3"], "height must be > 0"),
-    (["stride", "--height", "0.4", "--speed", "1"], "--angle"),
-    (["stride", "--height", "0.4", "--speed", "1", "--angle", "91"], "angle"),
-    (["stride", "--height", "0.4", "--speed", "1", "--angle", "3", "--mass", "0"], "mass"),
-    (["stride", "--height", "0.4", "--speed", "1", "--angle", "3", "--bogus"], "--bogus"),
-    (["stride", "--height", "0.4", "--speed", "1", "--angle", "3", "--plot", "/no/such/x.png"],
-     "--plot"),
-    (["nonsense"], "nonsense"),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["stride", "--height", "abc", "--speed", "1", "--angle", "3"], "--height"),
+        (["stride", "--height", "-1", "--speed", "1", "--angle", "3"], "height must be > 0"),
+        (["stride", "--height", "0.4", "--speed", "1"], "--angle"),
+        (["stride", "--height", "0.4", "--speed", "1", "--angle", "91"], "angle"),
+        (["stride", "--height", "0.4", "--speed", "1", "--angle", "3", "--mass", "0"], "mass"),
+        (["stride", "--height", "0.4", "--speed", "1", "--angle", "3", "--bogus"], "--bogus"),
+        (
+            [
+                "stride",
+                "--height",
+                "0.4",
+                "--speed",
+                "1",
+                "--angle",
+                "3",
+                "--plot",
+                "/no/such/x.png",
+            ],
+            "--plot",
+        ),
+        (["nonsense"], "nonsense"),
+    ],
+)
 def test_bad_input_is_one_line_and_exit_code_2(capsys, args, words):
     code, out, err = run_cli(capsys, *args)
     assert code == 2
@@ -78,16 +137,23 @@ def test_bad_input_is_one_line_and_exit_code_2(capsys, args, words):
 
 
 def test_version_and_help_from_the_installed_command():
-    version = subprocess.run([sys.executable, "-m", "cpod", "--version"], capture_output=True,
-                             text=True, check=True)
+    version = subprocess.run(
+        [sys.executable, "-m", "cpod", "--version"], capture_output=True, text=True, check=True
+    )
     assert version.stdout.strip() == f"cpod {__version__}"
-    helptext = subprocess.run([sys.executable, "-m", "cpod", "stride", "--help"],
-                              capture_output=True, text=True, check=True)
+    helptext = subprocess.run(
+        [sys.executable, "-m", "cpod", "stride", "--help"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert "--toe-to-rolling" in helptext.stdout and "--plot" in helptext.stdout
 
 
 def test_import_and_help_compile_nothing():
-    probe = ("import sys, cpod, cpod.cli; "
-             "print(int(any(m == 'numba' or m.startswith('numba.') for m in sys.modules)))")
+    probe = (
+        "import sys, cpod, cpod.cli; "
+        "print(int(any(m == 'numba' or m.startswith('numba.') for m in sys.modules)))"
+    )
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"

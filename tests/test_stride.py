@@ -43,8 +43,9 @@ def test_every_status_is_produced_by_some_input():
         # stance lasts ~0.26 s: a shorter limit is reached first
         "no_liftoff": dict(height=0.36, speed=0.7, angle=35.0, t_max=0.05),
         # this stride switches twice (toe>rolling>toe); allow only one
-        "zeno": dict(height=0.299879, speed=-1.375502, angle=-38.5322, toe_to_rolling=True,
-                     max_switches=1),
+        "zeno": dict(
+            height=0.299879, speed=-1.375502, angle=-38.5322, toe_to_rolling=True, max_switches=1
+        ),
         # no step can meet a tolerance of 1e-30: the solver gives up, and says so
         "error": dict(height=0.36, speed=0.7, angle=35.0, rtol=1e-30, atol=1e-30),
     }
@@ -86,20 +87,29 @@ def test_toe_only_strides_conserve_energy(domain_results):
 def toe_spring_energy(rho):
     """Work stored in the leg when compressed to rho about a fixed toe: the integral of
     F over the compression (toe stance is a central, conservative force field)."""
-    value, _ = quad(lambda q: toe_stance_force(0.0, q, 0.0, R0, 2.7859)[0], rho, 2 * R0,
-                    epsabs=1e-14, epsrel=1e-13)
+    value, _ = quad(
+        lambda q: toe_stance_force(0.0, q, 0.0, R0, 2.7859)[0],
+        rho,
+        2 * R0,
+        epsabs=1e-14,
+        epsrel=1e-13,
+    )
     return value
 
 
 def toe_stance_energy_spread(rtol):
     """Relative spread of kinetic + potential + spring energy over a toe stance."""
-    res = simulate_stride(0.354643, -1.058344, -22.6648, trajectory=True, dt=2e-3,
-                          rtol=rtol, atol=rtol * 1e-2)
+    res = simulate_stride(
+        0.354643, -1.058344, -22.6648, trajectory=True, dt=2e-3, rtol=rtol, atol=rtol * 1e-2
+    )
     traj = res.trajectory
     stance = traj[traj.phase == "toe"]
     rho = np.hypot(stance.x - stance.contact_x.iloc[0], stance.y)
-    total = (0.5 * 1.5 * (stance.vx**2 + stance.vy**2) + 1.5 * 9.81 * stance.y
-             + np.array([toe_spring_energy(q) for q in rho]))
+    total = (
+        0.5 * 1.5 * (stance.vx**2 + stance.vy**2)
+        + 1.5 * 9.81 * stance.y
+        + np.array([toe_spring_energy(q) for q in rho])
+    )
     return np.ptp(total) / total.iloc[0]
 
 
@@ -129,8 +139,10 @@ def test_paths_agree(domain_results):
 
 
 def test_results_converge_with_the_tolerance():
-    for height, speed, angle, ttr in [(0.346101, 1.437387, 43.8381, False),
-                                      (0.299879, -1.375502, -38.5322, True)]:
+    for height, speed, angle, ttr in [
+        (0.346101, 1.437387, 43.8381, False),
+        (0.299879, -1.375502, -38.5322, True),
+    ]:
         coarse = simulate_stride(height, speed, angle, toe_to_rolling=ttr)
         fine = simulate_stride(height, speed, angle, toe_to_rolling=ttr, rtol=1e-13, atol=1e-15)
         assert abs(coarse.PE - fine.PE) < 1e-6
@@ -138,8 +150,10 @@ def test_results_converge_with_the_tolerance():
 
 
 def test_strides_do_not_depend_on_the_x_origin():
-    for height, speed, angle, ttr in [(0.346101, 1.437387, 43.8381, False),
-                                      (0.299879, -1.375502, -38.5322, True)]:
+    for height, speed, angle, ttr in [
+        (0.346101, 1.437387, 43.8381, False),
+        (0.299879, -1.375502, -38.5322, True),
+    ]:
         a, b = np.empty(codes.N_OUT), np.empty(codes.N_OUT)
         run_stride(height, speed, angle, 0.0, P, opts(ttr), a, NO_TRAJ, 0.0)
         run_stride(height, speed, angle, 1234.5, P, opts(ttr), b, NO_TRAJ, 0.0)
@@ -156,16 +170,20 @@ def test_energy_is_conserved_by_flight_and_stride_energy_definitions():
     assert pytest.approx(m * g * 0.36 + 0.5 * m * 0.7**2, rel=1e-15) == res.E0
     lo = res.liftoff
     assert pytest.approx(0.5 * m * (lo.vx**2 + lo.vy**2) + m * g * lo.y, rel=1e-15) == res.E1
-    assert pytest.approx(
-        0.5 * m * res.apex_speed_next**2 + m * g * res.apex_height_next, rel=1e-14
-    ) == res.E1
+    assert (
+        pytest.approx(0.5 * m * res.apex_speed_next**2 + m * g * res.apex_height_next, rel=1e-14)
+        == res.E1
+    )
     assert pytest.approx(100 * abs(res.E0 - res.E1) / res.E0, rel=1e-14) == res.PE
 
 
-@pytest.mark.parametrize("args", [
-    (0.346101, 1.437387, 43.8381, False),  # rolling>toe
-    (0.299879, -1.375502, -38.5322, True),  # toe>rolling>toe
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        (0.346101, 1.437387, 43.8381, False),  # rolling>toe
+        (0.299879, -1.375502, -38.5322, True),  # toe>rolling>toe
+    ],
+)
 def test_trajectory_is_continuous_across_phase_switches(args):
     height, speed, angle, ttr = args
     res = simulate_stride(height, speed, angle, toe_to_rolling=ttr, trajectory=True, dt=1e-3)

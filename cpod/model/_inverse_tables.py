@@ -44,7 +44,8 @@ def _rolling_table() -> tuple[np.ndarray, np.ndarray]:
     with np.errstate(divide="ignore", invalid="ignore"):
         u = _bisect(
             lambda x: _angle_minus_sine(2 * x) / (2 * np.sin(x) ** 2) - q,
-            np.full_like(w, 1e-300), np.full_like(w, np.pi - 1e-12),
+            np.full_like(w, 1e-300),
+            np.full_like(w, np.pi - 1e-12),
         )
         ratio_slope = 2.0 - _angle_minus_sine(2 * u) * np.cos(u) / np.sin(u) ** 3
         du_dw = (1.0 / ratio_slope) / (1.0 - w) ** 2

@@ -61,8 +61,15 @@ def draw_stride(ax, result: StrideResult, params: Params) -> None:
         ax.plot([row["x"]], [row["y"]], "o", color="black", ms=7)
         if phase != "flight":
             ax.plot([row["contact_x"]], [0.0], "v", color=PHASE_COLOURS[phase], ms=6)
-        ax.annotate(PHASE_NUMERALS[phase], (row["x"], row["y"]), xytext=(0, 10),
-                    textcoords="offset points", ha="center", fontsize=12, weight="bold")
+        ax.annotate(
+            PHASE_NUMERALS[phase],
+            (row["x"], row["y"]),
+            xytext=(0, 10),
+            textcoords="offset points",
+            ha="center",
+            fontsize=12,
+            weight="bold",
+        )
     x_lo = float(np.nanmin(traj["x"])) - 2 * params.r0
     x_hi = float(np.nanmax(traj["x"])) + 2 * params.r0
     ax.axhline(0.0, color="0.3", lw=1.0)

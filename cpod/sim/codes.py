@@ -29,11 +29,13 @@ ERR_STEP_TOO_SMALL = 1
 ERR_NOT_FINITE = 2
 ERR_TOO_MANY_STEPS = 3
 ERR_TRAJECTORY_FULL = 4
+ERR_WORKER_DIED = 5
 ERROR_MESSAGES = {
     ERR_STEP_TOO_SMALL: "step size fell below the floating-point resolution",
     ERR_NOT_FINITE: "the stance dynamics returned a non-finite value (no leg configuration)",
     ERR_TOO_MANY_STEPS: "more integration steps than the limit",
     ERR_TRAJECTORY_FULL: "trajectory buffer full",
+    ERR_WORKER_DIED: "the sweep worker failed on this stride every time it was tried",
 }
 
 # Limits of one stance (the switch limit is an option; this is its default).

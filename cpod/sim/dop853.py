@@ -70,8 +70,16 @@ def rms_norm(v: np.ndarray, scale: np.ndarray) -> float:
 
 @compiled
 def initial_step(
-    phase: int, c: float, p: np.ndarray, y0: np.ndarray, f0: np.ndarray,
-    interval: float, rtol: float, atol: float, scale: np.ndarray, y1: np.ndarray,
+    phase: int,
+    c: float,
+    p: np.ndarray,
+    y0: np.ndarray,
+    f0: np.ndarray,
+    interval: float,
+    rtol: float,
+    atol: float,
+    scale: np.ndarray,
+    y1: np.ndarray,
     work: np.ndarray,
 ) -> float:
     """First step size by Hairer's heuristic (as scipy's select_initial_step)."""
@@ -114,8 +122,17 @@ def _stage(
 
 @compiled
 def attempt_step(
-    phase: int, c: float, p: np.ndarray, y: np.ndarray, f: np.ndarray, h: float,
-    rtol: float, atol: float, K: np.ndarray, y_new: np.ndarray, tmp: np.ndarray,
+    phase: int,
+    c: float,
+    p: np.ndarray,
+    y: np.ndarray,
+    f: np.ndarray,
+    h: float,
+    rtol: float,
+    atol: float,
+    K: np.ndarray,
+    y_new: np.ndarray,
+    tmp: np.ndarray,
 ) -> float:
     """One DOP853 step of size h from (y, f): writes y_new, its derivative in K[12],
     and returns the scaled error norm (< 1 means the step is accepted)."""
@@ -151,17 +168,26 @@ def attempt_step(
 def step_factor(error_norm: float, rejected_before: bool) -> float:
     """Step-size change after an attempt (scipy's RungeKutta controller)."""
     if error_norm < 1.0:
-        factor = MAX_FACTOR if error_norm == 0.0 else min(
-            MAX_FACTOR, SAFETY * error_norm ** ERROR_EXPONENT
+        factor = (
+            MAX_FACTOR
+            if error_norm == 0.0
+            else min(MAX_FACTOR, SAFETY * error_norm**ERROR_EXPONENT)
         )
         return min(1.0, factor) if rejected_before else factor
-    return max(MIN_FACTOR, SAFETY * error_norm ** ERROR_EXPONENT)
+    return max(MIN_FACTOR, SAFETY * error_norm**ERROR_EXPONENT)
 
 
 @compiled
 def dense_coefficients(
-    phase: int, c: float, p: np.ndarray, y_old: np.ndarray, y_new: np.ndarray, h: float,
-    K: np.ndarray, F: np.ndarray, tmp: np.ndarray,
+    phase: int,
+    c: float,
+    p: np.ndarray,
+    y_old: np.ndarray,
+    y_new: np.ndarray,
+    h: float,
+    K: np.ndarray,
+    F: np.ndarray,
+    tmp: np.ndarray,
 ) -> None:
     """Three extra stages and the coefficients F of the 7th-order interpolant over the
     step just accepted (K[12] must hold f(y_new))."""

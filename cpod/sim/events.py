@@ -18,21 +18,40 @@ _XTOL = 4.0 * 2.220446049250313e-16
 
 @compiled
 def _guard_on_step(
-    phase: int, k: int, c: float, r0: float, fall_y: float, F: np.ndarray,
-    y_old: np.ndarray, x: float, tmp: np.ndarray, since: float, h: float,
-    zero_at_start: int, rate_at_start: float,
+    phase: int,
+    k: int,
+    c: float,
+    r0: float,
+    fall_y: float,
+    F: np.ndarray,
+    y_old: np.ndarray,
+    x: float,
+    tmp: np.ndarray,
+    since: float,
+    h: float,
+    zero_at_start: int,
+    rate_at_start: float,
 ) -> float:
     dense_state(F, y_old, x, tmp)
-    return phase_guard(
-        phase, k, c, r0, fall_y, tmp, since + x * h, zero_at_start, rate_at_start
-    )
+    return phase_guard(phase, k, c, r0, fall_y, tmp, since + x * h, zero_at_start, rate_at_start)
 
 
 @compiled
 def locate_guard_zero(
-    phase: int, k: int, c: float, r0: float, fall_y: float, F: np.ndarray,
-    y_old: np.ndarray, g_start: float, g_end: float, tmp: np.ndarray, since: float,
-    h: float, zero_at_start: int, rate_at_start: float,
+    phase: int,
+    k: int,
+    c: float,
+    r0: float,
+    fall_y: float,
+    F: np.ndarray,
+    y_old: np.ndarray,
+    g_start: float,
+    g_end: float,
+    tmp: np.ndarray,
+    since: float,
+    h: float,
+    zero_at_start: int,
+    rate_at_start: float,
 ) -> float:
     """Step fraction in (0, 1] where guard k (as cpod.sim.stance.phase_guard) crosses
     zero, given its values at the step's ends (of opposite sign or zero at the end);

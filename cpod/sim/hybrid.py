@@ -144,16 +144,20 @@ def cross_boundary(
     """The switch guard fired: change phase, then settle on the boundary."""
     phase, c, dx = switch_stance(phase, c, s, r0)
     s[0] -= dx
-    phase, c, shift, n_switches = settle_on_boundary(
-        phase, c, s, r0, opts, n_switches + 1
-    )
+    phase, c, shift, n_switches = settle_on_boundary(phase, c, s, r0, opts, n_switches + 1)
     return phase, c, dx + shift, n_switches
 
 
 @compiled
 def begin_stride(
-    height: float, speed: float, angle_deg: float, x0: float, p: np.ndarray,
-    opts: np.ndarray, out: np.ndarray, s: np.ndarray,
+    height: float,
+    speed: float,
+    angle_deg: float,
+    x0: float,
+    p: np.ndarray,
+    opts: np.ndarray,
+    out: np.ndarray,
+    s: np.ndarray,
 ) -> tuple[bool, int, float, float, float, int, int]:
     """Reset ``out``, fly from the apex to touchdown and choose the first stance phase.
 
@@ -193,9 +197,7 @@ def begin_stride(
         out[codes.STATUS] = codes.FALL
         return False, phase, c, x_ref, t_td, n_switches, zero_at_start
     if phi_td == 0.0:  # the toe is the circle's lowest point: rolling or toe stance
-        phase, c, shift, n_switches = settle_on_boundary(
-            phase, c, s, r0, opts, n_switches
-        )
+        phase, c, shift, n_switches = settle_on_boundary(phase, c, s, r0, opts, n_switches)
         x_ref += shift
         zero_at_start |= 1 << GUARD_SWITCH
         out[codes.N_SWITCHES] = n_switches
@@ -210,8 +212,18 @@ def begin_stride(
 
 @compiled
 def end_of_stance_phase(
-    what: int, err: int, t: float, t_td: float, phase: int, c: float, s: np.ndarray,
-    x_ref: float, p: np.ndarray, opts: np.ndarray, n_switches: int, out: np.ndarray,
+    what: int,
+    err: int,
+    t: float,
+    t_td: float,
+    phase: int,
+    c: float,
+    s: np.ndarray,
+    x_ref: float,
+    p: np.ndarray,
+    opts: np.ndarray,
+    n_switches: int,
+    out: np.ndarray,
 ) -> tuple[bool, int, float, float, int, int]:
     """Act on how a stance phase ended (a guard index, REACHED_END or FAILED): write
     the stride's status, or switch phase.  Returns (stride over, phase, c, x_ref,
@@ -229,9 +241,7 @@ def end_of_stance_phase(
         out[codes.T_STANCE] = t - t_td
         finish_at_apex(out, x_ref + s[0], s, t, p[0], p[3])
     else:
-        phase, c, shift, n_switches = cross_boundary(
-            phase, c, s, p[1], opts, n_switches
-        )
+        phase, c, shift, n_switches = cross_boundary(phase, c, s, p[1], opts, n_switches)
         out[codes.N_SWITCHES] = n_switches
         if n_switches <= opts[codes.OPT_MAX_SWITCHES]:
             return False, phase, c, x_ref + shift, n_switches, 1 << GUARD_SWITCH

@@ -81,9 +81,22 @@ def record_sample(
 
 @compiled
 def integrate_stance(
-    phase: int, c: float, p: np.ndarray, fall_y: float, switch_active: bool,
-    zero_at_start: int, t0: float, t_end: float, y: np.ndarray, rtol: float, atol: float,
-    traj: np.ndarray, n_traj: int, traj_dt: float, x_ref: float, work: np.ndarray,
+    phase: int,
+    c: float,
+    p: np.ndarray,
+    fall_y: float,
+    switch_active: bool,
+    zero_at_start: int,
+    t0: float,
+    t_end: float,
+    y: np.ndarray,
+    rtol: float,
+    atol: float,
+    traj: np.ndarray,
+    n_traj: int,
+    traj_dt: float,
+    x_ref: float,
+    work: np.ndarray,
 ) -> tuple[int, float, int, int, int]:
     """Integrate stance ``phase`` from (t0, y) until a guard fires or t_end.
 
@@ -160,8 +173,20 @@ def integrate_stance(
         for k in range(N_GUARDS):
             if crossed[k] != 0.0:
                 xk = locate_guard_zero(
-                    phase, k, c, r0, fall_y, F, y, g_old[k], g_new[k], tmp,
-                    t - t0, h, zero_at_start, rate0[k],
+                    phase,
+                    k,
+                    c,
+                    r0,
+                    fall_y,
+                    F,
+                    y,
+                    g_old[k],
+                    g_new[k],
+                    tmp,
+                    t - t0,
+                    h,
+                    zero_at_start,
+                    rate0[k],
                 )
                 if xk < x_fire:
                     x_fire = xk

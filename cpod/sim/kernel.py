@@ -14,8 +14,16 @@ from cpod.sim.integrate import integrate_stance
 
 @compiled
 def run_stride_in(
-    height: float, speed: float, angle_deg: float, x0: float, p: np.ndarray,
-    opts: np.ndarray, out: np.ndarray, traj: np.ndarray, traj_dt: float, work: np.ndarray,
+    height: float,
+    speed: float,
+    angle_deg: float,
+    x0: float,
+    p: np.ndarray,
+    opts: np.ndarray,
+    out: np.ndarray,
+    traj: np.ndarray,
+    traj_dt: float,
+    work: np.ndarray,
 ) -> int:
     """run_stride in the scratch space ``work`` (cpod.sim.dop853.new_workspace)."""
     toe_to_rolling = opts[codes.OPT_TOE_TO_ROLLING] != 0.0
@@ -35,8 +43,22 @@ def run_stride_in(
         code, n_tokens, last = append_phase(code, n_tokens, last, phase)
         switch_active = phase == codes.ROLLING or toe_to_rolling
         what, t, n, n_traj, err = integrate_stance(
-            phase, c, p, fall_y, switch_active, zero_at_start, t, t_end, s,
-            opts[codes.OPT_RTOL], opts[codes.OPT_ATOL], traj, n_traj, traj_dt, x_ref, work,
+            phase,
+            c,
+            p,
+            fall_y,
+            switch_active,
+            zero_at_start,
+            t,
+            t_end,
+            s,
+            opts[codes.OPT_RTOL],
+            opts[codes.OPT_ATOL],
+            traj,
+            n_traj,
+            traj_dt,
+            x_ref,
+            work,
         )
         steps += n
         done, phase, c, x_ref, n_sw, zero_at_start = end_of_stance_phase(
@@ -51,23 +73,26 @@ def run_stride_in(
 
 @compiled
 def run_stride(
-    height: float, speed: float, angle_deg: float, x0: float, p: np.ndarray,
-    opts: np.ndarray, out: np.ndarray, traj: np.ndarray, traj_dt: float,
+    height: float,
+    speed: float,
+    angle_deg: float,
+    x0: float,
+    p: np.ndarray,
+    opts: np.ndarray,
+    out: np.ndarray,
+    traj: np.ndarray,
+    traj_dt: float,
 ) -> int:
     """Simulate one stride from the apex (x0, height) with horizontal speed ``speed``
     and touchdown leg angle ``angle_deg``; p = (mass, r0, EI, g), opts as in
     cpod.sim.codes.  Fills ``out`` (codes.N_OUT columns); returns the number of stance
     rows written to ``traj`` (sampled every traj_dt seconds; none when traj_dt <= 0).
     """
-    return run_stride_in(
-        height, speed, angle_deg, x0, p, opts, out, traj, traj_dt, new_workspace()
-    )
+    return run_stride_in(height, speed, angle_deg, x0, p, opts, out, traj, traj_dt, new_workspace())
 
 
 @compiled
-def run_strides(
-    ics: np.ndarray, params: np.ndarray, opts: np.ndarray, out: np.ndarray
-) -> None:
+def run_strides(ics: np.ndarray, params: np.ndarray, opts: np.ndarray, out: np.ndarray) -> None:
     """Strides for rows of initial conditions (height, speed, angle_deg) and of
     parameters (mass, r0, EI, g) into rows of ``out``: the sweep's inner loop."""
     no_traj = np.empty((0, codes.N_TRAJ))

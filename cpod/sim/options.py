@@ -36,8 +36,10 @@ class StrideOptions:
             )
         for name in ("fall_height", "t_max", "rtol", "atol"):
             object.__setattr__(self, name, require_positive_finite(name, getattr(self, name)))
-        if isinstance(self.max_switches, bool) or not isinstance(self.max_switches, int) or (
-            self.max_switches < 0
+        if (
+            isinstance(self.max_switches, bool)
+            or not isinstance(self.max_switches, int)
+            or (self.max_switches < 0)
         ):
             raise ParameterError(
                 f"max_switches must be a whole number >= 0, got {self.max_switches!r}"

@@ -24,8 +24,14 @@ from cpod.sim.stance import (
 
 
 def _stance_events(
-    phase: int, c: float, r0: float, fall_y: float, switch_active: bool,
-    zero_at_start: int, t0: float, s0: np.ndarray,
+    phase: int,
+    c: float,
+    r0: float,
+    fall_y: float,
+    switch_active: bool,
+    zero_at_start: int,
+    t0: float,
+    s0: np.ndarray,
 ) -> tuple[list, list[int]]:
     events, which = [], []
     for k in range(N_GUARDS):
@@ -44,8 +50,17 @@ def _stance_events(
 
 
 def _integrate_stance_scipy(
-    phase: int, c: float, p: np.ndarray, fall_y: float, switch_active: bool,
-    zero_at_start: int, t0: float, t_end: float, s: np.ndarray, rtol: float, atol: float,
+    phase: int,
+    c: float,
+    p: np.ndarray,
+    fall_y: float,
+    switch_active: bool,
+    zero_at_start: int,
+    t0: float,
+    t_end: float,
+    s: np.ndarray,
+    rtol: float,
+    atol: float,
 ) -> tuple[int, float, int, int]:
     """One stance phase by solve_ivp: (what, t, steps, error) as integrate_stance."""
 
@@ -64,17 +79,20 @@ def _integrate_stance_scipy(
     if sol.status == 0:
         s[:] = sol.y[:, -1]
         return codes.REACHED_END, float(sol.t[-1]), steps, 0
-    fired = min(
-        (float(te[0]), k) for te, k in zip(sol.t_events, which, strict=True) if len(te)
-    )
+    fired = min((float(te[0]), k) for te, k in zip(sol.t_events, which, strict=True) if len(te))
     index = which.index(fired[1])
     s[:] = sol.y_events[index][0]
     return fired[1], fired[0], steps, 0
 
 
 def run_stride_scipy(
-    height: float, speed: float, angle_deg: float, x0: float, p: np.ndarray,
-    opts: np.ndarray, out: np.ndarray,
+    height: float,
+    speed: float,
+    angle_deg: float,
+    x0: float,
+    p: np.ndarray,
+    opts: np.ndarray,
+    out: np.ndarray,
 ) -> None:
     """cpod.sim.kernel.run_stride with solve_ivp for the stance phases."""
     toe_to_rolling = bool(opts[codes.OPT_TOE_TO_ROLLING] != 0.0)
@@ -93,8 +111,17 @@ def run_stride_scipy(
         code, n_tokens, last = append_phase(code, n_tokens, last, phase)
         switch_active = phase == codes.ROLLING or toe_to_rolling
         what, t, n, err = _integrate_stance_scipy(
-            phase, c, p, fall_y, switch_active, zero_at_start, t, t_end, s,
-            float(opts[codes.OPT_RTOL]), float(opts[codes.OPT_ATOL]),
+            phase,
+            c,
+            p,
+            fall_y,
+            switch_active,
+            zero_at_start,
+            t,
+            t_end,
+            s,
+            float(opts[codes.OPT_RTOL]),
+            float(opts[codes.OPT_ATOL]),
         )
         steps += n
         done, phase, c, x_ref, n_sw, zero_at_start = end_of_stance_phase(

@@ -149,8 +149,15 @@ def as_seen(g: float, k: int, elapsed: float, zero_at_start: int, rate_at_start:
 
 @compiled
 def phase_guard(
-    phase: int, k: int, c: float, r0: float, fall_y: float, s: np.ndarray,
-    elapsed: float, zero_at_start: int, rate_at_start: float,
+    phase: int,
+    k: int,
+    c: float,
+    r0: float,
+    fall_y: float,
+    s: np.ndarray,
+    elapsed: float,
+    zero_at_start: int,
+    rate_at_start: float,
 ) -> float:
     """Guard k at state s, as the event locator sees it (see as_seen)."""
     return as_seen(

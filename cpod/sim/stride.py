@@ -66,8 +66,9 @@ def _hip_state(row: np.ndarray, t: float, first: int) -> HipState | None:
     return HipState(float(t), *(float(row[first + i]) for i in range(4)))
 
 
-def stride_message(row: np.ndarray, height: float, params: Params, options: StrideOptions) -> str:
-    """One human sentence on how the stride ended."""
+def stride_message(row: np.ndarray, options: StrideOptions) -> str:
+    """One human sentence on how the stride ended (it depends on the status and, for
+    solver failures, on the failure; not on the stride's parameters)."""
     status = int(row[codes.STATUS])
     if status == codes.OK:
         return "reached the next apex"
@@ -76,7 +77,7 @@ def stride_message(row: np.ndarray, height: float, params: Params, options: Stri
     if status == codes.SCUFF:
         return "at touchdown the leg would lengthen at once: the contact cannot bear load"
     if status == codes.FALL:
-        return f"hip fell to {options.fall_height:g} r0 = {options.fall_height * params.r0:g} m"
+        return f"hip fell to {options.fall_height:g} r0"
     if status == codes.NO_APEX:
         return "lifted off moving downwards (vy <= 0): no next apex"
     if status == codes.NO_LIFTOFF:
@@ -88,7 +89,10 @@ def stride_message(row: np.ndarray, height: float, params: Params, options: Stri
 
 
 def result_from_row(
-    row: np.ndarray, height: float, params: Params, options: StrideOptions,
+    row: np.ndarray,
+    height: float,
+    params: Params,
+    options: StrideOptions,
     trajectory: pd.DataFrame | None = None,
 ) -> StrideResult:
     """A StrideResult from one kernel output row."""
@@ -105,7 +109,7 @@ def result_from_row(
         apex_height_next=float(row[codes.APEX_HEIGHT_NEXT]),
         apex_speed_next=float(row[codes.APEX_SPEED_NEXT]),
         t_stance=float(row[codes.T_STANCE]),
-        message=stride_message(row, height, params, options),
+        message=stride_message(row, options),
         touchdown=_hip_state(row, t_td, codes.TD_X),
         liftoff=_hip_state(row, t_td + float(row[codes.T_STANCE]), codes.LO_X),
         n_switches=int(row[codes.N_SWITCHES]),
@@ -166,8 +170,13 @@ _NO_TRAJ = np.empty((0, codes.N_TRAJ))
 
 
 def _trajectory(
-    height: float, speed: float, angle: float, p: np.ndarray, options: StrideOptions,
-    dt: float, row: np.ndarray,
+    height: float,
+    speed: float,
+    angle: float,
+    p: np.ndarray,
+    options: StrideOptions,
+    dt: float,
+    row: np.ndarray,
 ) -> pd.DataFrame:
     from cpod.sim.kernel import run_stride
 

@@ -16,9 +16,8 @@ def format_stride(height: float, speed: float, angle: float, result: StrideResul
     lines = [
         f"apex        height {height:g} m, speed {speed:g} m/s, touchdown angle {angle:g} deg",
         f"status      {result.status}: {result.message}",
-        f"phases      {result.phases or '-'}" + (
-            f"  ({result.stride_class})" if result.stride_class else ""
-        ),
+        f"phases      {result.phases or '-'}"
+        + (f"  ({result.stride_class})" if result.stride_class else ""),
     ]
     if result.touchdown is not None:
         td = result.touchdown

@@ -53,14 +53,29 @@ def _flight(t: np.ndarray, t0: float, x0: float, y0: float, vx: float, vy0: floa
 def _flight_rows(t, t0, state, g, leg_angle, r0) -> pd.DataFrame:
     x, y, vx, vy = _flight(t, t0, *state, g)
     return pd.DataFrame(
-        {"t": t, "x": x, "y": y, "vx": vx, "vy": vy, "phase": "flight",
-         "leg_angle": leg_angle, "r": r0, "contact_x": math.nan, "force": 0.0}
+        {
+            "t": t,
+            "x": x,
+            "y": y,
+            "vx": vx,
+            "vy": vy,
+            "phase": "flight",
+            "leg_angle": leg_angle,
+            "r": r0,
+            "contact_x": math.nan,
+            "force": 0.0,
+        }
     )
 
 
 def assemble_trajectory(
-    height: float, speed: float, angle: float, p: np.ndarray, row: np.ndarray,
-    stance: np.ndarray, dt: float,
+    height: float,
+    speed: float,
+    angle: float,
+    p: np.ndarray,
+    row: np.ndarray,
+    stance: np.ndarray,
+    dt: float,
 ) -> pd.DataFrame:
     """The stride's table (COLUMNS; leg_angle in degrees, SI otherwise)."""
     r0, EI, g = float(p[1]), float(p[2]), float(p[3])
@@ -73,14 +88,22 @@ def assemble_trajectory(
     if len(stance):
         legs = np.empty((len(stance), 4))
         stance_leg_columns(stance, r0, EI, legs)
-        parts.append(pd.DataFrame({
-            "t": stance[:, codes.TRAJ_T], "x": stance[:, codes.TRAJ_X],
-            "y": stance[:, codes.TRAJ_Y], "vx": stance[:, codes.TRAJ_VX],
-            "vy": stance[:, codes.TRAJ_VY],
-            "phase": [PHASE_NAMES[int(k)] for k in stance[:, codes.TRAJ_PHASE]],
-            "leg_angle": np.degrees(legs[:, 0]), "r": legs[:, 1],
-            "contact_x": legs[:, 2], "force": legs[:, 3],
-        }))
+        parts.append(
+            pd.DataFrame(
+                {
+                    "t": stance[:, codes.TRAJ_T],
+                    "x": stance[:, codes.TRAJ_X],
+                    "y": stance[:, codes.TRAJ_Y],
+                    "vx": stance[:, codes.TRAJ_VX],
+                    "vy": stance[:, codes.TRAJ_VY],
+                    "phase": [PHASE_NAMES[int(k)] for k in stance[:, codes.TRAJ_PHASE]],
+                    "leg_angle": np.degrees(legs[:, 0]),
+                    "r": legs[:, 1],
+                    "contact_x": legs[:, 2],
+                    "force": legs[:, 3],
+                }
+            )
+        )
         if int(row[codes.STATUS]) == codes.OK:
             t_lo = float(stance[-1, codes.TRAJ_T])
             t_apex = float(row[codes.T_APEX_NEXT])

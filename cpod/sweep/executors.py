@@ -1,0 +1,91 @@
+"""The two executors a sweep runs on, both behind the concurrent.futures interface:
+the standard library's process pool, and dask.distributed (an existing scheduler, or
+a LocalCluster started and closed here)."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import threading
+from concurrent.futures import Executor, ProcessPoolExecutor
+from typing import Any
+
+from cpod.sweep.worker import ignore_interrupts
+
+EXECUTORS = ("process", "dask")
+
+
+def default_workers() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover (not Linux)
+        return os.cpu_count() or 1
+
+
+class ExecutorHandle:
+    """Opens an executor, can replace a broken one, and closes what it opened."""
+
+    def __init__(self, kind: str, workers: int, address: str | None = None) -> None:
+        self.kind, self.workers, self.address = kind, workers, address
+        self.executor: Executor | None = None
+        self._client: Any = None
+        self._cluster: Any = None
+
+    def open(self) -> Executor:
+        if self.kind == "process":
+            # fork shares the already loaded kernel with the workers at no cost; it is
+            # only safe while this process runs no other thread.
+            method = "fork" if threading.active_count() == 1 and os.name == "posix" else "spawn"
+            self.executor = ProcessPoolExecutor(
+                max_workers=self.workers,
+                mp_context=multiprocessing.get_context(method),
+                initializer=ignore_interrupts,
+            )
+        else:
+            from distributed import Client, LocalCluster
+
+            if self.address:
+                self._client = Client(self.address, timeout="30s")
+            else:
+                self._cluster = LocalCluster(
+                    n_workers=self.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs="error",
+                )
+                self._client = Client(self._cluster)
+            self.executor = self._client.get_executor(pure=False)
+        return self.executor
+
+    def reopen(self) -> Executor:
+        """A fresh process pool after a worker died (dask reschedules by itself)."""
+        if self.kind == "process":
+            self._shutdown_pool(wait=False)
+            return self.open()
+        return self.executor  # type: ignore[return-value]
+
+    def describe(self) -> str:
+        if self.kind == "process":
+            return f"process pool, {self.workers} workers"
+        if self.address:
+            return f"dask scheduler at {self.address}"
+        return f"dask LocalCluster, {self.workers} workers"
+
+    def _shutdown_pool(self, wait: bool) -> None:
+        pool = self.executor
+        if isinstance(pool, ProcessPoolExecutor):
+            if not wait:  # do not sit out running chunks on an interrupt
+                for process in list(getattr(pool, "_processes", {}).values()):
+                    process.terminate()
+            pool.shutdown(wait=wait, cancel_futures=True)
+
+    def close(self, wait: bool = True) -> None:
+        if self.kind == "process":
+            self._shutdown_pool(wait)
+        else:
+            if self._client is not None:
+                self._client.close()
+            if self._cluster is not None:
+                self._cluster.close()
+        self.executor = None

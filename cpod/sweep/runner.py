@@ -1,0 +1,289 @@
+"""run_sweep: a config's strides, in chunks, on an executor, into results files.
+
+The loop is written once against concurrent.futures (submit / wait), so the process
+pool and dask.distributed share it.  At most a few chunks per worker are in flight:
+memory stays bounded and an interrupt loses at most the chunks then running.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import signal
+import sys
+import time
+from collections import deque
+from collections.abc import Iterator
+from concurrent.futures import FIRST_COMPLETED, wait
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cpod.sim.options import StrideOptions
+from cpod.sweep.config import SweepConfig
+from cpod.sweep.executors import ExecutorHandle
+from cpod.sweep.manifest import build_manifest, kernel_fingerprint
+from cpod.sweep.points import count_strides, expand_inputs
+from cpod.sweep.storage import (
+    CSV,
+    MANIFEST,
+    PARQUET,
+    ChunkStore,
+    read_json,
+    write_json,
+    write_tables,
+)
+from cpod.sweep.worker import failed_rows, simulate_chunk
+
+DEFAULT_CHUNK_SIZE = 2000
+MAX_ATTEMPTS = 3  # a chunk that fails this often is split; a single stride, given up
+IN_FLIGHT_PER_WORKER = 3
+
+
+class SweepRefused(Exception):
+    """Existing results belong to another config (or build): left untouched."""
+
+
+class SweepWorkersFailing(RuntimeError):
+    """Workers fail on everything: a broken installation, not a bad stride."""
+
+
+class SweepInterrupted(Exception):
+    """Stopped by a signal; every finished chunk is on disk."""
+
+    def __init__(self, done: int, total: int, out_dir: Path) -> None:
+        super().__init__(
+            f"interrupted: {done} of {total} strides are saved in {out_dir}; "
+            "run the same command again to finish"
+        )
+        self.done, self.total = done, total
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    out_dir: Path
+    n_strides: int
+    computed: int
+    status_counts: dict[str, int]
+    wall_time: float
+    up_to_date: bool
+
+    def summary(self) -> str:
+        counts = ", ".join(f"{k} {v}" for k, v in self.status_counts.items())
+        if self.up_to_date:
+            return f"{self.out_dir}: up to date, {self.n_strides} strides ({counts})"
+        return (
+            f"{self.n_strides} strides ({counts}) in {self.wall_time:.1f} s; "
+            f"{self.computed} computed now -> {self.out_dir}"
+        )
+
+
+def stride_options(config: SweepConfig) -> StrideOptions:
+    m, s = config.model, config.solver
+    return StrideOptions(
+        m["toe_to_rolling"], m["fall_height"], m["t_max"], s["rtol"], s["atol"], s["integrator"]
+    )
+
+
+def _plan(config: SweepConfig, n: int) -> dict:
+    return {
+        "config_hash": config.hash,
+        "kernel": kernel_fingerprint(),
+        "n_strides": n,
+        "started": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+    }
+
+
+def _check_existing(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -> str:
+    """'new', 'resume' or 'complete'; raises SweepRefused for another config's results."""
+    manifest = read_json(out_dir / MANIFEST)
+    previous = store.plan()
+    if force:
+        store.remove()
+        for name in (PARQUET, CSV, MANIFEST):
+            (out_dir / name).unlink(missing_ok=True)
+        return "new"
+    if previous is not None:
+        if previous.get("config_hash") != plan["config_hash"]:
+            raise SweepRefused(
+                f"{out_dir}: holds partial results of a different config; they "
+                "are left untouched (use --force to replace them)"
+            )
+        if previous.get("kernel") != plan["kernel"]:
+            raise SweepRefused(
+                f"{out_dir}: partial results were computed by another build of "
+                "cpod's compiled core; use --force to recompute them"
+            )
+        return "resume"
+    if manifest is not None:
+        if manifest.get("config_hash") != plan["config_hash"]:
+            raise SweepRefused(
+                f"{out_dir}: holds results of a different config; they are "
+                "left untouched (use --force to replace them)"
+            )
+        if (out_dir / PARQUET).exists() and (out_dir / CSV).exists():
+            return "complete"
+    return "new"
+
+
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (a scheduler's stop) ends the sweep as Ctrl-C does."""
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _chunks(gaps: list[tuple[int, int]], size: int) -> deque:
+    work = deque()
+    for start, stop in gaps:
+        for a in range(start, stop, size):
+            work.append((a, min(a + size, stop), 0))
+    return work
+
+
+def _progress(total: int, initial: int, quiet: bool):
+    from tqdm import tqdm
+
+    tqdm.monitor_interval = 0  # no monitor thread: the process pool may fork
+    return tqdm(
+        total=total,
+        initial=initial,
+        unit="stride",
+        unit_scale=True,
+        smoothing=0.1,
+        dynamic_ncols=True,
+        file=sys.stderr,
+        disable=True if quiet else (None if sys.stderr.isatty() else True),
+    )
+
+
+def _run_chunks(
+    handle: ExecutorHandle,
+    work: deque,
+    inputs: np.ndarray,
+    opts: np.ndarray,
+    integrator: str,
+    store: ChunkStore,
+    bar,
+) -> int:
+    """Simulate every chunk in ``work`` and store it; returns strides computed."""
+    executor = handle.open()
+    window = max(2, IN_FLIGHT_PER_WORKER * handle.workers)
+    running: dict = {}
+    computed = 0
+    failures_in_a_row = 0
+    while work or running:
+        while work and len(running) < window:
+            start, stop, attempts = work.popleft()
+            future = executor.submit(simulate_chunk, start, inputs[start:stop], opts, integrator)
+            running[future] = (start, stop, attempts)
+        finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+        broken = False
+        for future in finished:
+            start, stop, attempts = running.pop(future)
+            try:
+                _, rows = future.result()
+            except Exception as error:  # a dead worker, a lost dask worker, a crash
+                broken = broken or isinstance(error, BrokenProcessPool)
+                failures_in_a_row += 1
+                if failures_in_a_row > 4 * window + 10:
+                    raise SweepWorkersFailing(
+                        f"the workers failed {failures_in_a_row} times in a row; last: "
+                        f"{type(error).__name__}: {error}"
+                    ) from error
+                attempts += 1
+                if attempts < MAX_ATTEMPTS:
+                    work.appendleft((start, stop, attempts))
+                elif stop - start > 1:  # split to isolate the stride that fails
+                    middle = (start + stop) // 2
+                    work.extendleft([(middle, stop, 0), (start, middle, 0)])
+                else:
+                    store.save(start, failed_rows(inputs[start:stop]))
+                    bar.update(1)
+                continue
+            failures_in_a_row = 0
+            store.save(start, rows)
+            computed += len(rows)
+            bar.update(len(rows))
+        if broken:  # every chunk still running on the dead pool is lost too
+            for future, (start, stop, attempts) in running.items():
+                future.cancel()
+                work.appendleft((start, stop, attempts))
+            running.clear()
+            executor = handle.reopen()
+    return computed
+
+
+def run_sweep(
+    config: SweepConfig,
+    out_dir: Path | None = None,
+    *,
+    workers: int = 1,
+    executor: str = "process",
+    address: str | None = None,
+    chunk_size: int = DEFAULT_CHUNK_SIZE,
+    force: bool = False,
+    quiet: bool = False,
+) -> SweepReport:
+    """Run (or resume) the sweep of ``config`` into ``out_dir`` (results/<name>)."""
+    started = time.perf_counter()
+    out_dir = Path(out_dir) if out_dir is not None else Path("results") / config.name
+    n = count_strides(config)
+    store = ChunkStore(out_dir)
+    plan = _plan(config, n)
+    state = _check_existing(out_dir, store, plan, force)
+    if state == "complete":
+        manifest = read_json(out_dir / MANIFEST) or {}
+        return SweepReport(out_dir, n, 0, manifest.get("status_counts", {}), 0.0, True)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if state == "new":
+        store.start(plan)
+    plan = store.plan() or plan
+    options = stride_options(config)
+    opts = options.as_array()
+    inputs = expand_inputs(config)
+    work = _chunks(store.missing(n), chunk_size)
+    handle = ExecutorHandle(executor, workers, address)
+    computed = 0
+    if work:
+        # Load (or compile) the kernel here first: workers then find it in the cache,
+        # and forked workers inherit it.
+        simulate_chunk(0, inputs[:1], opts, "fast")
+        done_before = n - sum(stop - start for start, stop, _ in work)
+        with _sigterm_as_interrupt(), _progress(n, done_before, quiet) as bar:
+            try:
+                computed = _run_chunks(handle, work, inputs, opts, options.integrator, store, bar)
+            except KeyboardInterrupt:
+                handle.close(wait=False)
+                saved = n - sum(b - a for a, b in store.missing(n))
+                raise SweepInterrupted(saved, n, out_dir) from None
+            handle.close()
+    counts = write_tables(store, n, out_dir, options)
+    wall = time.perf_counter() - started
+    write_json(
+        out_dir / MANIFEST,
+        build_manifest(
+            config,
+            plan,
+            counts,
+            out_dir,
+            executor=handle.describe(),
+            chunk_size=chunk_size,
+            wall_time=wall,
+        ),
+    )
+    store.remove()
+    return SweepReport(out_dir, n, computed, counts, wall, False)

@@ -1,0 +1,61 @@
+"""What a sweep worker runs: one chunk of strides through the compiled kernel's batch
+loop (no per-stride Python objects), returned as one array."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cpod.sim import codes
+from cpod.sweep.points import N_INPUT
+from cpod.sweep.table import N_ROW
+
+
+def simulate_chunk(
+    start: int, inputs: np.ndarray, opts: np.ndarray, integrator: str
+) -> tuple[int, np.ndarray]:
+    """Simulate rows ``inputs`` (height, speed, angle, mass, r0, EI, g) of a sweep that
+    begin at row ``start``.  Returns (start, rows of inputs + kernel output)."""
+    n = len(inputs)
+    rows = np.empty((n, N_ROW))
+    rows[:, :N_INPUT] = inputs
+    out = np.empty((n, codes.N_OUT))
+    if integrator == "scipy":
+        from cpod.sim.scipy_path import run_stride_scipy
+
+        for i in range(n):
+            run_stride_scipy(
+                inputs[i, 0],
+                inputs[i, 1],
+                inputs[i, 2],
+                0.0,
+                np.ascontiguousarray(inputs[i, 3:7]),
+                opts,
+                out[i],
+            )
+    else:
+        from cpod.sim.kernel import run_strides
+
+        run_strides(
+            np.ascontiguousarray(inputs[:, :3]), np.ascontiguousarray(inputs[:, 3:7]), opts, out
+        )
+    rows[:, N_INPUT:] = out
+    return start, rows
+
+
+def failed_rows(inputs: np.ndarray) -> np.ndarray:
+    """Rows for strides whose worker failed every time: status error, with a message."""
+    rows = np.full((len(inputs), N_ROW), np.nan)
+    rows[:, :N_INPUT] = inputs
+    out = rows[:, N_INPUT:]
+    out[:, codes.STATUS] = codes.ERROR
+    out[:, codes.PHASES] = 0.0
+    out[:, codes.ERR_CODE] = codes.ERR_WORKER_DIED
+    out[:, codes.ERR_TIME] = 0.0
+    return rows
+
+
+def ignore_interrupts() -> None:
+    """Pool initializer: Ctrl-C is the parent's to handle (it stops the pool)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
