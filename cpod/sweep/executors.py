@@ -4,6 +4,7 @@ a LocalCluster started and closed here)."""
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
 import threading
@@ -52,7 +53,7 @@ class ExecutorHandle:
                     threads_per_worker=1,
                     processes=True,
                     dashboard_address=None,
-                    silence_logs="error",
+                    silence_logs=logging.ERROR,
                 )
                 self._client = Client(self._cluster)
             self.executor = self._client.get_executor(pure=False)

@@ -103,12 +103,12 @@ def check_points(config: SweepConfig) -> None:
     height = inputs[:, 0]
     angle = inputs[:, 2]
     if np.any(height <= 0):
-        bad = height[height <= 0][0]
+        bad = float(height[height <= 0][0])
         raise ConfigError(
             config.source, _where(config, "height"), f"height must be > 0, got {bad!r} m"
         )
     if np.any((angle <= -90) | (angle >= 90)):
-        bad = angle[(angle <= -90) | (angle >= 90)][0]
+        bad = float(angle[(angle <= -90) | (angle >= 90)][0])
         raise ConfigError(
             config.source,
             _where(config, "angle"),
@@ -116,7 +116,7 @@ def check_points(config: SweepConfig) -> None:
         )
     for j, name in enumerate(INPUT_COLUMNS[3:], start=3):
         if np.any(inputs[:, j] <= 0):
-            bad = inputs[:, j][inputs[:, j] <= 0][0]
+            bad = float(inputs[:, j][inputs[:, j] <= 0][0])
             raise ConfigError(
                 config.source, _where(config, name), f"{name} must be > 0, got {bad!r}"
             )

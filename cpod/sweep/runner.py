@@ -186,14 +186,20 @@ def _run_chunks(
     computed = 0
     failures_in_a_row = 0
     while work or running:
-        while work and len(running) < window:
-            start, stop, attempts = work.popleft()
-            future = executor.submit(simulate_chunk, start, inputs[start:stop], opts, integrator)
-            running[future] = (start, stop, attempts)
-        finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
         broken = False
+        try:
+            while work and len(running) < window:
+                chunk = work.popleft()
+                start, stop, _ = chunk
+                running[
+                    executor.submit(simulate_chunk, start, inputs[start:stop], opts, integrator)
+                ] = chunk
+        except BrokenProcessPool:  # a worker died since the last wait
+            work.appendleft(chunk)
+            broken = True
+        finished = wait(list(running), return_when=FIRST_COMPLETED)[0] if running else ()
         for future in finished:
-            start, stop, attempts = running.pop(future)
+            chunk = running.pop(future)
             try:
                 _, rows = future.result()
             except Exception as error:  # a dead worker, a lost dask worker, a crash
@@ -204,27 +210,35 @@ def _run_chunks(
                         f"the workers failed {failures_in_a_row} times in a row; last: "
                         f"{type(error).__name__}: {error}"
                     ) from error
-                attempts += 1
-                if attempts < MAX_ATTEMPTS:
-                    work.appendleft((start, stop, attempts))
-                elif stop - start > 1:  # split to isolate the stride that fails
-                    middle = (start + stop) // 2
-                    work.extendleft([(middle, stop, 0), (start, middle, 0)])
-                else:
-                    store.save(start, failed_rows(inputs[start:stop]))
-                    bar.update(1)
+                _retry(chunk, work, inputs, store, bar)
                 continue
             failures_in_a_row = 0
-            store.save(start, rows)
+            store.save(chunk[0], rows)
             computed += len(rows)
             bar.update(len(rows))
         if broken:  # every chunk still running on the dead pool is lost too
-            for future, (start, stop, attempts) in running.items():
+            for future, chunk in running.items():
                 future.cancel()
-                work.appendleft((start, stop, attempts))
+                work.appendleft(chunk)
             running.clear()
             executor = handle.reopen()
     return computed
+
+
+def _retry(
+    chunk: tuple[int, int, int], work: deque, inputs: np.ndarray, store: ChunkStore, bar
+) -> None:
+    """A chunk failed: try it again; after MAX_ATTEMPTS split it in two, so that a
+    stride that always fails ends up alone; such a stride becomes an error row."""
+    start, stop, attempts = chunk
+    if attempts + 1 < MAX_ATTEMPTS:
+        work.appendleft((start, stop, attempts + 1))
+    elif stop - start > 1:
+        middle = (start + stop) // 2
+        work.extendleft([(middle, stop, 0), (start, middle, 0)])
+    else:
+        store.save(start, failed_rows(inputs[start:stop]))
+        bar.update(1)
 
 
 def run_sweep(

@@ -1,0 +1,49 @@
+"""The configs shipped in configs/ are valid, and table2.yaml is dense enough."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cpod.sim import codes
+from cpod.sim.kernel import run_strides
+from cpod.sweep.config import load_config, parse_config
+from cpod.sweep.points import expand_inputs
+from cpod.sweep.runner import stride_options
+
+CONFIGS = sorted(Path(__file__).resolve().parents[1].joinpath("configs").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
+def test_shipped_configs_are_valid(path):
+    config = load_config(path)
+    assert config.name == path.stem
+
+
+def mean_pe(config) -> float:
+    inputs = expand_inputs(config)
+    out = np.empty((len(inputs), codes.N_OUT))
+    run_strides(
+        np.ascontiguousarray(inputs[:, :3]),
+        np.ascontiguousarray(inputs[:, 3:]),
+        stride_options(config).as_array(),
+        out,
+    )
+    return float(np.mean(out[out[:, codes.STATUS] == codes.OK, codes.PE]))
+
+
+def test_table2_grid_is_dense_enough():
+    """Doubling every axis of configs/table2.yaml moves the mean PE by < 0.1 points."""
+    config = load_config(next(p for p in CONFIGS if p.name == "table2.yaml"))
+    doubled = {k: v for k, v in config.resolved.items() if k != "grid"}
+    doubled["grid"] = {
+        name: {
+            "start": axis["start"],
+            "stop": axis["stop"],
+            "num": 2 * axis["num"] - 1,
+            **({"scale": axis["scale"]} if axis["scale"] else {}),
+        }
+        for name, axis in config.resolved["grid"].items()
+    }
+    finer = parse_config(doubled, "doubled")
+    assert abs(mean_pe(finer) - mean_pe(config)) < 0.1

@@ -1,0 +1,344 @@
+"""cpod sweep end to end: outputs, determinism, executors, resume, failures."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cpod import simulate_stride
+from cpod.sweep.config import load_config
+from cpod.sweep.runner import run_sweep
+from cpod.sweep.table import RESULT_COLUMNS
+
+GRID = """
+name: demo
+grid:
+  height: {start: 1.0, stop: 2.0, num: 7, scale: r0}
+  speed: {start: -10, stop: 10, num: 9, scale: r0}
+  angle: {start: -45, stop: 45, num: 11}
+  EI: [2.0, 2.7859]
+"""
+# Slow strides (the scipy path, ~1 ms each) so that a sweep lasts long enough to be
+# killed part-way; the outputs are still deterministic.
+SLOW = """
+name: slow
+solver: {integrator: scipy}
+grid:
+  height: {start: 1.8, stop: 2.0, num: 6, scale: r0}
+  speed: {start: -3, stop: 3, num: 25, scale: r0}
+  angle: {start: -30, stop: 30, num: 25}
+"""
+
+
+def write(tmp_path, text, name="config.yaml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def cli(*args, **kw):
+    return subprocess.run(
+        [sys.executable, "-m", "cpod", "sweep", *map(str, args)],
+        capture_output=True,
+        text=True,
+        **kw,
+    )
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The demo grid swept once, one worker, one chunk size."""
+    tmp = tmp_path_factory.mktemp("ref")
+    config = load_config(write(tmp, GRID))
+    report = run_sweep(config, tmp / "out", workers=1, chunk_size=1000, quiet=True)
+    return config, tmp / "out", report
+
+
+def test_outputs_columns_order_and_values(reference):
+    config, out, report = reference
+    table = pd.read_parquet(out / "strides.parquet")
+    assert list(table.columns) == list(RESULT_COLUMNS)
+    assert len(table) == report.n_strides == 7 * 9 * 11 * 2
+    # rows in the config's order: the first axis slowest, the last (EI) fastest
+    assert table.EI.tolist()[:4] == [2.0, 2.7859, 2.0, 2.7859]
+    assert table.height.iloc[0] == pytest.approx(0.19) and table.height.iloc[-1] == 0.38
+    assert set(table.status) <= {"ok", "infeasible", "scuff", "fall", "no_apex"}
+    # every row is what simulate_stride gives for it
+    for i in [0, 400, 777, 1200, 1385]:
+        row = table.iloc[i]
+        from cpod import Params
+
+        res = simulate_stride(row.height, row.speed, row.angle, Params(EI=row.EI))
+        assert (row.status, row.phases, row.message) == (res.status, res.phases, res.message)
+        assert row.PE == res.PE or (np.isnan(row.PE) and np.isnan(res.PE))
+    ok = table[table.status == "ok"]
+    assert set(ok.stride_class) <= {"rolling_only", "toe_only", "both"} and len(ok) > 20
+    assert (table[table.status != "ok"].stride_class == "").all()
+
+
+def test_csv_reads_back_exactly(reference):
+    _, out, _ = reference
+    parquet = pd.read_parquet(out / "strides.parquet")
+    csv = pd.read_csv(out / "strides.csv", keep_default_na=False, na_values=[""])
+    for column in (
+        "height",
+        "speed",
+        "angle",
+        "EI",
+        "E0",
+        "E1",
+        "PE",
+        "apex_height_next",
+        "t_stance",
+    ):
+        a, b = parquet[column].to_numpy(), csv[column].to_numpy()
+        assert np.array_equal(a, b, equal_nan=True), column
+    assert (csv.status == parquet.status).all()
+
+
+def test_manifest(reference):
+    config, out, report = reference
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config_hash"] == config.hash
+    assert manifest["config"] == json.loads(json.dumps(config.resolved))
+    assert manifest["status_counts"] == report.status_counts
+    assert sum(manifest["status_counts"].values()) == report.n_strides
+    for key in ("cpod_version", "python", "packages", "host", "started", "finished", "git"):
+        assert key in manifest
+    assert {"numpy", "numba", "pandas", "pyarrow"} <= set(manifest["packages"])
+    assert not (out / "chunks").exists()  # chunks are removed once the tables are written
+
+
+@pytest.mark.parametrize("workers, chunk_size", [(2, 1), (2, 37), (1, 5000)])
+def test_same_bytes_whatever_the_workers_and_chunks(reference, tmp_path, workers, chunk_size):
+    config, out, _ = reference
+    run_sweep(config, tmp_path / "o", workers=workers, chunk_size=chunk_size, quiet=True)
+    for name in ("strides.csv", "strides.parquet"):
+        assert (tmp_path / "o" / name).read_bytes() == (out / name).read_bytes()
+
+
+def test_dask_local_cluster_gives_the_same_bytes(reference, tmp_path):
+    config, out, _ = reference
+    report = run_sweep(
+        config, tmp_path / "o", workers=2, executor="dask", chunk_size=200, quiet=True
+    )
+    assert report.computed == report.n_strides
+    for name in ("strides.csv", "strides.parquet"):
+        assert (tmp_path / "o" / name).read_bytes() == (out / name).read_bytes()
+    manifest = json.loads((tmp_path / "o" / "manifest.json").read_text())
+    assert manifest["executor"] == "dask LocalCluster, 2 workers"
+
+
+def test_dask_on_an_existing_scheduler(reference, tmp_path):
+    from distributed import LocalCluster
+
+    config, out, _ = reference
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
+        run_sweep(
+            config,
+            tmp_path / "o",
+            workers=1,
+            executor="dask",
+            address=cluster.scheduler_address,
+            chunk_size=500,
+            quiet=True,
+        )
+    assert (tmp_path / "o" / "strides.csv").read_bytes() == (out / "strides.csv").read_bytes()
+
+
+def test_rerun_is_up_to_date_and_another_config_is_refused(reference, tmp_path):
+    config_path = write(tmp_path, GRID)
+    first = cli(config_path, "--out", tmp_path / "o", "--quiet")
+    assert first.returncode == 0 and "computed now" in first.stdout
+    before = (tmp_path / "o" / "strides.csv").read_bytes()
+    again = cli(config_path, "--out", tmp_path / "o", "--quiet")
+    assert again.returncode == 0 and "up to date" in again.stdout
+    other = write(tmp_path, GRID.replace("num: 7", "num: 5"), "other.yaml")
+    refused = cli(other, "--out", tmp_path / "o")
+    assert refused.returncode == 2 and "different config" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1
+    assert (tmp_path / "o" / "strides.csv").read_bytes() == before
+    forced = cli(other, "--out", tmp_path / "o", "--force", "--quiet")
+    assert forced.returncode == 0
+    assert len(pd.read_parquet(tmp_path / "o" / "strides.parquet")) == 5 * 9 * 11 * 2
+
+
+def test_summary_line_and_quiet(tmp_path):
+    run = cli(write(tmp_path, GRID), "--out", tmp_path / "o", "--quiet", "--workers", "1")
+    assert run.returncode == 0 and run.stderr == ""
+    line = run.stdout.strip()
+    assert (
+        line.startswith("1386 strides (") and " in " in line and line.endswith(str(tmp_path / "o"))
+    )
+
+
+def _chunk_files(out: Path) -> list[Path]:
+    return sorted((out / "chunks").glob("rows-*.npy")) if (out / "chunks").exists() else []
+
+
+def _wait_for_chunks(out: Path, proc, at_least: int, timeout: float = 60.0):
+    deadline = time.time() + timeout
+    while len(_chunk_files(out)) < at_least:
+        assert proc.poll() is None, proc.communicate()
+        assert time.time() < deadline, "the sweep made no progress"
+        time.sleep(0.05)
+
+
+@pytest.fixture(scope="module")
+def slow_reference(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("slow")
+    config = load_config(write(tmp, SLOW))
+    run_sweep(config, tmp / "out", workers=2, chunk_size=40, quiet=True)
+    return tmp / "out"
+
+
+def test_resume_after_sigkill_gives_the_same_files(slow_reference, tmp_path):
+    config = write(tmp_path, SLOW)
+    out = tmp_path / "o"
+    args = [
+        sys.executable,
+        "-m",
+        "cpod",
+        "sweep",
+        str(config),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--chunk-size",
+        "40",
+        "--quiet",
+    ]
+    proc = subprocess.Popen(
+        args, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    _wait_for_chunks(out, proc, at_least=5)
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its workers, at once
+    proc.wait()
+    kept = len(_chunk_files(out))
+    assert 5 <= kept < 94 and not (out / "strides.csv").exists()
+    resumed = subprocess.run(args, capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    computed = int(resumed.stdout.split("; ")[1].split()[0])
+    assert computed <= 3750 - 40 * kept  # only what was missing
+    for name in ("strides.csv", "strides.parquet"):
+        assert (out / name).read_bytes() == (slow_reference / name).read_bytes()
+
+
+def test_sigterm_stops_cleanly_and_a_rerun_finishes(slow_reference, tmp_path):
+    config = write(tmp_path, SLOW)
+    out = tmp_path / "o"
+    args = [
+        sys.executable,
+        "-m",
+        "cpod",
+        "sweep",
+        str(config),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--chunk-size",
+        "40",
+        "--quiet",
+    ]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_chunks(out, proc, at_least=3)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert "interrupted" in err and "Traceback" not in err
+    assert subprocess.run(args, capture_output=True).returncode == 0
+    assert (out / "strides.csv").read_bytes() == (slow_reference / "strides.csv").read_bytes()
+
+
+def _children(pid: int) -> list[int]:
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(p) for p in path.read_text().split()] if path.exists() else []
+
+
+def test_a_killed_worker_is_replaced_and_its_chunk_retried(slow_reference, tmp_path):
+    config = write(tmp_path, SLOW)
+    out = tmp_path / "o"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "cpod",
+            "sweep",
+            str(config),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--chunk-size",
+            "40",
+            "--quiet",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    _wait_for_chunks(out, proc, at_least=3)
+    workers = _children(proc.pid)
+    assert workers, "no worker processes found"
+    os.kill(workers[0], signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 0, stderr
+    table = pd.read_parquet(out / "strides.parquet")
+    assert "error" not in set(table.status)  # the lost chunk was simulated again
+    assert (out / "strides.csv").read_bytes() == (slow_reference / "strides.csv").read_bytes()
+
+
+def test_a_failing_stride_is_an_error_row_not_the_end_of_the_sweep(tmp_path):
+    # No step can meet rtol = 1e-30: the solver gives up on every stride, and says so.
+    config = load_config(
+        write(
+            tmp_path,
+            """
+        solver: {rtol: 1.0e-30, atol: 1.0e-30}
+        points:
+          - {height: 0.36, speed: 0.7, angle: 35}
+          - {height: 0.30, speed: 1.0, angle: 10}
+        """,
+        )
+    )
+    run_sweep(config, tmp_path / "o", workers=1, quiet=True)
+    table = pd.read_parquet(tmp_path / "o" / "strides.parquet")
+    assert table.status.tolist() == ["error", "infeasible"]
+    assert table.message.iloc[0].startswith("solver failed at t = ")
+
+
+def test_worker_failures_become_error_rows(tmp_path, monkeypatch):
+    """A chunk whose worker keeps failing is split until the failing stride is alone;
+    that stride becomes an error row and the rest are simulated."""
+    import cpod.sweep.runner as runner
+
+    config = load_config(write(tmp_path, GRID))
+    real = runner.simulate_chunk
+
+    def flaky(start, inputs, opts, integrator):
+        if start <= 100 < start + len(inputs):
+            raise RuntimeError("this stride crashes its worker")
+        return real(start, inputs, opts, integrator)
+
+    monkeypatch.setattr(runner, "simulate_chunk", flaky)
+    from concurrent.futures import ThreadPoolExecutor
+
+    monkeypatch.setattr(
+        runner.ExecutorHandle, "open", lambda self: ThreadPoolExecutor(max_workers=1)
+    )
+    monkeypatch.setattr(runner.ExecutorHandle, "close", lambda self, wait=True: None)
+    run_sweep(config, tmp_path / "o", workers=1, chunk_size=64, quiet=True)
+    table = pd.read_parquet(tmp_path / "o" / "strides.parquet")
+    assert table.status.iloc[100] == "error"
+    assert "failed on this stride" in table.message.iloc[100]
+    assert (table.status == "error").sum() == 1
