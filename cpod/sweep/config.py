@@ -29,6 +29,10 @@ SOLVER_DEFAULTS = {"integrator": "fast", "rtol": 1.0e-10, "atol": 1.0e-12}
 PARAM_DEFAULTS = Params().as_dict()
 
 
+# libyaml's loader when PyYAML has it (a long points: list loads ~10x faster).
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 class ConfigError(ValueError):
     """A config that cannot be run: ``str()`` is the one line to show the user."""
 
@@ -151,7 +155,7 @@ def _read_yaml(path: Path) -> dict:
     except (OSError, UnicodeDecodeError) as error:
         raise ConfigError(source, "", f"cannot be read: {error}") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_LOADER)
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""

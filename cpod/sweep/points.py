@@ -9,8 +9,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from scipy.stats import qmc
-
 from cpod.params import PARAM_NAMES
 from cpod.sweep.config import IC_NAMES, ConfigError, SweepConfig
 
@@ -26,6 +24,8 @@ def axis_values(axis: dict) -> np.ndarray:
 
 
 def _unit_sample(method: str, n: int, d: int, seed: int) -> np.ndarray:
+    from scipy.stats import qmc  # imported only when sampling (it is slow to import)
+
     if method == "random":
         return np.random.default_rng(seed).random((n, d))
     if method == "lhs":

@@ -1,0 +1,216 @@
+"""What the sweep machinery costs, and what a big sweep needs.
+
+    python benchmarks/bench_sweep.py [--n 100000] [--big 1000000] [--workers 2]
+
+1. The scipy path's strides per second on feasible Table 2 strides, for comparison.
+2. For n random strides (a sample config), in two domains (one where every stride is
+   simulated, and the Table 2 domain itself): the bare kernel on exactly the config's
+   strides (cpod.sim.kernel.run_strides in this process, one core, kernel loaded),
+   then `cpod sweep` end to end as a command with --workers 1 and --workers W: wall
+   time, strides per second, and the overhead against the bare kernel's time divided
+   among the workers.
+3. `cpod sweep` on a grid of --big strides: wall time and the peak memory of the
+   whole process tree (the sum of the processes' proportional set sizes, sampled
+   every 20 ms from /proc), and the largest single process.
+4. configs/table2.yaml end to end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from cpod.params import Params
+from cpod.sim import codes
+from cpod.sim.kernel import run_strides
+from cpod.sim.options import StrideOptions, params_array
+from cpod.sim.scipy_path import run_stride_scipy
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_stride import feasible_table2_ics  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def pss_kib(pid: int) -> int:
+    try:
+        for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
+            if line.startswith("Pss:"):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
+
+
+def tree(pid: int) -> list[int]:
+    found, stack = [], [pid]
+    while stack:
+        p = stack.pop()
+        found.append(p)
+        try:
+            stack.extend(int(c) for c in Path(f"/proc/{p}/task/{p}/children").read_text().split())
+        except OSError:
+            pass
+    return found
+
+
+def run_measured(args: list[str]) -> tuple[float, float, float, str]:
+    """Run a command; return (wall s, peak tree PSS MiB, peak single PSS MiB, stdout)."""
+    peak = [0, 0]
+    start = time.perf_counter()
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def sample() -> None:
+        while proc.poll() is None:
+            sizes = [pss_kib(p) for p in tree(proc.pid)]
+            peak[0] = max(peak[0], sum(sizes))
+            peak[1] = max(peak[1], max(sizes, default=0))
+            time.sleep(0.02)
+
+    sampler = threading.Thread(target=sample)
+    sampler.start()
+    out, err = proc.communicate()
+    wall = time.perf_counter() - start
+    sampler.join()
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(args)} failed:\n{err}")
+    return wall, peak[0] / 1024, peak[1] / 1024, out.strip()
+
+
+def sweep(config: Path, out: Path, workers: int) -> list[str]:
+    return [
+        sys.executable,
+        "-m",
+        "cpod",
+        "sweep",
+        str(config),
+        "--out",
+        str(out),
+        "--workers",
+        str(workers),
+        "--quiet",
+        "--force",
+    ]
+
+
+def bare_kernel_seconds(config_path: Path) -> tuple[float, int]:
+    """The config's strides through the kernel's batch loop here, on one core."""
+    from cpod.sweep.config import load_config
+    from cpod.sweep.points import expand_inputs
+    from cpod.sweep.runner import stride_options
+
+    config = load_config(config_path)
+    inputs = expand_inputs(config)
+    ics = np.ascontiguousarray(inputs[:, :3])
+    params = np.ascontiguousarray(inputs[:, 3:])
+    opts = stride_options(config).as_array()
+    out = np.empty((len(inputs), codes.N_OUT))
+    run_strides(ics[:2], params[:2], opts, out[:2])
+    t0 = time.perf_counter()
+    run_strides(ics, params, opts, out)
+    return time.perf_counter() - t0, len(inputs)
+
+
+def sample_config(path: Path, n: int, height: tuple[float, float]) -> Path:
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "name": path.stem,
+                "sample": {
+                    "method": "random",
+                    "n": n,
+                    "seed": 0,
+                    "ranges": {
+                        "height": {"start": height[0], "stop": height[1], "scale": "r0"},
+                        "speed": {"start": -10, "stop": 10, "scale": "r0"},
+                        "angle": [-45, 45],
+                    },
+                },
+            }
+        )
+    )
+    return path
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=100_000)
+    parser.add_argument("--big", type=int, default=1_000_000)
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 2)
+    parser.add_argument("--scipy-n", type=int, default=300)
+    args = parser.parse_args()
+
+    params = Params()
+    ics = feasible_table2_ics(args.scipy_n, 0, params.r0)
+    opts = StrideOptions().as_array()
+    row = np.empty(codes.N_OUT)
+    t0 = time.perf_counter()
+    for h, v, a in ics:
+        run_stride_scipy(h, v, a, 0.0, params_array(params), opts, row)
+    scipy_rate = len(ics) / (time.perf_counter() - t0)
+
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}; scipy path on {len(ics)} feasible Table 2 strides: "
+        f"{scipy_rate:,.0f} strides/s"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        domains = {
+            "all simulated (apex 2.0-2.6 r0, speed +-10 r0/s, angle +-45 deg)": (2.0, 2.6),
+            "the Table 2 domain (most strides infeasible, rejected at once)": (1.0, 2.0),
+        }
+        for label, height in domains.items():
+            config = sample_config(tmp / f"s{height[0]}.yaml", args.n, height)
+            t_kernel, n = bare_kernel_seconds(config)
+            print(f"{n:,} random strides, {label}:")
+            print(f"  bare kernel, 1 core: {t_kernel:.2f} s = {n / t_kernel:,.0f} strides/s")
+            for workers in sorted({1, args.workers}):
+                wall, _, _, _ = run_measured(sweep(config, tmp / f"out{workers}", workers))
+                ideal = t_kernel / workers
+                print(
+                    f"  cpod sweep, {workers} worker(s): {wall:.2f} s = {n / wall:,.0f} "
+                    f"strides/s ({n / wall / scipy_rate:.0f}x the scipy path); overhead "
+                    f"against bare kernel / workers: {100 * (wall - ideal) / ideal:+.0f} %"
+                )
+        side = round(args.big ** (1 / 3))
+        grid = tmp / "big.yaml"
+        grid.write_text(
+            yaml.safe_dump(
+                {
+                    "name": "big",
+                    "grid": {
+                        "height": {"start": 1.0, "stop": 2.0, "num": side, "scale": "r0"},
+                        "speed": {"start": -10, "stop": 10, "num": side, "scale": "r0"},
+                        "angle": {"start": -45, "stop": 45, "num": side},
+                    },
+                }
+            )
+        )
+        wall, tree_mib, single_mib, _ = run_measured(sweep(grid, tmp / "big", args.workers))
+        print(
+            f"cpod sweep, {side**3:,} strides (Table 2 grid {side}^3), {args.workers} "
+            f"workers: {wall:.1f} s; peak memory {tree_mib:.0f} MiB for the whole process "
+            f"tree, {single_mib:.0f} MiB the largest process"
+        )
+        wall, _, _, summary = run_measured(
+            sweep(ROOT / "configs" / "table2.yaml", tmp / "t2", args.workers)
+        )
+        print(
+            f"configs/table2.yaml, {args.workers} workers: {wall:.1f} s end to end "
+            f"({summary.split(' -> ')[0]})"
+        )
+
+
+if __name__ == "__main__":
+    main()
