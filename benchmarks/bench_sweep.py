@@ -5,10 +5,11 @@
 1. The scipy path's strides per second on feasible Table 2 strides, for comparison.
 2. For n random strides (a sample config), in two domains (one where every stride is
    simulated, and the Table 2 domain itself): the bare kernel on exactly the config's
-   strides (cpod.sim.kernel.run_strides in this process, one core, kernel loaded),
-   then `cpod sweep` end to end as a command with --workers 1 and --workers W: wall
-   time, strides per second, and the overhead against the bare kernel's time divided
-   among the workers.
+   strides (cpod.sim.kernel.run_strides in this process, one core, kernel loaded);
+   run_sweep on them in this process with 1 and W workers (chunks, executor, chunk
+   files, result tables, manifest: the machinery), against the bare kernel's time
+   divided among the workers; then the `cpod sweep` command end to end.  Timings
+   are the best of --repeat runs.
 3. `cpod sweep` on a grid of --big strides: wall time and the peak memory of the
    whole process tree (the sum of the processes' proportional set sizes, sampled
    every 20 ms from /proc), and the largest single process.
@@ -18,6 +19,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import math
 import os
 import platform
 import subprocess
@@ -57,10 +60,8 @@ def tree(pid: int) -> list[int]:
     while stack:
         p = stack.pop()
         found.append(p)
-        try:
+        with contextlib.suppress(OSError):
             stack.extend(int(c) for c in Path(f"/proc/{p}/task/{p}/children").read_text().split())
-        except OSError:
-            pass
     return found
 
 
@@ -103,7 +104,18 @@ def sweep(config: Path, out: Path, workers: int) -> list[str]:
     ]
 
 
-def bare_kernel_seconds(config_path: Path) -> tuple[float, int]:
+def best_of(repeat: int, run) -> float:
+    """The shortest of ``repeat`` timed runs (timings on a shared machine only ever
+    come out too long)."""
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        run()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def bare_kernel_seconds(config_path: Path, repeat: int) -> tuple[float, int]:
     """The config's strides through the kernel's batch loop here, on one core."""
     from cpod.sweep.config import load_config
     from cpod.sweep.points import expand_inputs
@@ -116,9 +128,16 @@ def bare_kernel_seconds(config_path: Path) -> tuple[float, int]:
     opts = stride_options(config).as_array()
     out = np.empty((len(inputs), codes.N_OUT))
     run_strides(ics[:2], params[:2], opts, out[:2])
-    t0 = time.perf_counter()
-    run_strides(ics, params, opts, out)
-    return time.perf_counter() - t0, len(inputs)
+    return best_of(repeat, lambda: run_strides(ics, params, opts, out)), len(inputs)
+
+
+def sweep_seconds(config_path: Path, out: Path, workers: int, repeat: int) -> float:
+    """run_sweep in this process (the machinery, no interpreter start-up)."""
+    from cpod.sweep.config import load_config
+    from cpod.sweep.runner import run_sweep
+
+    config = load_config(config_path)
+    return best_of(repeat, lambda: run_sweep(config, out, workers=workers, force=True, quiet=True))
 
 
 def sample_config(path: Path, n: int, height: tuple[float, float]) -> Path:
@@ -148,6 +167,7 @@ def main() -> None:
     parser.add_argument("--big", type=int, default=1_000_000)
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 2)
     parser.add_argument("--scipy-n", type=int, default=300)
+    parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
 
     params = Params()
@@ -172,17 +192,23 @@ def main() -> None:
         }
         for label, height in domains.items():
             config = sample_config(tmp / f"s{height[0]}.yaml", args.n, height)
-            t_kernel, n = bare_kernel_seconds(config)
+            t_kernel, n = bare_kernel_seconds(config, args.repeat)
             print(f"{n:,} random strides, {label}:")
             print(f"  bare kernel, 1 core: {t_kernel:.2f} s = {n / t_kernel:,.0f} strides/s")
             for workers in sorted({1, args.workers}):
-                wall, _, _, _ = run_measured(sweep(config, tmp / f"out{workers}", workers))
                 ideal = t_kernel / workers
+                inside = sweep_seconds(config, tmp / f"in{workers}", workers, args.repeat)
                 print(
-                    f"  cpod sweep, {workers} worker(s): {wall:.2f} s = {n / wall:,.0f} "
-                    f"strides/s ({n / wall / scipy_rate:.0f}x the scipy path); overhead "
-                    f"against bare kernel / workers: {100 * (wall - ideal) / ideal:+.0f} %"
+                    f"  run_sweep, {workers} worker(s): {inside:.2f} s = {n / inside:,.0f} "
+                    f"strides/s; overhead against bare kernel / workers: "
+                    f"{100 * (inside - ideal) / ideal:+.0f} %"
                 )
+            wall, _, _, _ = run_measured(sweep(config, tmp / "cmd", args.workers))
+            print(
+                f"  `cpod sweep` command, {args.workers} workers, with interpreter start-up "
+                f"and imports: {wall:.2f} s = {n / wall:,.0f} strides/s "
+                f"({n / wall / scipy_rate:.0f}x the scipy path on one core)"
+            )
         side = round(args.big ** (1 / 3))
         grid = tmp / "big.yaml"
         grid.write_text(

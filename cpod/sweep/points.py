@@ -9,6 +9,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+
 from cpod.params import PARAM_NAMES
 from cpod.sweep.config import IC_NAMES, ConfigError, SweepConfig
 

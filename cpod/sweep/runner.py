@@ -31,9 +31,9 @@ from cpod.sweep.storage import (
     MANIFEST,
     PARQUET,
     ChunkStore,
+    OrderedTables,
     read_json,
     write_json,
-    write_tables,
 )
 from cpod.sweep.worker import failed_rows, simulate_chunk
 
@@ -176,10 +176,11 @@ def _run_chunks(
     inputs: np.ndarray,
     opts: np.ndarray,
     integrator: str,
-    store: ChunkStore,
+    keep,
     bar,
 ) -> int:
-    """Simulate every chunk in ``work`` and store it; returns strides computed."""
+    """Simulate every chunk in ``work`` and ``keep(start, rows)`` it; returns strides
+    computed."""
     executor = handle.open()
     window = max(2, IN_FLIGHT_PER_WORKER * handle.workers)
     running: dict = {}
@@ -210,10 +211,10 @@ def _run_chunks(
                         f"the workers failed {failures_in_a_row} times in a row; last: "
                         f"{type(error).__name__}: {error}"
                     ) from error
-                _retry(chunk, work, inputs, store, bar)
+                _retry(chunk, work, inputs, keep, bar)
                 continue
             failures_in_a_row = 0
-            store.save(chunk[0], rows)
+            keep(chunk[0], rows)
             computed += len(rows)
             bar.update(len(rows))
         if broken:  # every chunk still running on the dead pool is lost too
@@ -225,9 +226,7 @@ def _run_chunks(
     return computed
 
 
-def _retry(
-    chunk: tuple[int, int, int], work: deque, inputs: np.ndarray, store: ChunkStore, bar
-) -> None:
+def _retry(chunk: tuple[int, int, int], work: deque, inputs: np.ndarray, keep, bar) -> None:
     """A chunk failed: try it again; after MAX_ATTEMPTS split it in two, so that a
     stride that always fails ends up alone; such a stride becomes an error row."""
     start, stop, attempts = chunk
@@ -237,7 +236,7 @@ def _retry(
         middle = (start + stop) // 2
         work.extendleft([(middle, stop, 0), (start, middle, 0)])
     else:
-        store.save(start, failed_rows(inputs[start:stop]))
+        keep(start, failed_rows(inputs[start:stop]))
         bar.update(1)
 
 
@@ -272,20 +271,32 @@ def run_sweep(
     work = _chunks(store.missing(n), chunk_size)
     handle = ExecutorHandle(executor, workers, address)
     computed = 0
-    if work:
-        # Load (or compile) the kernel here first: workers then find it in the cache,
-        # and forked workers inherit it.
-        simulate_chunk(0, inputs[:1], opts, "fast")
-        done_before = n - sum(stop - start for start, stop, _ in work)
-        with _sigterm_as_interrupt(), _progress(n, done_before, quiet) as bar:
-            try:
-                computed = _run_chunks(handle, work, inputs, opts, options.integrator, store, bar)
-            except KeyboardInterrupt:
-                handle.close(wait=False)
-                saved = n - sum(b - a for a, b in store.missing(n))
-                raise SweepInterrupted(saved, n, out_dir) from None
-            handle.close()
-    counts = write_tables(store, n, out_dir, options)
+    tables = OrderedTables(store, n, out_dir, options)
+
+    def keep(start: int, rows: np.ndarray) -> None:
+        store.save(start, rows)  # on disk first: the table may still be lost
+        tables.add(start, rows)
+
+    try:
+        if work:
+            # Load (or compile) the kernel here first: workers then find it in the
+            # cache, and forked workers inherit it.
+            simulate_chunk(0, inputs[:1], opts, "fast")
+            done_before = n - sum(stop - start for start, stop, _ in work)
+            with _sigterm_as_interrupt(), _progress(n, done_before, quiet) as bar:
+                try:
+                    computed = _run_chunks(
+                        handle, work, inputs, opts, options.integrator, keep, bar
+                    )
+                except KeyboardInterrupt:
+                    handle.close(wait=False)
+                    saved = n - sum(b - a for a, b in store.missing(n))
+                    raise SweepInterrupted(saved, n, out_dir) from None
+                handle.close()
+        counts = tables.finish()
+    except BaseException:
+        tables.abort()
+        raise
     wall = time.perf_counter() - started
     write_json(
         out_dir / MANIFEST,

@@ -6,10 +6,12 @@ to a temporary name, flushed to disk and renamed: a file of that name is complet
 a sweep killed at any moment keeps every chunk it finished. ``chunks/plan.json``
 records which config (and which build of the compiled core) the chunks belong to.
 
-At the end the chunks are streamed, in row order, into ``strides.parquet`` and
-``strides.csv`` in fixed-size blocks, so the files depend only on the rows, never on
-chunk sizes, worker counts or the order chunks finished in; then ``manifest.json``
-is written and the chunks are removed.
+Meanwhile the rows are streamed, in row order, into temporary ``strides.parquet`` and
+``strides.csv`` (OrderedTables: a chunk that finishes early waits for the ones before
+it), in fixed-size blocks, so the files depend only on the rows, never on chunk
+sizes, worker counts or the order chunks finished in.  When the last row is written
+the files are renamed into place, ``manifest.json`` is written, and the chunks are
+removed.
 """
 
 from __future__ import annotations
@@ -19,7 +21,6 @@ import os
 import re
 import shutil
 import uuid
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -28,30 +29,15 @@ import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
 from cpod.sim.options import StrideOptions
-from cpod.sweep.table import N_ROW, RESULT_COLUMNS, strides_frame
+from cpod.sweep.table import N_ROW, SCHEMA, strides_table
 
 CHUNKS = "chunks"
 PLAN = "plan.json"
 PARQUET = "strides.parquet"
 CSV = "strides.csv"
 MANIFEST = "manifest.json"
-BLOCK_ROWS = 65_536  # rows per Parquet row group and per CSV write
+BLOCK_ROWS = 16_384  # rows per Parquet row group and per CSV write
 _CHUNK_NAME = re.compile(r"^rows-(\d+)-(\d+)\.npy$")
-
-_STRING_COLUMNS = ("status", "phases", "stride_class", "message")
-SCHEMA = pa.schema(
-    [
-        pa.field(
-            name,
-            pa.string()
-            if name in _STRING_COLUMNS
-            else pa.bool_()
-            if name == "toe_to_rolling"
-            else pa.float64(),
-        )
-        for name in RESULT_COLUMNS
-    ]
-)
 
 
 def _fsync_dir(path: Path) -> None:
@@ -65,9 +51,12 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def write_atomic(path: Path, write) -> None:
+def write_atomic(path: Path, write, sync_dir: bool = True) -> None:
     """Call ``write(file)`` on a temporary file beside ``path``, flush it to disk and
-    rename it to ``path``: readers see the old file or the complete new one."""
+    rename it to ``path``: readers see the old file or the complete new one.
+
+    Without ``sync_dir`` the rename itself may be lost in a power cut (not in a
+    crash of the process): the file is then missing, never partial."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex}.tmp")
     try:
         with open(tmp, "wb") as handle:
@@ -77,7 +66,8 @@ def write_atomic(path: Path, write) -> None:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
-    _fsync_dir(path.parent)
+    if sync_dir:
+        _fsync_dir(path.parent)
 
 
 def write_json(path: Path, data: dict) -> None:
@@ -113,7 +103,8 @@ class ChunkStore:
         """Store the finished rows start .. start + len(rows) (atomically)."""
         assert rows.ndim == 2 and rows.shape[1] == N_ROW
         path = self.dir / f"rows-{start:012d}-{start + len(rows):012d}.npy"
-        write_atomic(path, lambda f: np.save(f, np.ascontiguousarray(rows)))
+        # A chunk lost to a power cut is recomputed: no directory sync per chunk.
+        write_atomic(path, lambda f: np.save(f, np.ascontiguousarray(rows)), sync_dir=False)
 
     def ranges(self) -> list[tuple[int, int, Path]]:
         """The stored chunks (start, stop, path), sorted; unreadable ones are dropped."""
@@ -137,75 +128,108 @@ class ChunkStore:
             gaps.append((covered, n))
         return [(a, b) for a, b in gaps if b > a]
 
-    def rows(self, n: int) -> Iterator[np.ndarray]:
-        """All n rows in order, as the stored chunks hold them."""
-        covered = 0
-        for start, stop, path in self.ranges():
-            if stop <= covered:
-                continue
-            if start > covered:
-                raise RuntimeError(f"{self.dir}: rows {covered}..{start} are missing")
-            block = np.load(path, mmap_mode="r")
-            yield np.asarray(block[covered - start :])
-            covered = stop
-        if covered < n:
-            raise RuntimeError(f"{self.dir}: rows {covered}..{n} are missing")
-
     def remove(self) -> None:
         shutil.rmtree(self.dir, ignore_errors=True)
 
 
-def _blocks(rows: Iterator[np.ndarray], size: int) -> Iterator[np.ndarray]:
-    """Re-cut a stream of row arrays into blocks of exactly ``size`` rows (the last
-    one shorter), so that what is written does not depend on how it was chunked."""
-    pending: list[np.ndarray] = []
-    held = 0
-    for part in rows:
-        while len(part):
-            take = min(size - held, len(part))
-            pending.append(part[:take])
-            held += take
-            part = part[take:]
-            if held == size:
-                yield np.concatenate(pending)
-                pending, held = [], 0
-    if held:
-        yield np.concatenate(pending)
+class TableWriter:
+    """Writes rows, in order, to temporary strides.parquet and strides.csv in blocks of
+    exactly BLOCK_ROWS (the last one shorter): one Parquet row group per block."""
 
+    def __init__(self, out_dir: Path, options: StrideOptions) -> None:
+        self.out_dir, self.options = out_dir, options
+        self.counts: dict[str, int] = {}
+        self._pending: list[np.ndarray] = []
+        self._held = 0
+        tag = f"{os.getpid()}.{uuid.uuid4().hex}.tmp"
+        self._parquet_tmp = out_dir / f".{PARQUET}.{tag}"
+        self._csv_tmp = out_dir / f".{CSV}.{tag}"
+        self._parquet = pq.ParquetWriter(self._parquet_tmp, SCHEMA, compression="snappy")
+        self._csv_file = open(self._csv_tmp, "wb")  # noqa: SIM115 (closed in finish/abort)
+        self._csv = pa_csv.CSVWriter(
+            self._csv_file, SCHEMA, write_options=pa_csv.WriteOptions(quoting_style="needed")
+        )
 
-def write_tables(store: ChunkStore, n: int, out_dir: Path, options: StrideOptions) -> dict:
-    """Stream the stored rows into strides.parquet and strides.csv (each written to a
-    temporary name, renamed when complete).  Returns the counts per status."""
-    counts: dict[str, int] = {}
-    parquet_tmp = out_dir / f".{PARQUET}.{os.getpid()}.tmp"
-    csv_tmp = out_dir / f".{CSV}.{os.getpid()}.tmp"
-    try:
-        with (
-            pq.ParquetWriter(parquet_tmp, SCHEMA, compression="zstd") as parquet,
-            open(csv_tmp, "wb") as csv_file,
-            pa_csv.CSVWriter(
-                csv_file, SCHEMA, write_options=pa_csv.WriteOptions(quoting_style="needed")
-            ) as csv,
-        ):
-            for block in _blocks(store.rows(n), BLOCK_ROWS):
-                frame = strides_frame(block, options)
-                for status, count in frame["status"].value_counts(sort=False).items():
-                    counts[str(status)] = counts.get(str(status), 0) + int(count)
-                table = pa.Table.from_pandas(frame, schema=SCHEMA, preserve_index=False)
-                table = table.replace_schema_metadata(None)
-                parquet.write_table(table, row_group_size=BLOCK_ROWS)
-                csv.write_table(table)
-            if n == 0:
-                empty = pa.Table.from_pylist([], schema=SCHEMA)
-                parquet.write_table(empty)
-                csv.write_table(empty)
-        for tmp in (parquet_tmp, csv_tmp):
+    def feed(self, rows: np.ndarray) -> None:
+        while len(rows):
+            take = min(BLOCK_ROWS - self._held, len(rows))
+            self._pending.append(rows[:take])
+            self._held += take
+            rows = rows[take:]
+            if self._held == BLOCK_ROWS:
+                self._write_block()
+
+    def _write_block(self) -> None:
+        block = np.concatenate(self._pending)
+        self._pending, self._held = [], 0
+        table = strides_table(block, self.options)
+        for item in table.column("status").value_counts().to_pylist():
+            self.counts[item["values"]] = self.counts.get(item["values"], 0) + item["counts"]
+        self._parquet.write_table(table, row_group_size=BLOCK_ROWS)
+        self._csv.write_table(table)
+
+    def finish(self) -> dict[str, int]:
+        """Write what is left, put both files in place; returns counts per status."""
+        if self._held:
+            self._write_block()
+        if not self.counts:  # no rows at all: still a valid, empty table
+            empty = pa.Table.from_pylist([], schema=SCHEMA)
+            self._parquet.write_table(empty)
+            self._csv.write_table(empty)
+        self._close()
+        for tmp in (self._parquet_tmp, self._csv_tmp):
             with open(tmp, "rb+") as handle:
                 os.fsync(handle.fileno())
-        os.replace(parquet_tmp, out_dir / PARQUET)
-        os.replace(csv_tmp, out_dir / CSV)
-        _fsync_dir(out_dir)
-    finally:
-        parquet_tmp.unlink(missing_ok=True)
-        csv_tmp.unlink(missing_ok=True)
-    return {k: counts[k] for k in sorted(counts)}
+        os.replace(self._parquet_tmp, self.out_dir / PARQUET)
+        os.replace(self._csv_tmp, self.out_dir / CSV)
+        _fsync_dir(self.out_dir)
+        return {k: self.counts[k] for k in sorted(self.counts)}
+
+    def _close(self) -> None:
+        self._parquet.close()
+        self._csv.close()
+        self._csv_file.close()
+
+    def abort(self) -> None:
+        try:
+            self._close()
+        finally:
+            self._parquet_tmp.unlink(missing_ok=True)
+            self._csv_tmp.unlink(missing_ok=True)
+
+
+class OrderedTables:
+    """Feeds a TableWriter in row order from chunks that finish in any order: chunks
+    stored by an earlier run are read from disk, chunks of this run are held in
+    memory until the rows before them are written (at most the chunks in flight)."""
+
+    def __init__(self, store: ChunkStore, n: int, out_dir: Path, options: StrideOptions) -> None:
+        self.n = n
+        self.next_row = 0
+        self._waiting: dict[int, np.ndarray] = {}
+        self._on_disk = {start: path for start, _, path in store.ranges()}
+        self.writer = TableWriter(out_dir, options)
+        self._advance()
+
+    def add(self, start: int, rows: np.ndarray) -> None:
+        self._waiting[start] = rows
+        self._advance()
+
+    def _advance(self) -> None:
+        while self.next_row < self.n:
+            if self.next_row in self._waiting:
+                rows = self._waiting.pop(self.next_row)
+            elif self.next_row in self._on_disk:
+                rows = np.load(self._on_disk.pop(self.next_row))
+            else:
+                return
+            self.writer.feed(rows)
+            self.next_row += len(rows)
+
+    def finish(self) -> dict[str, int]:
+        if self.next_row != self.n:
+            raise RuntimeError(f"rows {self.next_row}.. of {self.n} were never computed")
+        return self.writer.finish()
+
+    def abort(self) -> None:
+        self.writer.abort()
