@@ -3,8 +3,9 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+CPOD := $(BIN)/cpod
 
-.PHONY: install test lint bench clean
+.PHONY: install test lint reproduce reproduce-quick bench clean
 
 install: $(STAMP)
 
@@ -21,9 +22,22 @@ lint: $(STAMP)
 	$(BIN)/ruff check cpod tests benchmarks
 	$(BIN)/ruff format --check cpod tests benchmarks
 
+# The paper's Table 2 and Fig. 3 (and a Fig. 2), with and without toe -> rolling
+# re-entry, into results/table2/ and results/table2-toe-to-rolling/.
+reproduce: $(STAMP)
+	$(CPOD) sweep configs/table2.yaml --force --quiet
+	$(CPOD) sweep configs/table2-toe-to-rolling.yaml --force --quiet
+	$(CPOD) report results/table2 results/table2-toe-to-rolling
+
+reproduce-quick: $(STAMP)
+	$(CPOD) sweep configs/quick.yaml --force --quiet
+	$(CPOD) report results/quick
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_stride.py
+	$(BIN)/python benchmarks/bench_sweep.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache results/quick
+	rm -rf results/*/strides.* results/*/manifest.json results/*/chunks
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

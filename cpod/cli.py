@@ -161,6 +161,42 @@ def sweep(
     typer.echo(report.summary())
 
 
+@app.command()
+def report(
+    results: Annotated[
+        list[Path] | None,
+        typer.Argument(
+            help="Sweep results folders [default: every one under results/].", show_default=False
+        ),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Where to write [default: each results folder itself]."),
+    ] = None,
+    by: Annotated[
+        str | None, typer.Option(help="Split the tables and Fig. 3 by this parameter.")
+    ] = None,
+    groups: Annotated[
+        bool, typer.Option("--groups", help="Fig. 3: one series per stride group too.")
+    ] = False,
+) -> None:
+    """Rebuild the paper's Table 2 and Fig. 3 (and a Fig. 2) from sweep results."""
+    from cpod.report.report import ReportError, make_report, results_folders
+
+    command = "cpod report"
+    folders = list(results) if results else results_folders()
+    if not folders:
+        raise InputError(command, "no results found under results/ (run cpod sweep first)")
+    for folder in folders:
+        target = out if out is None or len(folders) == 1 else out / folder.name
+        try:
+            made = make_report(folder, target, by=by, groups=groups)
+        except ReportError as error:
+            raise InputError(command, str(error)) from None
+        typer.echo(made.markdown)
+        typer.echo("wrote " + ", ".join(str(p) for p in made.files) + "\n")
+
+
 def _fail(command: str, message: str) -> None:
     typer.echo(f"{command}: error: {message}", err=True)
     raise SystemExit(2)

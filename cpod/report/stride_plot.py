@@ -46,8 +46,9 @@ def snapshot_rows(trajectory: pd.DataFrame) -> list[int]:
     return rows
 
 
-def draw_stride(ax, result: StrideResult, params: Params) -> None:
-    """Draw the stride of ``result`` (which must carry its trajectory) onto ``ax``."""
+def draw_stride(ax, result: StrideResult, params: Params, title: str | None = None) -> None:
+    """Draw the stride of ``result`` (which must carry its trajectory) onto ``ax``;
+    ``title`` goes above the default one."""
     traj = result.trajectory
     if traj is None:
         raise ValueError("the stride has no trajectory: simulate it with trajectory=True")
@@ -79,20 +80,22 @@ def draw_stride(ax, result: StrideResult, params: Params) -> None:
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(
+    caption = (
         f"{result.status}, phases {result.phases or '-'}"
         + (f", PE = {result.PE:.3g} %" if result.status == "ok" else "")
-        + "   (I flight, II rolling stance, III toe stance)",
-        fontsize=9,
+        + "   (I flight, II rolling stance, III toe stance)"
     )
+    ax.set_title(caption if title is None else f"{title}\n{caption}", fontsize=9)
 
 
-def save_stride_plot(result: StrideResult, params: Params, path: Path | str) -> Path:
+def save_stride_plot(
+    result: StrideResult, params: Params, path: Path | str, title: str | None = None
+) -> Path:
     """Write the Fig. 2-style picture of a stride to a PNG file."""
     path = Path(path)
-    fig, ax = plt.subplots(figsize=(8, 4), dpi=120)
+    fig, ax = plt.subplots(figsize=(8, 4.4 if title else 4), dpi=120)
     try:
-        draw_stride(ax, result, params)
+        draw_stride(ax, result, params, title)
         fig.tight_layout()
         fig.savefig(path, metadata=PNG_METADATA)
     finally:

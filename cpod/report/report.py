@@ -1,0 +1,97 @@
+"""cpod report: Table 2, Fig. 3 and Fig. 2 rebuilt from a sweep's results folder."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from cpod.params import PARAM_NAMES
+from cpod.report.fig3 import save_fig3
+from cpod.report.representative import save_fig2
+from cpod.report.table2 import split_by, status_counts, table2, table2_markdown
+from cpod.sweep.storage import CSV, MANIFEST, PARQUET
+
+
+class ReportError(ValueError):
+    """A results folder that cannot be reported on (one line for the user)."""
+
+
+@dataclass(frozen=True)
+class Report:
+    results_dir: Path
+    out_dir: Path
+    files: list[Path]
+    markdown: str
+
+
+def load_results(results_dir: Path) -> tuple[pd.DataFrame, dict]:
+    """A sweep's strides (strides.parquet, else strides.csv) and its manifest."""
+    if not results_dir.is_dir():
+        raise ReportError(f"{results_dir}: no such folder")
+    if (results_dir / PARQUET).exists():
+        strides = pd.read_parquet(results_dir / PARQUET)
+    elif (results_dir / CSV).exists():
+        strides = pd.read_csv(results_dir / CSV, keep_default_na=False, na_values=[""])
+    else:
+        raise ReportError(f"{results_dir}: no {PARQUET} or {CSV} (run cpod sweep first)")
+    try:
+        manifest = json.loads((results_dir / MANIFEST).read_text())
+    except FileNotFoundError:
+        raise ReportError(f"{results_dir}: no {MANIFEST} (run cpod sweep first)") from None
+    except ValueError as error:
+        raise ReportError(f"{results_dir}/{MANIFEST}: not valid JSON: {error}") from None
+    for column in ("status", "stride_class", "PE", "height"):
+        if column not in strides:
+            raise ReportError(f"{results_dir}: the strides table has no {column!r} column")
+    strides["stride_class"] = strides["stride_class"].fillna("")
+    return strides, manifest
+
+
+def make_report(
+    results_dir: Path, out_dir: Path | None = None, by: str | None = None, groups: bool = False
+) -> Report:
+    """Write table2.csv, table2.md, status_counts.csv, fig3.png and fig2.png (with
+    ``by``, table2-by-<by>.csv etc. and fig3-by-<by>.png) for one results folder."""
+    strides, manifest = load_results(results_dir)
+    out_dir = results_dir if out_dir is None else out_dir
+    out_dir.mkdir(parents=True, exist_ok=True)
+    name = manifest.get("name", results_dir.name)
+    if by is not None and by not in PARAM_NAMES:
+        raise ReportError(f"--by {by}: must be a model parameter ({', '.join(PARAM_NAMES)})")
+    suffix = "" if by is None else f"-by-{by}"
+    files = []
+    if by is None:
+        table = table2(strides)
+        counts = status_counts(strides)
+        markdown = table2_markdown(table, counts, f"Table 2 from {name}")
+    else:
+        table = split_by(strides, by, table2)
+        counts = split_by(strides, by, status_counts)
+        markdown = "".join(
+            table2_markdown(table2(part), status_counts(part), f"Table 2 from {name}, {by} = {v:g}")
+            + "\n"
+            for v, part in strides.groupby(by, sort=True)
+        )
+    for stem, frame in ((f"table2{suffix}", table), (f"status_counts{suffix}", counts)):
+        path = out_dir / f"{stem}.csv"
+        frame.to_csv(path, index=False, lineterminator="\n")
+        files.append(path)
+    path = out_dir / f"table2{suffix}.md"
+    path.write_text(markdown)
+    files.append(path)
+    files.append(save_fig3(strides, out_dir / f"fig3{suffix}.png", name, by=by, groups=groups))
+    if by is None:
+        drawn = save_fig2(strides, manifest["config"], out_dir / "fig2.png")
+        if drawn is not None:
+            files.append(drawn[0])
+    return Report(results_dir, out_dir, files, markdown)
+
+
+def results_folders(root: Path = Path("results")) -> list[Path]:
+    """Every folder under ``root`` that holds sweep results."""
+    if not root.is_dir():
+        return []
+    return sorted(p for p in root.iterdir() if (p / PARQUET).exists() or (p / CSV).exists())
