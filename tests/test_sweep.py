@@ -200,23 +200,16 @@ def slow_reference(tmp_path_factory):
     return tmp / "out"
 
 
-def test_resume_after_sigkill_gives_the_same_files(slow_reference, tmp_path):
+def slow_sweep_command(tmp_path: Path, out: Path) -> list[str]:
+    """`cpod sweep` of the SLOW config into ``out``: two workers, 94 chunks."""
     config = write(tmp_path, SLOW)
+    return [sys.executable, "-m", "cpod", "sweep", str(config), "--out", str(out),
+            "--workers", "2", "--chunk-size", "40", "--quiet"]  # fmt: skip
+
+
+def test_resume_after_sigkill_gives_the_same_files(slow_reference, tmp_path):
     out = tmp_path / "o"
-    args = [
-        sys.executable,
-        "-m",
-        "cpod",
-        "sweep",
-        str(config),
-        "--out",
-        str(out),
-        "--workers",
-        "2",
-        "--chunk-size",
-        "40",
-        "--quiet",
-    ]
+    args = slow_sweep_command(tmp_path, out)
     proc = subprocess.Popen(
         args, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE
     )
@@ -234,22 +227,8 @@ def test_resume_after_sigkill_gives_the_same_files(slow_reference, tmp_path):
 
 
 def test_sigterm_stops_cleanly_and_a_rerun_finishes(slow_reference, tmp_path):
-    config = write(tmp_path, SLOW)
     out = tmp_path / "o"
-    args = [
-        sys.executable,
-        "-m",
-        "cpod",
-        "sweep",
-        str(config),
-        "--out",
-        str(out),
-        "--workers",
-        "2",
-        "--chunk-size",
-        "40",
-        "--quiet",
-    ]
+    args = slow_sweep_command(tmp_path, out)
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _wait_for_chunks(out, proc, at_least=3)
     proc.send_signal(signal.SIGTERM)
@@ -266,23 +245,9 @@ def _children(pid: int) -> list[int]:
 
 
 def test_a_killed_worker_is_replaced_and_its_chunk_retried(slow_reference, tmp_path):
-    config = write(tmp_path, SLOW)
     out = tmp_path / "o"
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "cpod",
-            "sweep",
-            str(config),
-            "--out",
-            str(out),
-            "--workers",
-            "2",
-            "--chunk-size",
-            "40",
-            "--quiet",
-        ],
+        slow_sweep_command(tmp_path, out),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -223,11 +223,16 @@ def end_of_stance_phase(
     p: np.ndarray,
     opts: np.ndarray,
     n_switches: int,
+    phases_code: float,
+    steps: int,
     out: np.ndarray,
 ) -> tuple[bool, int, float, float, int, int]:
     """Act on how a stance phase ended (a guard index, REACHED_END or FAILED): write
-    the stride's status, or switch phase.  Returns (stride over, phase, c, x_ref,
-    switches, mask of the new phase's guards that are zero by construction)."""
+    the stride's status, or switch phase; the phases so far and the steps taken go
+    into ``out`` either way.  Returns (stride over, phase, c, x_ref, switches, mask of
+    the new phase's guards that are zero by construction)."""
+    out[codes.PHASES] = phases_code
+    out[codes.N_STEPS] = steps
     out[codes.N_SWITCHES] = n_switches
     if what == codes.FAILED:
         out[codes.STATUS] = codes.ERROR

@@ -125,9 +125,7 @@ def run_stride_scipy(
         )
         steps += n
         done, phase, c, x_ref, n_sw, zero_at_start = end_of_stance_phase(
-            what, err, t, t_td, phase, c, s, x_ref, p, opts, n_sw, out
+            what, err, t, t_td, phase, c, s, x_ref, p, opts, n_sw, code, steps, out
         )
         if done:
             break
-    out[codes.PHASES] = code
-    out[codes.N_STEPS] = steps

@@ -97,7 +97,8 @@ def _plan(config: SweepConfig, n: int) -> dict:
 
 
 def _check_existing(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -> str:
-    """'new', 'resume' or 'complete'; raises SweepRefused for another config's results."""
+    """'new', 'resume' or 'complete' (done, by this build of the compiled core); raises
+    SweepRefused for another config's results."""
     manifest = read_json(out_dir / MANIFEST)
     previous = store.plan()
     if force:
@@ -105,27 +106,23 @@ def _check_existing(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -
         for name in (PARQUET, CSV, MANIFEST):
             (out_dir / name).unlink(missing_ok=True)
         return "new"
-    if previous is not None:
-        if previous.get("config_hash") != plan["config_hash"]:
+    for found, what in ((previous, "partial results"), (manifest, "results")):
+        if found is not None and found.get("config_hash") != plan["config_hash"]:
             raise SweepRefused(
-                f"{out_dir}: holds partial results of a different config; they "
-                "are left untouched (use --force to replace them)"
+                f"{out_dir}: holds {what} of a different config; they are left untouched "
+                "(use --force to replace them)"
             )
+    if previous is not None:
         if previous.get("kernel") != plan["kernel"]:
             raise SweepRefused(
                 f"{out_dir}: partial results were computed by another build of "
                 "cpod's compiled core; use --force to recompute them"
             )
         return "resume"
-    if manifest is not None:
-        if manifest.get("config_hash") != plan["config_hash"]:
-            raise SweepRefused(
-                f"{out_dir}: holds results of a different config; they are "
-                "left untouched (use --force to replace them)"
-            )
-        if (out_dir / PARQUET).exists() and (out_dir / CSV).exists():
-            return "complete"
-    return "new"
+    outputs = (out_dir / PARQUET).exists() and (out_dir / CSV).exists()
+    if manifest is not None and outputs and manifest.get("kernel_fingerprint") == plan["kernel"]:
+        return "complete"
+    return "new"  # nothing yet, or finished by another build of the core: compute again
 
 
 @contextmanager
