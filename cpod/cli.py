@@ -6,6 +6,7 @@ Every error from bad input is one line on stderr and exit code 2, never a traceb
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -22,6 +23,10 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
 )
+
+
+_ADDRESS = re.compile(r"^([a-z]+://)?[^\s/:]+:\d+$")
+PLOT_FORMATS = (".png", ".pdf", ".svg")
 
 
 class InputError(Exception):
@@ -75,6 +80,10 @@ def stride(
     from cpod.sim.stride import simulate_stride
     from cpod.sim.summary import format_stride
 
+    if plot is not None and (plot.suffix.lower() not in PLOT_FORMATS or plot.is_dir()):
+        raise InputError(
+            "cpod stride", f"--plot {plot}: give a file name ending in {', '.join(PLOT_FORMATS)}"
+        )
     try:
         params = Params(mass=mass, r0=r0, EI=EI, g=g)
         result = simulate_stride(
@@ -127,8 +136,14 @@ def sweep(
 ) -> None:
     """Run (or resume) a config-driven sweep of strides into strides.parquet/.csv."""
     from cpod.sweep.config import ConfigError, load_config
-    from cpod.sweep.executors import EXECUTORS, default_workers
-    from cpod.sweep.runner import SweepInterrupted, SweepRefused, run_sweep
+    from cpod.sweep.executors import EXECUTORS, ExecutorUnavailable, default_workers
+    from cpod.sweep.runner import (
+        SweepInterrupted,
+        SweepRefused,
+        SweepSetupError,
+        SweepWorkersFailing,
+        run_sweep,
+    )
 
     command = "cpod sweep"
     if executor not in EXECUTORS:
@@ -137,6 +152,8 @@ def sweep(
         )
     if address is not None and executor != "dask":
         raise InputError(command, "--address needs --executor dask")
+    if address is not None and not _ADDRESS.match(address):
+        raise InputError(command, f"--address must look like tcp://HOST:PORT, got {address!r}")
     if workers is not None and workers < 1:
         raise InputError(command, f"--workers must be >= 1, got {workers}")
     if chunk_size < 1:
@@ -153,8 +170,11 @@ def sweep(
             force=force,
             quiet=quiet,
         )
-    except (ConfigError, SweepRefused) as error:
+    except (ConfigError, SweepRefused, SweepSetupError, ExecutorUnavailable) as error:
         raise InputError(command, str(error)) from None
+    except SweepWorkersFailing as error:
+        typer.echo(f"{command}: error: {error}", err=True)
+        raise SystemExit(1) from None
     except SweepInterrupted as error:
         typer.echo(f"{command}: {error}", err=True)
         raise SystemExit(130) from None

@@ -157,3 +157,20 @@ def test_import_and_help_compile_nothing():
     )
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
+
+
+@pytest.mark.parametrize("plot", ["out.xyz", "", "."])
+def test_plot_needs_a_picture_file_name(capsys, tmp_path, plot):
+    code, _, err = run_cli(
+        capsys,
+        "stride",
+        "--height",
+        "0.36",
+        "--speed",
+        "0.7",
+        "--angle",
+        "35",
+        "--plot",
+        str(tmp_path / plot) if plot else plot,
+    )
+    assert code == 2 and "--plot" in err and len(err.strip().splitlines()) == 1

@@ -115,3 +115,43 @@ def test_cli_report(swept, tmp_path):
         text=True,
     )
     assert bad.returncode == 2 and bad.stderr.startswith("cpod report: error: ")
+
+
+def test_report_of_bad_folders_is_one_line(swept, tmp_path):
+    import shutil
+
+    def broken(name, edit):
+        folder = tmp_path / name
+        shutil.copytree(swept, folder)
+        edit(folder)
+        return folder
+
+    cases = {
+        "manifest.json: not a cpod sweep manifest": broken(
+            "list", lambda f: (f / "manifest.json").write_text("[1]")
+        ),
+        "not a cpod sweep manifest (no config)": broken(
+            "empty", lambda f: (f / "manifest.json").write_text("{}")
+        ),
+        "strides.parquet: cannot be read": broken(
+            "garbage", lambda f: (f / "strides.parquet").write_bytes(b"not parquet")
+        ),
+    }
+
+    def csv_only(folder, change):
+        (folder / "strides.parquet").unlink()
+        table = pd.read_csv(folder / "strides.csv")
+        change(table).to_csv(folder / "strides.csv", index=False)
+
+    cases["column 'PE' is not numeric"] = broken(
+        "text", lambda f: csv_only(f, lambda t: t.assign(PE="lots"))
+    )
+    cases["has no 'mass' column"] = broken(
+        "nomass", lambda f: csv_only(f, lambda t: t.drop(columns="mass"))
+    )
+    for words, folder in cases.items():
+        with pytest.raises(ReportError, match=words.replace("(", r"\(").replace(")", r"\)")):
+            make_report(folder, tmp_path / "out" / folder.name)
+    (tmp_path / "a-file").write_text("")
+    with pytest.raises(ReportError, match="cannot write the report there"):
+        make_report(swept, tmp_path / "a-file")

@@ -224,3 +224,47 @@ def test_touchdown_at_zero_angle_takes_the_phase_the_motion_stays_in():
             v = simulate_stride(height, speed, 0.0, toe_to_rolling=ttr, integrator="scipy")
             if not ttr:
                 assert v.phases == u.phases
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(params=Params(EI=1e300)),
+        dict(params=Params(EI=1e-300)),
+        dict(speed=1e308),
+        dict(speed=-1e200),
+        dict(params=Params(r0=1e-300)),
+        dict(params=Params(mass=1e-300)),
+        dict(params=Params(g=1e300)),
+        dict(height=1e300),
+    ],
+)
+def test_no_input_makes_the_kernel_raise(kwargs):
+    args = dict(height=0.36, speed=0.7, angle=35.0)
+    args.update(kwargs)
+    for ttr in (False, True):
+        res = simulate_stride(**args, toe_to_rolling=ttr)
+        assert res.status in codes.STATUS_NAMES and res.message
+
+
+def test_near_zero_touchdown_angles_behave_as_zero():
+    # A grid's rounding residue (8.9e-16 from linspace(-7, 7, 51)) must not change the
+    # stride: the toe's circle angle is then below what its computed value resolves.
+    for height, speed in [(0.407, 1.5), (0.3801, 0.8), (0.3801, -0.8), (0.45, 0.8)]:
+        for ttr in (False, True):
+            at_zero = simulate_stride(height, speed, 0.0, toe_to_rolling=ttr)
+            for angle in (8.9e-16, 1e-14, 1e-13):
+                near = simulate_stride(height, speed, angle, toe_to_rolling=ttr)
+                assert (near.status, near.phases) == (at_zero.status, at_zero.phases)
+                if at_zero.status == "ok":
+                    assert pytest.approx(at_zero.PE, abs=1e-9) == near.PE
+            below = simulate_stride(height, speed, -1e-14, toe_to_rolling=ttr)
+            # below zero the leg starts on its toe; with re-entry it may then roll
+            assert below.phases.startswith("toe") or (ttr and below.phases.startswith("rolling"))
+
+
+def test_a_long_trajectory_grows_its_buffer():
+    res = simulate_stride(0.36, 0.7, 35.0, trajectory=True, dt=1e-6)
+    stance = res.trajectory[res.trajectory.phase != "flight"]
+    assert res.status == "ok" and len(stance) > 200_000
+    assert np.all(np.diff(res.trajectory.t.to_numpy()) >= 0)

@@ -81,6 +81,36 @@ BAD = [
     ("points: [{height: 0.4, speed: 0, angle: 5, EI: -1}]\n", "points[0].EI", "EI must be > 0"),
     ("points: [{height: 0.4, speed: fast, angle: 5}]\n", "points[0].speed", "must be a number"),
     ("name: a/b\n" + GOOD.replace("name: demo\n", ""), "name", "plain folder name"),
+    ('name: "a\\0b"\n' + GOOD.replace("name: demo\n", ""), "name", "plain folder name"),
+    (f"name: {'x' * 101}\n" + GOOD.replace("name: demo\n", ""), "name", "plain folder name"),
+    (GOOD + "params: []\n", "params", "must be a mapping"),
+    (GOOD + "params: 0\n", "params", "must be a mapping"),
+    (GOOD + "model: ''\n", "model", "must be a mapping"),
+    (GOOD + "params: {mass: 1, mass: 2}\n", "", "duplicate key 'mass'"),
+    (
+        GOOD.replace("num: 3", "num: 100000000000000000000"),
+        "grid.height.num",
+        "more than one sweep holds",
+    ),
+    (
+        GOOD.replace("num: 3", "num: 100000").replace(
+            "speed: [-1.0, 1.0]", "speed: {start: 0, stop: 1, num: 100000}"
+        ),
+        "grid",
+        "more than one sweep holds",
+    ),
+    (
+        GOOD.replace("step: 45", "step: 1.0e-300").replace("stop: 45", "stop: 89"),
+        "grid.angle.step",
+        "gives more than",
+    ),
+    (
+        "sample: {method: lhs, n: 100000000000000, ranges: {height: [0.3, 0.4], speed: [0, 1], "
+        "angle: [0, 1]}}\n",
+        "sample.n",
+        "more than one sweep holds",
+    ),
+    (GOOD + "  r0: [-0.1, 0.2]\n", "grid.r0", "r0 must be > 0"),
 ]
 
 
@@ -94,6 +124,32 @@ def test_bad_configs_are_one_clear_line(tmp_path, text, key, words):
     assert info.value.key == key
     assert words in message
     assert "\n" not in message
+
+
+def test_exponents_without_a_dot_are_numbers(tmp_path):
+    # YAML 1.1 reads 1e-8 as text; a user writing it means the number.
+    config = load_config(config_from(GOOD + "solver: {rtol: 1e-8, atol: 1E-11}\n", tmp_path))
+    assert config.solver["rtol"] == 1e-8 and config.solver["atol"] == 1e-11
+
+
+def test_the_hash_follows_the_order_of_axes_and_ranges():
+    def grid(order):
+        axes = {"height": "[0.3, 0.4]", "speed": "[0, 1]", "angle": "[5, 10]"}
+        return parse_config(
+            yaml.safe_load("grid: {" + ", ".join(f"{k}: {axes[k]}" for k in order) + "}"), "a.yaml"
+        )
+
+    # the same strides in another order are other results (rows are in grid order)
+    assert grid(["height", "speed", "angle"]).hash != grid(["angle", "speed", "height"]).hash
+    text = "sample: {{method: lhs, n: 8, ranges: {{{}}}}}"
+    ranges = ["height: [0.3, 0.4]", "speed: [0, 1]", "angle: [5, 10]"]
+    a = parse_config(yaml.safe_load(text.format(", ".join(ranges))), "a")
+    b = parse_config(yaml.safe_load(text.format(", ".join(ranges[::-1]))), "b")
+    assert a.hash != b.hash  # each sampled column feeds another variable
+    # while the order of params keys does not matter
+    p1 = parse_config(yaml.safe_load(GOOD + "params: {mass: 2, EI: 3}"), "a")
+    p2 = parse_config(yaml.safe_load(GOOD + "params: {EI: 3, mass: 2}"), "a")
+    assert p1.hash == p2.hash
 
 
 def test_missing_file_and_folder(tmp_path):
@@ -121,13 +177,21 @@ def test_cli_reports_a_bad_config_with_exit_code_2(tmp_path):
     "flags, words",
     [
         (["--workers", "0"], "--workers must be >= 1"),
+        (
+            ["--executor", "dask", "--address", "notaurl"],
+            "--address must look like tcp://HOST:PORT",
+        ),
+        (["--out", "/proc/cpod-cannot-write-here"], "cannot write results there"),
         (["--chunk-size", "0"], "--chunk-size must be >= 1"),
+        (["--out", "A_FILE"], "cannot write results there"),
         (["--executor", "threads"], "--executor must be one of process, dask"),
         (["--address", "tcp://127.0.0.1:8786"], "--address needs --executor dask"),
     ],
 )
 def test_cli_flag_errors(tmp_path, flags, words):
     path = config_from(GOOD, tmp_path)
+    (tmp_path / "a-file").write_text("not a folder")
+    flags = [str(tmp_path / "a-file") if f == "A_FILE" else f for f in flags]
     run = subprocess.run(
         [sys.executable, "-m", "cpod", "sweep", str(path), *flags], capture_output=True, text=True
     )

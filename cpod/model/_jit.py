@@ -3,7 +3,10 @@
 Every compiled function is cached on disk (``cache=True``) so that a second process
 loads machine code instead of compiling, and is compiled lazily at its first call so
 that ``import cpod`` stays quick.  fastmath stays off: the physics must be
-bit-reproducible and IEEE-exact, not merely close.
+bit-reproducible and IEEE-exact, not merely close.  ``error_model="numpy"``: a
+division by zero gives inf or NaN, as IEEE arithmetic does, instead of raising
+ZeroDivisionError from inside compiled code; the integrator turns non-finite values
+into status ``error``, so that no input can make the kernel raise.
 
 numba checks a cached function against its own source file only, not against the
 files of the functions it calls and inlines (cpod.sim.kernel calls into a dozen
@@ -58,4 +61,4 @@ def drop_stale_caches() -> bool:
 
 drop_stale_caches()
 
-compiled = njit(cache=True, nogil=True)
+compiled = njit(cache=True, nogil=True, error_model="numpy")

@@ -27,25 +27,45 @@ class Report:
     markdown: str
 
 
+NUMERIC_COLUMNS = ("height", "speed", "angle", "mass", "r0", "EI", "g", "PE")
+
+
+def _read_strides(results_dir: Path) -> tuple[pd.DataFrame, Path]:
+    for name, read in (
+        (PARQUET, pd.read_parquet),
+        (CSV, lambda p: pd.read_csv(p, keep_default_na=False, na_values=[""])),
+    ):
+        path = results_dir / name
+        if path.exists():
+            try:
+                return read(path), path
+            except Exception as error:  # pyarrow and pandas raise many kinds
+                raise ReportError(f"{path}: cannot be read: {error}".splitlines()[0]) from None
+    raise ReportError(f"{results_dir}: no {PARQUET} or {CSV} (run cpod sweep first)")
+
+
 def load_results(results_dir: Path) -> tuple[pd.DataFrame, dict]:
     """A sweep's strides (strides.parquet, else strides.csv) and its manifest."""
     if not results_dir.is_dir():
         raise ReportError(f"{results_dir}: no such folder")
-    if (results_dir / PARQUET).exists():
-        strides = pd.read_parquet(results_dir / PARQUET)
-    elif (results_dir / CSV).exists():
-        strides = pd.read_csv(results_dir / CSV, keep_default_na=False, na_values=[""])
-    else:
-        raise ReportError(f"{results_dir}: no {PARQUET} or {CSV} (run cpod sweep first)")
+    strides, path = _read_strides(results_dir)
     try:
         manifest = json.loads((results_dir / MANIFEST).read_text())
     except FileNotFoundError:
         raise ReportError(f"{results_dir}: no {MANIFEST} (run cpod sweep first)") from None
-    except ValueError as error:
-        raise ReportError(f"{results_dir}/{MANIFEST}: not valid JSON: {error}") from None
-    for column in ("status", "stride_class", "PE", "height"):
+    except (OSError, ValueError) as error:
+        raise ReportError(f"{results_dir / MANIFEST}: cannot be read: {error}") from None
+    config = manifest.get("config") if isinstance(manifest, dict) else None
+    if not isinstance(config, dict) or not {"model", "solver"} <= set(config):
+        raise ReportError(f"{results_dir / MANIFEST}: not a cpod sweep manifest (no config)")
+    for column in (*NUMERIC_COLUMNS, "status", "stride_class", "phases", "toe_to_rolling"):
         if column not in strides:
-            raise ReportError(f"{results_dir}: the strides table has no {column!r} column")
+            raise ReportError(f"{path}: the table has no {column!r} column")
+    for column in NUMERIC_COLUMNS:
+        if not pd.api.types.is_float_dtype(strides[column]) and not pd.api.types.is_integer_dtype(
+            strides[column]
+        ):
+            raise ReportError(f"{path}: column {column!r} is not numeric")
     strides["stride_class"] = strides["stride_class"].fillna("")
     return strides, manifest
 
@@ -57,7 +77,10 @@ def make_report(
     ``by``, table2-by-<by>.csv etc. and fig3-by-<by>.png) for one results folder."""
     strides, manifest = load_results(results_dir)
     out_dir = results_dir if out_dir is None else out_dir
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ReportError(f"{out_dir}: cannot write the report there: {error.strerror}") from None
     name = manifest.get("name", results_dir.name)
     if by is not None and by not in PARAM_NAMES:
         raise ReportError(f"--by {by}: must be a model parameter ({', '.join(PARAM_NAMES)})")

@@ -21,6 +21,9 @@ from cpod.model.geometry import PI, rolling_contact_x, touchdown_height
 from cpod.sim import codes
 from cpod.sim.stance import GUARD_FALL, GUARD_LIFTOFF, GUARD_SWITCH
 
+# Touchdown angles this close to 0 [rad] start on the rolling/toe boundary.
+BOUNDARY_ANGLE = 1.0e-12
+
 
 @compiled
 def flight_to_touchdown(
@@ -196,7 +199,11 @@ def begin_stride(
     if not (y_td > opts[codes.OPT_FALL_HEIGHT] * r0):
         out[codes.STATUS] = codes.FALL
         return False, phase, c, x_ref, t_td, n_switches, zero_at_start
-    if phi_td == 0.0:  # the toe is the circle's lowest point: rolling or toe stance
+    # The toe is the circle's lowest point: rolling or toe stance, as the motion says.
+    # Within BOUNDARY_ANGLE of 0 the toe's circle angle (phi_td) is below what its
+    # computed value resolves, so such a touchdown is treated as on the boundary too
+    # (continuous as phi_td -> 0, and what a grid's rounding residue near 0 needs).
+    if abs(phi_td) <= BOUNDARY_ANGLE:
         phase, c, shift, n_switches = settle_on_boundary(phase, c, s, r0, opts, n_switches)
         x_ref += shift
         zero_at_start |= 1 << GUARD_SWITCH

@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pandas as pd
 
-from cpod.params import Params
+from cpod.params import ParameterError, Params
 from cpod.sim import codes
 from cpod.sim.options import StrideOptions, check_initial_condition, params_array
 from cpod.sim.trajectory import TRAJECTORY_DT, assemble_trajectory
@@ -167,6 +167,7 @@ def simulate_stride(
 
 
 _NO_TRAJ = np.empty((0, codes.N_TRAJ))
+_MAX_TRAJECTORY_ROWS = 16_777_216  # 1 GiB of samples: beyond it, the status says so
 
 
 def _trajectory(
@@ -181,7 +182,13 @@ def _trajectory(
     from cpod.sim.kernel import run_stride
 
     if not (dt > 0.0 and math.isfinite(dt)):
-        raise ValueError(f"dt must be > 0, got {dt!r}")
-    buffer = np.empty((int(options.t_max / dt) + 4 * codes.MAX_STEPS // 100, codes.N_TRAJ))
-    n = run_stride(height, speed, angle, 0.0, p, options.as_array(), row, buffer, dt)
-    return assemble_trajectory(height, speed, angle, p, row, buffer[:n], dt)
+        raise ParameterError(f"dt must be > 0, got {dt!r}")
+    # Room for a typical stance; a stance that fills it is run again with more room.
+    rows = 4096
+    while True:
+        buffer = np.empty((rows, codes.N_TRAJ))
+        n = run_stride(height, speed, angle, 0.0, p, options.as_array(), row, buffer, dt)
+        full = row[codes.STATUS] == codes.ERROR and row[codes.ERR_CODE] == codes.ERR_TRAJECTORY_FULL
+        if not full or rows >= _MAX_TRAJECTORY_ROWS:
+            return assemble_trajectory(height, speed, angle, p, row, buffer[:n], dt)
+        rows = min(8 * rows, _MAX_TRAJECTORY_ROWS)

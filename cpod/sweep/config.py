@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,8 +30,32 @@ SOLVER_DEFAULTS = {"integrator": "fast", "rtol": 1.0e-10, "atol": 1.0e-12}
 PARAM_DEFAULTS = Params().as_dict()
 
 
-# libyaml's loader when PyYAML has it (a long points: list loads ~10x faster).
-_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+# libyaml's parser when PyYAML has it (a long points: list loads ~10x faster).
+_BASE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+# A sweep holds its inputs in memory (56 bytes a stride): beyond this, split it.
+MAX_STRIDES = 100_000_000
+_NAME = re.compile(r"^[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}$")
+_FLOAT_TEXT = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+
+
+class _DuplicateKey(yaml.MarkedYAMLError):
+    pass
+
+
+class _Loader(_BASE_LOADER):  # type: ignore[misc, valid-type]
+    """Safe loading that refuses a key given twice in one mapping (PyYAML would
+    silently keep the last)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            if isinstance(key, str) and key in seen:
+                raise _DuplicateKey(
+                    problem=f"duplicate key {key!r}", problem_mark=key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep)
 
 
 class ConfigError(ValueError):
@@ -64,8 +89,17 @@ class SweepConfig:
 
     @property
     def hash(self) -> str:
-        """SHA-256 of the resolved config (name excluded: it only says where to write)."""
+        """SHA-256 of the resolved config (name excluded: it only says where to write).
+
+        Mappings are hashed with sorted keys, except the grid's axes and the sample's
+        ranges, whose order decides the order of the rows (or which sampled column
+        feeds which variable): they are hashed as ordered lists."""
         body = {k: v for k, v in self.resolved.items() if k != "name"}
+        if "grid" in body:
+            body["grid"] = [[name, axis] for name, axis in body["grid"].items()]
+        if "sample" in body:
+            ranges = body["sample"]["ranges"]
+            body["sample"] = {**body["sample"], "ranges": [[k, v] for k, v in ranges.items()]}
         text = json.dumps(body, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
 
@@ -92,6 +126,8 @@ class _Checker:
         return value
 
     def number(self, key: str, value: Any) -> float:
+        if isinstance(value, str) and _FLOAT_TEXT.match(value.strip()):
+            value = float(value)  # YAML 1.1 reads 1e-8 (no dot) as text
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(key, f"must be a number, got {_shown(value)}")
         number = float(value)
@@ -155,12 +191,13 @@ def _read_yaml(path: Path) -> dict:
     except (OSError, UnicodeDecodeError) as error:
         raise ConfigError(source, "", f"cannot be read: {error}") from None
     try:
-        data = yaml.load(text, Loader=_LOADER)
+        data = yaml.load(text, Loader=_Loader)  # noqa: S506 (a safe loader)
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
         problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        raise ConfigError(source, "", f"{where}YAML syntax error: {problem}") from None
+        kind = "" if isinstance(error, _DuplicateKey) else "YAML syntax error: "
+        raise ConfigError(source, "", f"{where}{kind}{problem}") from None
     if data is None:
         raise ConfigError(source, "", "is empty")
     if not isinstance(data, dict):
@@ -200,13 +237,17 @@ def _axis(check: _Checker, key: str, name: str, spec: Any) -> dict:
         raise check.fail(key, "give exactly one of num or step")
     if "num" in spec:
         num = check.whole(_join(key, "num"), spec["num"], 1)
+        _count(check, _join(key, "num"), num, "values")
         if num == 1 and start != stop:
             raise check.fail(_join(key, "num"), "is 1 but start != stop (give a list instead)")
     else:
         step = check.positive(_join(key, "step"), spec["step"])
         if stop < start:
             raise check.fail(_join(key, "stop"), f"must be >= start with step, got {stop!r}")
-        num = int(math.floor((stop - start) / step * (1 + 1e-12) + 1e-9)) + 1
+        steps = (stop - start) / step
+        if not steps < MAX_STRIDES:
+            raise check.fail(_join(key, "step"), f"gives more than {MAX_STRIDES:,} values")
+        num = int(math.floor(steps * (1 + 1e-12) + 1e-9)) + 1
         stop = start + (num - 1) * step
     return {"start": start, "stop": stop, "num": num, "scale": scale}
 
@@ -217,10 +258,13 @@ def _grid(check: _Checker, grid: Any, params: dict) -> dict:
         if name not in grid:
             raise check.fail(_join("grid", name), "missing: a grid needs height, speed and angle")
     axes = {}
+    total = 1
     for name, spec in grid.items():
         if name in params:
             raise check.fail(_join("grid", name), "is also set in params: give it in one place")
         axes[name] = _axis(check, _join("grid", name), name, spec)
+        total *= len(axes[name]["values"]) if "values" in axes[name] else axes[name]["num"]
+    _count(check, "grid", total)
     return axes
 
 
@@ -230,7 +274,7 @@ def _sample(check: _Checker, sample: Any, params: dict) -> dict:
         if needed not in sample:
             raise check.fail(_join("sample", needed), "missing")
     method = check.choice("sample.method", sample["method"], SAMPLE_METHODS)
-    n = check.whole("sample.n", sample["n"], 1)
+    n = _count(check, "sample.n", check.whole("sample.n", sample["n"], 1))
     seed = check.whole("sample.seed", sample.get("seed", 0), 0)
     ranges = check.mapping("sample.ranges", sample["ranges"], AXIS_NAMES)
     for name in IC_NAMES:
@@ -281,23 +325,39 @@ def _points(check: _Checker, points: Any, params: dict) -> list[dict]:
     return resolved
 
 
+def _section(check: _Checker, data: dict, key: str, allowed: tuple[str, ...]) -> dict:
+    """An optional section: absent or empty (null) means the defaults."""
+    value = data.get(key)
+    return {} if value is None else check.mapping(key, value, allowed)
+
+
+def _count(check: _Checker, key: str, count: int, what: str = "strides") -> int:
+    if count > MAX_STRIDES:
+        raise check.fail(
+            key, f"{count:,} {what} is more than one sweep holds ({MAX_STRIDES:,}): split it"
+        )
+    return count
+
+
 def parse_config(data: Any, source: str, default_name: str = "sweep") -> SweepConfig:
     """Validate a config's data (as loaded from YAML) into a SweepConfig."""
     check = _Checker(source)
     check.mapping("", data, TOP_KEYS)
     name = data.get("name", default_name)
-    if not isinstance(name, str) or not name or "/" in name or name in (".", ".."):
-        raise check.fail("name", f"must be a plain folder name, got {_shown(name)}")
-    given_params = check.mapping("params", data.get("params", {}) or {}, PARAM_NAMES)
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise check.fail(
+            "name",
+            "must be a plain folder name (up to 100 letters, digits and . _ + -), "
+            f"got {_shown(name)}",
+        )
+    given_params = _section(check, data, "params", PARAM_NAMES)
     params = {k: check.positive(_join("params", k), v) for k, v in given_params.items()}
     model = dict(MODEL_DEFAULTS)
-    for k, v in check.mapping("model", data.get("model", {}) or {}, tuple(MODEL_DEFAULTS)).items():
+    for k, v in _section(check, data, "model", tuple(MODEL_DEFAULTS)).items():
         key = _join("model", k)
         model[k] = check.boolean(key, v) if k == "toe_to_rolling" else check.positive(key, v)
     solver = dict(SOLVER_DEFAULTS)
-    for k, v in check.mapping(
-        "solver", data.get("solver", {}) or {}, tuple(SOLVER_DEFAULTS)
-    ).items():
+    for k, v in _section(check, data, "solver", tuple(SOLVER_DEFAULTS)).items():
         key = _join("solver", k)
         solver[k] = (
             check.choice(key, v, INTEGRATORS) if k == "integrator" else check.positive(key, v)

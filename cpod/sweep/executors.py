@@ -16,6 +16,10 @@ from cpod.sweep.worker import ignore_interrupts
 EXECUTORS = ("process", "dask")
 
 
+class ExecutorUnavailable(Exception):
+    """The executor cannot be started or reached (one line for the user)."""
+
+
 def default_workers() -> int:
     try:
         return len(os.sched_getaffinity(0))
@@ -46,7 +50,13 @@ class ExecutorHandle:
             from distributed import Client, LocalCluster
 
             if self.address:
-                self._client = Client(self.address, timeout="30s")
+                try:
+                    self._client = Client(self.address, timeout="30s")
+                except (OSError, ValueError, TimeoutError) as error:
+                    raise ExecutorUnavailable(
+                        f"--address {self.address}: cannot reach a dask scheduler there "
+                        f"({type(error).__name__}: {error})"
+                    ) from None
             else:
                 self._cluster = LocalCluster(
                     n_workers=self.workers,

@@ -6,6 +6,7 @@ The result is one float64 array of shape (n, 7): height [m], speed [m/s], angle
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -40,7 +41,9 @@ def count_strides(config: SweepConfig) -> int:
     """Number of strides without expanding them."""
     r = config.resolved
     if "grid" in r:
-        return int(np.prod([len(axis_values(a)) for a in r["grid"].values()]))
+        return math.prod(
+            len(a["values"]) if "values" in a else a["num"] for a in r["grid"].values()
+        )
     if "sample" in r:
         return r["sample"]["n"]
     return len(r["points"])
@@ -99,8 +102,15 @@ def _where(config: SweepConfig, name: str) -> str:
 
 
 def check_points(config: SweepConfig) -> None:
-    """Range checks on the expanded values (after scaling by each stride's r0)."""
+    """Range checks on the expanded values (after scaling by each stride's r0); the
+    parameters first, since a bad r0 would otherwise show as a bad scaled height."""
     inputs = expand_inputs(config)
+    for j, name in enumerate(INPUT_COLUMNS[3:], start=3):
+        if np.any(inputs[:, j] <= 0):
+            bad = float(inputs[:, j][inputs[:, j] <= 0][0])
+            raise ConfigError(
+                config.source, _where(config, name), f"{name} must be > 0, got {bad!r}"
+            )
     height = inputs[:, 0]
     angle = inputs[:, 2]
     if np.any(height <= 0):
@@ -115,9 +125,3 @@ def check_points(config: SweepConfig) -> None:
             _where(config, "angle"),
             f"angle must be within (-90, 90) degrees, got {bad!r}",
         )
-    for j, name in enumerate(INPUT_COLUMNS[3:], start=3):
-        if np.any(inputs[:, j] <= 0):
-            bad = float(inputs[:, j][inputs[:, j] <= 0][0])
-            raise ConfigError(
-                config.source, _where(config, name), f"{name} must be > 0, got {bad!r}"
-            )

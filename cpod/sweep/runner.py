@@ -38,6 +38,7 @@ from cpod.sweep.storage import (
 from cpod.sweep.worker import failed_rows, simulate_chunk
 
 DEFAULT_CHUNK_SIZE = 2000
+WARM_UP_INPUTS = np.array([[0.36, 0.7, 35.0, 1.5, 0.19, 2.7859, 9.81]])
 MAX_ATTEMPTS = 3  # a chunk that fails this often is split; a single stride, given up
 IN_FLIGHT_PER_WORKER = 3
 
@@ -48,6 +49,10 @@ class SweepRefused(Exception):
 
 class SweepWorkersFailing(RuntimeError):
     """Workers fail on everything: a broken installation, not a bad stride."""
+
+
+class SweepSetupError(Exception):
+    """The output folder or the executor cannot be set up (one line for the user)."""
 
 
 class SweepInterrupted(Exception):
@@ -78,6 +83,10 @@ class SweepReport:
             f"{self.n_strides} strides ({counts}) in {self.wall_time:.1f} s; "
             f"{self.computed} computed now -> {self.out_dir}"
         )
+
+
+def _reason(error: BaseException) -> str:
+    return getattr(error, "strerror", None) or str(error) or type(error).__name__
 
 
 def stride_options(config: SweepConfig) -> StrideOptions:
@@ -258,9 +267,12 @@ def run_sweep(
     if state == "complete":
         manifest = read_json(out_dir / MANIFEST) or {}
         return SweepReport(out_dir, n, 0, manifest.get("status_counts", {}), 0.0, True)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    if state == "new":
-        store.start(plan)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        if state == "new":
+            store.start(plan)
+    except (OSError, ValueError) as error:
+        raise SweepSetupError(f"{out_dir}: cannot write results there: {_reason(error)}") from None
     plan = store.plan() or plan
     options = stride_options(config)
     opts = options.as_array()
@@ -276,9 +288,9 @@ def run_sweep(
 
     try:
         if work:
-            # Load (or compile) the kernel here first: workers then find it in the
-            # cache, and forked workers inherit it.
-            simulate_chunk(0, inputs[:1], opts, "fast")
+            # Load (or compile) the kernel here first, on a stride of no consequence:
+            # workers then find it in the cache, and forked workers inherit it.
+            simulate_chunk(0, WARM_UP_INPUTS, opts, "fast")
             done_before = n - sum(stop - start for start, stop, _ in work)
             with _sigterm_as_interrupt(), _progress(n, done_before, quiet) as bar:
                 try:
