@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from cpod.report.stride_plot import PNG_METADATA  # noqa: E402
+from cpod.report.stride_plot import save_figure  # noqa: E402
 from cpod.report.table2 import GROUP_TITLES  # noqa: E402
 
 # More distinct heights than this and they are taken to be sampled, and binned.
@@ -79,7 +79,7 @@ def save_fig3(
         if len(series) > 1:
             ax.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(path, metadata=PNG_METADATA)
+        save_figure(fig, path)
     finally:
         plt.close(fig)
     return path

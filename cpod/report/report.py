@@ -12,7 +12,7 @@ from cpod.params import PARAM_NAMES
 from cpod.report.fig3 import save_fig3
 from cpod.report.representative import save_fig2
 from cpod.report.table2 import split_by, status_counts, table2, table2_markdown
-from cpod.sweep.storage import CSV, MANIFEST, PARQUET
+from cpod.sweep.storage import CSV, MANIFEST, PARQUET, write_atomic
 
 
 class ReportError(ValueError):
@@ -99,18 +99,20 @@ def make_report(
             for v, part in strides.groupby(by, sort=True)
         )
     for stem, frame in ((f"table2{suffix}", table), (f"status_counts{suffix}", counts)):
-        path = out_dir / f"{stem}.csv"
-        frame.to_csv(path, index=False, lineterminator="\n")
-        files.append(path)
-    path = out_dir / f"table2{suffix}.md"
-    path.write_text(markdown)
-    files.append(path)
+        text = frame.to_csv(index=False, lineterminator="\n")
+        files.append(_write_text(out_dir / f"{stem}.csv", text))
+    files.append(_write_text(out_dir / f"table2{suffix}.md", markdown))
     files.append(save_fig3(strides, out_dir / f"fig3{suffix}.png", name, by=by, groups=groups))
     if by is None:
         drawn = save_fig2(strides, manifest["config"], out_dir / "fig2.png")
         if drawn is not None:
             files.append(drawn[0])
     return Report(results_dir, out_dir, files, markdown)
+
+
+def _write_text(path: Path, text: str) -> Path:
+    write_atomic(path, lambda handle: handle.write(text.encode()))
+    return path
 
 
 def results_folders(root: Path = Path("results")) -> list[Path]:

@@ -22,6 +22,17 @@ PHASE_COLOURS = {"flight": "tab:blue", "rolling": "tab:orange", "toe": "tab:gree
 PNG_METADATA = {"Software": None}
 
 
+def save_figure(fig, path: Path) -> Path:
+    """Write a figure atomically (a killed run leaves the old file or the new one), in
+    the format its suffix names, with no version or date in PNG metadata."""
+    from cpod.sweep.storage import write_atomic
+
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    metadata = PNG_METADATA if fmt == "png" else None
+    write_atomic(path, lambda handle: fig.savefig(handle, format=fmt, metadata=metadata))
+    return path
+
+
 def leg_arc(x_h: float, y_h: float, phi: float, r: float, l0: float, n: int = 60):
     """Points of the leg from the hip (circle angle phi - pi) over arc length l0 to the
     toe, on the circle of radius r centred at hip + r (sin phi, -cos phi)."""
@@ -97,7 +108,7 @@ def save_stride_plot(
     try:
         draw_stride(ax, result, params, title)
         fig.tight_layout()
-        fig.savefig(path, metadata=PNG_METADATA)
+        save_figure(fig, path)
     finally:
         plt.close(fig)
     return path

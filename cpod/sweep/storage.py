@@ -29,7 +29,7 @@ import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
 from cpod.sim.options import StrideOptions
-from cpod.sweep.table import N_ROW, SCHEMA, strides_table
+from cpod.sweep.table import N_ROW, SCHEMA, STRING_COLUMNS, strides_table
 
 CHUNKS = "chunks"
 PLAN = "plan.json"
@@ -144,7 +144,11 @@ class TableWriter:
         tag = f"{os.getpid()}.{uuid.uuid4().hex}.tmp"
         self._parquet_tmp = out_dir / f".{PARQUET}.{tag}"
         self._csv_tmp = out_dir / f".{CSV}.{tag}"
-        self._parquet = pq.ParquetWriter(self._parquet_tmp, SCHEMA, compression="snappy")
+        # Dictionary encoding pays only for the few distinct strings; tried on float
+        # columns it costs half the writing time for nothing.
+        self._parquet = pq.ParquetWriter(
+            self._parquet_tmp, SCHEMA, compression="snappy", use_dictionary=list(STRING_COLUMNS)
+        )
         self._csv_file = open(self._csv_tmp, "wb")  # noqa: SIM115 (closed in finish/abort)
         self._csv = pa_csv.CSVWriter(
             self._csv_file, SCHEMA, write_options=pa_csv.WriteOptions(quoting_style="needed")

@@ -36,14 +36,14 @@ _FLOAT_OUTPUTS = {
     "apex_speed_next": codes.APEX_SPEED_NEXT,
     "t_stance": codes.T_STANCE,
 }
-_STRING_COLUMNS = ("status", "phases", "stride_class", "message")
+STRING_COLUMNS = ("status", "phases", "stride_class", "message")
 N_ROW = N_INPUT + codes.N_OUT  # a stored row: the inputs, then the kernel's output
 SCHEMA = pa.schema(
     [
         pa.field(
             name,
             pa.string()
-            if name in _STRING_COLUMNS
+            if name in STRING_COLUMNS
             else pa.bool_()
             if name == "toe_to_rolling"
             else pa.float64(),
