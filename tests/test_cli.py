@@ -70,35 +70,14 @@ def test_stride_json_of_an_infeasible_stride_uses_null(capsys):
 
 
 def test_stride_plot_writes_a_png(capsys, tmp_path):
+    stride = ["stride", "--height", "0.346101", "--speed", "1.437387", "--angle", "43.8381"]
     path = tmp_path / "stride.png"
-    code, out, _ = run_cli(
-        capsys,
-        "stride",
-        "--height",
-        "0.346101",
-        "--speed",
-        "1.437387",
-        "--angle",
-        "43.8381",
-        "--plot",
-        str(path),
-    )
-    assert code == 0
+    code, out, _ = run_cli(capsys, *stride, "--plot", str(path))
+    assert code == 0 and f"plot        {path}" in out
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the same stride draws the same bytes (no timestamps or versions in the file)
     again = tmp_path / "again.png"
-    run_cli(
-        capsys,
-        "stride",
-        "--height",
-        "0.346101",
-        "--speed",
-        "1.437387",
-        "--angle",
-        "43.8381",
-        "--plot",
-        str(again),
-    )
+    run_cli(capsys, *stride, "--plot", str(again))
     assert again.read_bytes() == path.read_bytes()
 
 
