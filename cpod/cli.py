@@ -22,6 +22,7 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts are plain: "[m]" is a unit, not markup
 )
 
 
@@ -177,7 +178,7 @@ def sweep(
         raise SystemExit(1) from None
     except SweepInterrupted as error:
         typer.echo(f"{command}: {error}", err=True)
-        raise SystemExit(130) from None
+        raise SystemExit(128 + error.signum) from None
     typer.echo(report.summary())
 
 

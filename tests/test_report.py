@@ -155,3 +155,22 @@ def test_report_of_bad_folders_is_one_line(swept, tmp_path):
     (tmp_path / "a-file").write_text("")
     with pytest.raises(ReportError, match="cannot write the report there"):
         make_report(swept, tmp_path / "a-file")
+
+
+def test_by_needs_a_parameter_that_was_swept(swept, tmp_path):
+    with pytest.raises(ReportError, match="--by mass: not swept"):
+        make_report(swept, tmp_path, by="mass")
+
+
+def test_force_removes_the_reports_of_the_results_it_replaces(swept, tmp_path):
+    import shutil
+
+    folder = tmp_path / "results"
+    shutil.copytree(swept, folder)
+    make_report(folder)
+    assert (folder / "table2.md").exists() and (folder / "fig2.png").exists()
+    other = tmp_path / "other.yaml"
+    other.write_text("grid: {height: [0.36], speed: [0.7], angle: [35]}\n")
+    run_sweep(load_config(other), folder, workers=1, force=True, quiet=True)
+    assert not list(folder.glob("table2*")) and not list(folder.glob("fig*.png"))
+    assert len(pd.read_parquet(folder / "strides.parquet")) == 1

@@ -38,6 +38,21 @@ grid:
 """
 
 
+# Many fast strides in default-size chunks (2000 rows, 480 kB of results each: more
+# than a pipe holds, so a worker can block writing one), lasting a few seconds.
+BIG = """
+name: big
+sample:
+  method: random
+  n: 120000
+  seed: 1
+  ranges:
+    height: {start: 2.0, stop: 2.6, scale: r0}
+    speed: {start: -10, stop: 10, scale: r0}
+    angle: [-45, 45]
+"""
+
+
 def write(tmp_path, text, name="config.yaml"):
     path = tmp_path / name
     path.write_text(textwrap.dedent(text))
@@ -233,7 +248,7 @@ def test_sigterm_stops_cleanly_and_a_rerun_finishes(slow_reference, tmp_path):
     _wait_for_chunks(out, proc, at_least=3)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130
+    assert proc.returncode == 128 + signal.SIGTERM
     assert "interrupted" in err and "Traceback" not in err
     assert subprocess.run(args, capture_output=True).returncode == 0
     assert (out / "strides.csv").read_bytes() == (slow_reference / "strides.csv").read_bytes()
@@ -244,23 +259,71 @@ def _children(pid: int) -> list[int]:
     return [int(p) for p in path.read_text().split()] if path.exists() else []
 
 
-def test_a_killed_worker_is_replaced_and_its_chunk_retried(slow_reference, tmp_path):
+@pytest.fixture(scope="module")
+def big_reference(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("big")
+    run_sweep(load_config(write(tmp, BIG)), tmp / "out", workers=2, quiet=True)
+    return tmp / "out"
+
+
+def big_sweep(tmp_path: Path, out: Path, **popen) -> subprocess.Popen:
+    config = write(tmp_path, BIG)
+    return subprocess.Popen(
+        [sys.executable, "-m", "cpod", "sweep", str(config), "--out", str(out), "--workers",
+         "2", "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen,
+    )  # fmt: skip
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def test_a_killed_worker_is_replaced_and_its_chunk_retried(big_reference, tmp_path):
     out = tmp_path / "o"
-    proc = subprocess.Popen(
-        slow_sweep_command(tmp_path, out),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    _wait_for_chunks(out, proc, at_least=3)
+    proc = big_sweep(tmp_path, out)
+    _wait_for_chunks(out, proc, at_least=4)
     workers = _children(proc.pid)
     assert workers, "no worker processes found"
     os.kill(workers[0], signal.SIGKILL)
-    stdout, stderr = proc.communicate(timeout=120)
+    stdout, stderr = proc.communicate(timeout=120)  # it finishes, and it exits
     assert proc.returncode == 0, stderr
     table = pd.read_parquet(out / "strides.parquet")
     assert "error" not in set(table.status)  # the lost chunk was simulated again
-    assert (out / "strides.csv").read_bytes() == (slow_reference / "strides.csv").read_bytes()
+    for name in ("strides.csv", "strides.parquet"):
+        assert (out / name).read_bytes() == (big_reference / name).read_bytes()
+    assert not any(_alive(pid) for pid in workers)
+
+
+def test_sigterm_to_the_process_group_stops_everything(big_reference, tmp_path):
+    # as systemd, docker stop, Slurm or `timeout` do it
+    out = tmp_path / "o"
+    proc = big_sweep(tmp_path, out, start_new_session=True)
+    _wait_for_chunks(out, proc, at_least=4)
+    workers = _children(proc.pid)
+    os.killpg(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM
+    assert "interrupted" in err and "Traceback" not in err and "KeyboardInterrupt" not in err
+    time.sleep(0.5)
+    assert not any(_alive(pid) for pid in workers)
+
+
+def test_workers_die_with_a_killed_parent(tmp_path):
+    out = tmp_path / "o"
+    proc = big_sweep(tmp_path, out)
+    _wait_for_chunks(out, proc, at_least=2)
+    workers = _children(proc.pid)
+    assert workers
+    proc.kill()
+    proc.communicate()
+    deadline = time.time() + 10
+    while any(_alive(pid) for pid in workers) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in workers)
 
 
 def test_a_failing_stride_is_an_error_row_not_the_end_of_the_sweep(tmp_path):

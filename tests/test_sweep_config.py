@@ -62,7 +62,6 @@ BAD = [
     (GOOD.replace("  angle: {start: -45, stop: 45, step: 45}\n", ""), "grid.angle", "missing"),
     (GOOD.replace("num: 3", "num: 3, step: 1"), "grid.height", "exactly one of num or step"),
     (GOOD.replace("speed: [-1.0, 1.0]", "speed: []"), "grid.speed", "at least one value"),
-    (GOOD + "  mass: [1, 2]\nparams: {mass: 1.5}\n", "grid.mass", "also set in params"),
     (GOOD + "points: [{height: 0.4, speed: 0, angle: 5}]\n", "points", "give only one of"),
     ("sample: {method: halton, n: 10, ranges: {}}\n", "sample.method", "must be one of"),
     ("sample: {method: lhs, n: 0, ranges: {}}\n", "sample.n", "must be >= 1"),
@@ -247,6 +246,16 @@ def test_samples_are_reproducible_and_in_range(method):
     assert np.all((a[:, 5] >= 1) & (a[:, 5] <= 5))
     c = expand_inputs(parse_config(yaml.safe_load(text.replace("seed: 3", "seed: 4")), "a"))
     assert not np.array_equal(a, c)
+
+
+def test_an_axis_overrides_its_params_value():
+    # issue #3's own example gives mass in params and as a grid axis: the axis wins
+    config = parse_config(
+        yaml.safe_load(GOOD + "  mass: [1.5, 3.0]\nparams: {mass: 1.5, EI: 3}"), "a"
+    )
+    inputs = expand_inputs(config)
+    assert sorted(set(inputs[:, 3])) == [1.5, 3.0] and set(inputs[:, 5]) == {3.0}
+    assert "mass" not in config.params
 
 
 def test_points_with_their_own_params():

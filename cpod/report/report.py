@@ -84,6 +84,11 @@ def make_report(
     name = manifest.get("name", results_dir.name)
     if by is not None and by not in PARAM_NAMES:
         raise ReportError(f"--by {by}: must be a model parameter ({', '.join(PARAM_NAMES)})")
+    if by is not None and strides[by].nunique() < 2:
+        raise ReportError(
+            f"--by {by}: not swept in {results_dir} (every stride has {by} = "
+            f"{strides[by].iloc[0]:g})"
+        )
     suffix = "" if by is None else f"-by-{by}"
     files = []
     if by is None:

@@ -40,6 +40,7 @@ def save_fig2(strides: pd.DataFrame, config: dict, path: Path) -> tuple[Path, pd
         params,
         bool(row["toe_to_rolling"]),
         trajectory=True,
+        integrator=solver["integrator"],
         rtol=solver["rtol"],
         atol=solver["atol"],
         fall_height=model["fall_height"],

@@ -226,6 +226,12 @@ def _axis(check: _Checker, key: str, name: str, spec: Any) -> dict:
         }
     if isinstance(spec, bool | int | float):
         return {"values": [check.number(key, spec)], "scale": None}
+    if not isinstance(spec, dict):
+        raise check.fail(
+            key,
+            f"must be a list of values, a number or {{start, stop, num or step}}, "
+            f"got {_shown(spec)}",
+        )
     check.mapping(key, spec, ("start", "stop", "num", "step", "scale"))
     for needed in ("start", "stop"):
         if needed not in spec:
@@ -252,7 +258,7 @@ def _axis(check: _Checker, key: str, name: str, spec: Any) -> dict:
     return {"start": start, "stop": stop, "num": num, "scale": scale}
 
 
-def _grid(check: _Checker, grid: Any, params: dict) -> dict:
+def _grid(check: _Checker, grid: Any) -> dict:
     check.mapping("grid", grid, AXIS_NAMES)
     for name in IC_NAMES:
         if name not in grid:
@@ -260,15 +266,13 @@ def _grid(check: _Checker, grid: Any, params: dict) -> dict:
     axes = {}
     total = 1
     for name, spec in grid.items():
-        if name in params:
-            raise check.fail(_join("grid", name), "is also set in params: give it in one place")
-        axes[name] = _axis(check, _join("grid", name), name, spec)
+        axes[name] = _axis(check, _join("grid", name), name, spec)  # overrides params
         total *= len(axes[name]["values"]) if "values" in axes[name] else axes[name]["num"]
     _count(check, "grid", total)
     return axes
 
 
-def _sample(check: _Checker, sample: Any, params: dict) -> dict:
+def _sample(check: _Checker, sample: Any) -> dict:
     check.mapping("sample", sample, ("method", "n", "seed", "ranges"))
     for needed in ("method", "n", "ranges"):
         if needed not in sample:
@@ -285,9 +289,7 @@ def _sample(check: _Checker, sample: Any, params: dict) -> dict:
     resolved = {}
     for name, spec in ranges.items():
         key = _join("sample.ranges", name)
-        if name in params:
-            raise check.fail(key, "is also set in params: give it in one place")
-        scale = None
+        scale = None  # a sampled parameter overrides its params value
         if isinstance(spec, dict):
             check.mapping(key, spec, ("start", "stop", "scale"))
             for needed in ("start", "stop"):
@@ -306,7 +308,7 @@ def _sample(check: _Checker, sample: Any, params: dict) -> dict:
     return {"method": method, "n": n, "seed": seed, "ranges": resolved}
 
 
-def _points(check: _Checker, points: Any, params: dict) -> list[dict]:
+def _points(check: _Checker, points: Any) -> list[dict]:
     if not isinstance(points, list) or not points:
         raise check.fail("points", "must be a non-empty list of {height, speed, angle} mappings")
     resolved = []
@@ -379,15 +381,15 @@ def parse_config(data: Any, source: str, default_name: str = "sweep") -> SweepCo
     }
     kind = given[0]
     if kind == "grid":
-        resolved["grid"] = _grid(check, data["grid"], params)
+        resolved["grid"] = _grid(check, data["grid"])
         for axis in resolved["grid"]:
             resolved["params"].pop(axis, None)
     elif kind == "sample":
-        resolved["sample"] = _sample(check, data["sample"], params)
+        resolved["sample"] = _sample(check, data["sample"])
         for axis in resolved["sample"]["ranges"]:
             resolved["params"].pop(axis, None)
     else:
-        resolved["points"] = _points(check, data["points"], params)
+        resolved["points"] = _points(check, data["points"])
     config = SweepConfig(source=source, name=name, resolved=resolved)
     from cpod.sweep.points import check_points  # range checks need the expanded values
 

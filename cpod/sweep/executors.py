@@ -11,7 +11,7 @@ import threading
 from concurrent.futures import Executor, ProcessPoolExecutor
 from typing import Any
 
-from cpod.sweep.worker import ignore_interrupts
+from cpod.sweep.worker import worker_setup
 
 EXECUTORS = ("process", "dask")
 
@@ -44,7 +44,7 @@ class ExecutorHandle:
             self.executor = ProcessPoolExecutor(
                 max_workers=self.workers,
                 mp_context=multiprocessing.get_context(method),
-                initializer=ignore_interrupts,
+                initializer=worker_setup,
             )
         else:
             from distributed import Client, LocalCluster
@@ -86,9 +86,11 @@ class ExecutorHandle:
     def _shutdown_pool(self, wait: bool) -> None:
         pool = self.executor
         if isinstance(pool, ProcessPoolExecutor):
-            if not wait:  # do not sit out running chunks on an interrupt
-                for process in list(getattr(pool, "_processes", {}).values()):
-                    process.terminate()
+            if not wait:
+                # On an interrupt, or a pool broken by a dead worker: kill what is left
+                # (a survivor may be blocked writing a result nobody will read).
+                for process in list((getattr(pool, "_processes", None) or {}).values()):
+                    process.kill()
             pool.shutdown(wait=wait, cancel_futures=True)
 
     def close(self, wait: bool = True) -> None:

@@ -38,6 +38,7 @@ from cpod.sweep.storage import (
 from cpod.sweep.worker import failed_rows, simulate_chunk
 
 DEFAULT_CHUNK_SIZE = 2000
+REPORT_FILES = ("table2*.csv", "table2*.md", "status_counts*.csv", "fig2.png", "fig3*.png")
 WARM_UP_INPUTS = np.array([[0.36, 0.7, 35.0, 1.5, 0.19, 2.7859, 9.81]])
 MAX_ATTEMPTS = 3  # a chunk that fails this often is split; a single stride, given up
 IN_FLIGHT_PER_WORKER = 3
@@ -58,12 +59,16 @@ class SweepSetupError(Exception):
 class SweepInterrupted(Exception):
     """Stopped by a signal; every finished chunk is on disk."""
 
-    def __init__(self, done: int, total: int, out_dir: Path) -> None:
+    def __init__(self, done: int, total: int, out_dir: Path, signum: int) -> None:
         super().__init__(
             f"interrupted: {done} of {total} strides are saved in {out_dir}; "
             "run the same command again to finish"
         )
-        self.done, self.total = done, total
+        self.done, self.total, self.signum = done, total, signum
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that the same clean stop handles both."""
 
 
 @dataclass(frozen=True)
@@ -114,6 +119,9 @@ def _check_existing(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -
         store.remove()
         for name in (PARQUET, CSV, MANIFEST):
             (out_dir / name).unlink(missing_ok=True)
+        for pattern in REPORT_FILES:  # reports of the results being replaced
+            for stale in out_dir.glob(pattern) if out_dir.is_dir() else ():
+                stale.unlink(missing_ok=True)
         return "new"
     for found, what in ((previous, "partial results"), (manifest, "results")):
         if found is not None and found.get("config_hash") != plan["config_hash"]:
@@ -139,7 +147,7 @@ def _sigterm_as_interrupt() -> Iterator[None]:
     """SIGTERM (a scheduler's stop) ends the sweep as Ctrl-C does."""
 
     def handler(signum, frame):
-        raise KeyboardInterrupt
+        raise _Terminated
 
     try:
         previous = signal.signal(signal.SIGTERM, handler)
@@ -297,10 +305,11 @@ def run_sweep(
                     computed = _run_chunks(
                         handle, work, inputs, opts, options.integrator, keep, bar
                     )
-                except KeyboardInterrupt:
+                except KeyboardInterrupt as stop:
                     handle.close(wait=False)
                     saved = n - sum(b - a for a, b in store.missing(n))
-                    raise SweepInterrupted(saved, n, out_dir) from None
+                    signum = signal.SIGTERM if isinstance(stop, _Terminated) else signal.SIGINT
+                    raise SweepInterrupted(saved, n, out_dir, int(signum)) from None
                 handle.close()
         counts = tables.finish()
     except BaseException:

@@ -54,8 +54,23 @@ def failed_rows(inputs: np.ndarray) -> np.ndarray:
     return rows
 
 
-def ignore_interrupts() -> None:
-    """Pool initializer: Ctrl-C is the parent's to handle (it stops the pool)."""
+def worker_setup() -> None:
+    """Pool initializer.  Ctrl-C is the parent's to handle (it stops the pool); SIGTERM
+    ends a worker at once (it may have inherited the parent's handler, which turns it
+    into an interrupt); and a worker dies with its parent, so that a parent killed
+    with SIGKILL leaves no worker behind blocked on a pipe nobody reads."""
+    import os
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    parent = os.getppid()
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG (Linux)
+    except (OSError, AttributeError):  # pragma: no cover (not Linux)
+        return
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
