@@ -36,6 +36,7 @@ reproduce-quick: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_stride.py
 	$(BIN)/python benchmarks/bench_sweep.py
+	$(BIN)/python benchmarks/table2_convergence.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache results/quick
