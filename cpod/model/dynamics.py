@@ -18,6 +18,7 @@ from cpod.model.geometry import (
     rolling_contact_offset,
     rolling_half_arc,
     rolling_radius,
+    rolling_toe_circle_angle_half,
     rolling_virtual_leg_length,
     toe_half_arc,
     toe_stance_radius,
@@ -134,17 +135,26 @@ def toe_stance_rates(
 
 
 @compiled
+def rolling_guard_values(
+    x: float, y: float, x_ctd: float, l_td: float, r0: float
+) -> tuple[float, float]:
+    """The two rolling-stance guards from one leg-angle solve: the deflection
+    delta = rho_c0 - rho_c (liftoff when it falls to 0) and the toe's circle angle
+    psi_T = phi - pi + l0 / r (> 0 while the toe is beyond the contact)."""
+    u, _, _, r, l, rho_c = rolling_leg_shape(x, y, x_ctd, l_td)
+    return rest_leg_length(l, r0) - rho_c, rolling_toe_circle_angle_half(u, r, PI * r0)
+
+
+@compiled
 def rolling_deflection(x: float, y: float, x_ctd: float, l_td: float, r0: float) -> float:
     """delta = rho_c0 - rho_c in rolling stance; the leg lifts off when it falls to 0."""
-    l, rho_c = rolling_leg_shape(x, y, x_ctd, l_td)[4:]
-    return rest_leg_length(l, r0) - rho_c
+    return rolling_guard_values(x, y, x_ctd, l_td, r0)[0]
 
 
 @compiled
 def rolling_toe_circle_angle(x: float, y: float, x_ctd: float, l_td: float, r0: float) -> float:
-    """psi_T = -2u + l0 / r in rolling stance (> 0 while the toe is beyond the contact)."""
-    u, _, _, r, _, _ = rolling_leg_shape(x, y, x_ctd, l_td)
-    return -2.0 * u + PI * r0 / r
+    """psi_T in rolling stance (> 0 while the toe is beyond the contact)."""
+    return rolling_guard_values(x, y, x_ctd, l_td, r0)[1]
 
 
 @compiled

@@ -289,6 +289,13 @@ def toe_circle_angle(phi: float, r: float, l0: float) -> float:
 
 
 @compiled
+def rolling_toe_circle_angle_half(u: float, r: float, l0: float) -> float:
+    """psi_T = phi - pi + l0 / r in rolling stance's half-angle form, -2u + l0 / r
+    (phi = pi - 2u; exact where phi - pi would round)."""
+    return -2.0 * u + l0 / r
+
+
+@compiled
 def leg_circle_centre(x_h: float, y_h: float, phi: float, r: float) -> tuple[float, float]:
     """Centre O = hip + r (sin phi, -cos phi) of the leg circle."""
     return x_h + r * math.sin(phi), y_h - r * math.cos(phi)

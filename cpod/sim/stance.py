@@ -27,18 +27,14 @@ import numpy as np
 
 from cpod.model._jit import compiled
 from cpod.model.dynamics import (
-    rolling_deflection,
-    rolling_leg_shape,
+    rolling_guard_values,
     rolling_stance_force,
     rolling_stance_rates,
-    rolling_toe_circle_angle,
     stance_acceleration,
     toe_stance_force,
     toe_stance_rates,
     toe_stance_toe_circle_angle,
 )
-from cpod.model.geometry import PI
-from cpod.model.stiffness import rest_leg_length
 from cpod.sim.codes import ROLLING
 
 N_GUARDS = 3
@@ -70,34 +66,30 @@ def stance_rhs(phase: int, c: float, p: np.ndarray, s: np.ndarray, out: np.ndarr
 
 
 @compiled
-def stance_guard(phase: int, k: int, c: float, r0: float, fall_y: float, s: np.ndarray) -> float:
-    """Value of guard ``k`` (see the module docstring) at state ``s``."""
-    xi, y = s[0], s[1]
-    if k == GUARD_FALL:
-        return y - fall_y
+def stance_guard_values(
+    phase: int, c: float, r0: float, fall_y: float, xi: float, y: float
+) -> tuple[float, float, float]:
+    """The three guards (see the module docstring) at hip position (xi, y)."""
     if phase == ROLLING:
-        if k == GUARD_LIFTOFF:
-            return rolling_deflection(xi, y, 0.0, c, r0)
-        return rolling_toe_circle_angle(xi, y, 0.0, c, r0)
-    if k == GUARD_LIFTOFF:
-        return 2.0 * r0 - math.hypot(xi, y)
-    return toe_stance_toe_circle_angle(xi, y, 0.0, r0)
+        liftoff, switch = rolling_guard_values(xi, y, 0.0, c, r0)
+    else:
+        liftoff = 2.0 * r0 - math.hypot(xi, y)
+        switch = toe_stance_toe_circle_angle(xi, y, 0.0, r0)
+    return liftoff, switch, y - fall_y
+
+
+@compiled
+def stance_guard(phase: int, k: int, c: float, r0: float, fall_y: float, s: np.ndarray) -> float:
+    """Value of guard ``k`` at state ``s``."""
+    return stance_guard_values(phase, c, r0, fall_y, s[0], s[1])[k]
 
 
 @compiled
 def stance_guards(
     phase: int, c: float, r0: float, fall_y: float, s: np.ndarray, out: np.ndarray
 ) -> None:
-    """All three guards at once (as stance_guard), sharing one leg-angle solve."""
-    xi, y = s[0], s[1]
-    out[GUARD_FALL] = y - fall_y
-    if phase == ROLLING:
-        u, _, _, r, l, rho_c = rolling_leg_shape(xi, y, 0.0, c)
-        out[GUARD_LIFTOFF] = rest_leg_length(l, r0) - rho_c
-        out[GUARD_SWITCH] = -2.0 * u + PI * r0 / r
-    else:
-        out[GUARD_LIFTOFF] = 2.0 * r0 - math.hypot(xi, y)
-        out[GUARD_SWITCH] = toe_stance_toe_circle_angle(xi, y, 0.0, r0)
+    """All three guards into ``out``."""
+    out[0], out[1], out[2] = stance_guard_values(phase, c, r0, fall_y, s[0], s[1])
 
 
 @compiled

@@ -10,7 +10,7 @@ import hashlib
 import json
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -74,6 +74,8 @@ class SweepConfig:
     source: str
     name: str
     resolved: dict[str, Any]
+    # the expanded strides, built once (validation needs them, and so does the run)
+    _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def params(self) -> dict[str, float]:

@@ -79,7 +79,11 @@ def _columns(config: SweepConfig) -> tuple[dict[str, np.ndarray], dict[str, str 
 
 
 def expand_inputs(config: SweepConfig) -> np.ndarray:
-    """All strides of the config as an (n, 7) array in the config's order."""
+    """All strides of the config as an (n, 7) array in the config's order (built once
+    per config, read-only)."""
+    cached = config._cache.get("inputs")
+    if cached is not None:
+        return cached
     cols, scales = _columns(config)
     n = count_strides(config)
     inputs = np.empty((n, N_INPUT))
@@ -89,7 +93,9 @@ def expand_inputs(config: SweepConfig) -> np.ndarray:
     for j, name in enumerate(INPUT_COLUMNS):
         if scales.get(name) == "r0":
             inputs[:, j] *= r0
-    return np.ascontiguousarray(inputs)
+    inputs.flags.writeable = False
+    config._cache["inputs"] = inputs
+    return inputs
 
 
 def _where(config: SweepConfig, name: str) -> str:

@@ -16,6 +16,8 @@ def simulate_chunk(
     """Simulate rows ``inputs`` (height, speed, angle, mass, r0, EI, g) of a sweep that
     begin at row ``start``.  Returns (start, rows of inputs + kernel output)."""
     n = len(inputs)
+    # (fresh, writeable copies go to the compiled code: a read-only view would be
+    # another type to it, and another compilation)
     rows = np.empty((n, N_ROW))
     rows[:, :N_INPUT] = inputs
     out = np.empty((n, codes.N_OUT))
@@ -28,7 +30,7 @@ def simulate_chunk(
                 inputs[i, 1],
                 inputs[i, 2],
                 0.0,
-                np.ascontiguousarray(inputs[i, 3:7]),
+                np.array(inputs[i, 3:7]),
                 opts,
                 out[i],
             )
