@@ -27,11 +27,12 @@ def test_second_process_loads_the_kernel_from_the_cache():
 
 
 def test_caches_from_other_sources_are_dropped(tmp_path, monkeypatch):
-    for folder in ("model", "sim"):
+    modules = {"model": "core", "sim": "core", "sweep": "shortest_float"}
+    for folder, module in modules.items():
         (tmp_path / folder / "__pycache__").mkdir(parents=True)
-        (tmp_path / folder / "core.py").write_text("x = 1\n")
-        (tmp_path / folder / "__pycache__" / "core.f-1.py311.nbi").write_bytes(b"old")
-        (tmp_path / folder / "__pycache__" / "core.f-1.py311.1.nbc").write_bytes(b"old")
+        (tmp_path / folder / f"{module}.py").write_text("x = 1\n")
+        (tmp_path / folder / "__pycache__" / f"{module}.f-1.py311.nbi").write_bytes(b"old")
+        (tmp_path / folder / "__pycache__" / f"{module}.f-1.py311.1.nbc").write_bytes(b"old")
     monkeypatch.setattr(_jit, "_PACKAGE", tmp_path)
     monkeypatch.setattr(_jit, "_STAMP", tmp_path / "__pycache__" / "numba-sources.sha256")
     assert _jit.drop_stale_caches() is True  # no stamp yet: whatever is there is dropped
@@ -40,5 +41,9 @@ def test_caches_from_other_sources_are_dropped(tmp_path, monkeypatch):
     assert _jit.drop_stale_caches() is False  # same sources: kept
     assert list(tmp_path.glob("*/__pycache__/*.nbi"))
     (tmp_path / "model" / "core.py").write_text("x = 2\n")  # a callee's file changes
+    assert _jit.drop_stale_caches() is True
+    assert not list(tmp_path.glob("*/__pycache__/*.nb?"))
+    (tmp_path / "sweep" / "__pycache__" / "shortest_float.f-1.py311.nbi").write_bytes(b"new")
+    (tmp_path / "sweep" / "shortest_float.py").write_text("x = 2\n")  # the CSV writer's
     assert _jit.drop_stale_caches() is True
     assert not list(tmp_path.glob("*/__pycache__/*.nb?"))

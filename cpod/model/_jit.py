@@ -26,17 +26,23 @@ from numba import njit
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 _COMPILED_PACKAGES = ("model", "sim")
+_COMPILED_MODULES = ("sweep/shortest_float.py", "sweep/csv_rows.py")  # strides.csv text
 _STAMP = _PACKAGE / "__pycache__" / "numba-sources.sha256"
 
 
 def compiled_sources_fingerprint() -> str:
     """SHA-256 of every source file that holds compiled code, and numba's version."""
     digest = hashlib.sha256(numba.__version__.encode())
-    for folder in _COMPILED_PACKAGES:
-        for path in sorted((_PACKAGE / folder).glob("*.py")):
-            digest.update(path.name.encode())
-            digest.update(path.read_bytes())
+    for path in _compiled_sources():
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
     return digest.hexdigest()
+
+
+def _compiled_sources() -> list[Path]:
+    found = [p for folder in _COMPILED_PACKAGES for p in sorted((_PACKAGE / folder).glob("*.py"))]
+    modules = [_PACKAGE / module for module in _COMPILED_MODULES]
+    return found + [path for path in modules if path.exists()]
 
 
 def drop_stale_caches() -> bool:
@@ -49,8 +55,8 @@ def drop_stale_caches() -> bool:
     except OSError:
         pass
     try:
-        for folder in _COMPILED_PACKAGES:
-            for cached in (_PACKAGE / folder / "__pycache__").glob("*.nb[ic]"):
+        for folder in {path.parent for path in _compiled_sources()}:
+            for cached in (folder / "__pycache__").glob("*.nb[ic]"):
                 cached.unlink(missing_ok=True)
         _STAMP.parent.mkdir(exist_ok=True)
         _STAMP.write_text(fingerprint)

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import datetime as dt
-import hashlib
 import platform
 import subprocess
 import sys
-from importlib.metadata import PackageNotFoundError, version
+from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path
 
 from cpod import __version__
@@ -64,30 +63,49 @@ def _versions() -> dict[str, str]:
     found = {}
     for name in PACKAGES:
         try:
-            found[name] = version(name)
+            found[name] = _version_of(distribution(name))
         except PackageNotFoundError:
             continue
     return found
 
 
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+def _version_of(dist) -> str:
+    """The Version header of a distribution's metadata, read without parsing the
+    whole file (numpy's and pandas' carry their licences: tens of ms in all)."""
+    text = dist.read_text("METADATA") or dist.read_text("PKG-INFO") or ""
+    for line in text.splitlines():
+        if line.startswith("Version:"):
+            return line.split(":", 1)[1].strip()
+        if not line:
+            break
+    return dist.version
+
+
+def environment() -> dict:
+    """What ran the sweep: cpod, the kernel's sources, git, Python, packages, host.
+    (The sweep asks while its workers compute: it takes a few tens of ms.)"""
+    return {
+        "cpod_version": __version__,
+        "git": git_commit(),
+        "python": sys.version.split()[0],
+        "packages": _versions(),
+        "host": platform.node(),
+        "platform": platform.platform(),
+    }
 
 
 def build_manifest(
     config: SweepConfig,
     plan: dict,
     counts: dict[str, int],
-    out_dir: Path,
+    digests: dict[str, str],
     *,
     executor: str,
     chunk_size: int,
     wall_time: float,
+    facts: dict | None = None,
 ) -> dict:
+    """manifest.json's content; ``facts`` from environment(), if already asked."""
     return {
         "name": config.name,
         "source": config.source,
@@ -95,14 +113,9 @@ def build_manifest(
         "config_hash": config.hash,
         "n_strides": plan["n_strides"],
         "status_counts": counts,
-        "outputs": {name: {"sha256": _sha256(out_dir / name)} for name in (PARQUET, CSV)},
-        "cpod_version": __version__,
+        "outputs": {name: {"sha256": digests[name]} for name in (PARQUET, CSV)},
         "kernel_fingerprint": plan["kernel"],
-        "git": git_commit(),
-        "python": sys.version.split()[0],
-        "packages": _versions(),
-        "host": platform.node(),
-        "platform": platform.platform(),
+        **(facts if facts is not None else environment()),
         "executor": executor,
         "chunk_size": chunk_size,
         "started": plan.get("started"),

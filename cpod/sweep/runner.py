@@ -24,7 +24,7 @@ import numpy as np
 from cpod.sim.options import StrideOptions
 from cpod.sweep.config import SweepConfig
 from cpod.sweep.executors import ExecutorHandle
-from cpod.sweep.manifest import build_manifest, kernel_fingerprint
+from cpod.sweep.manifest import build_manifest, environment, kernel_fingerprint
 from cpod.sweep.points import count_strides, expand_inputs
 from cpod.sweep.storage import (
     CSV,
@@ -160,11 +160,22 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def _chunks(gaps: list[tuple[int, int]], size: int) -> deque:
+def _chunks(gaps: list[tuple[int, int]], size: int, workers: int) -> deque:
+    """The chunks (start, stop, attempts) covering ``gaps``, in row order, at most
+    ``size`` rows each.  Toward the end they shrink (each at most 1/(2 workers) of the
+    rows left, down to size/16) so that the workers run out of work together instead
+    of one finishing a full chunk while the others wait; the results do not depend on
+    where chunks begin."""
     work = deque()
+    left = sum(stop - start for start, stop in gaps)
+    smallest = max(1, size // 16)
     for start, stop in gaps:
-        for a in range(start, stop, size):
-            work.append((a, min(a + size, stop), 0))
+        a = start
+        while a < stop:
+            take = min(size, max(smallest, -(-left // (2 * workers))), stop - a)
+            work.append((a, a + take, 0))
+            a += take
+            left -= take
     return work
 
 
@@ -192,9 +203,11 @@ def _run_chunks(
     integrator: str,
     keep,
     bar,
+    while_waiting=None,
 ) -> int:
     """Simulate every chunk in ``work`` and ``keep(start, rows)`` it; returns strides
-    computed."""
+    computed.  ``while_waiting()`` is called once, when the first chunks are
+    running."""
     executor = handle.open()
     window = max(2, IN_FLIGHT_PER_WORKER * handle.workers)
     running: dict = {}
@@ -212,6 +225,9 @@ def _run_chunks(
         except BrokenProcessPool:  # a worker died since the last wait
             work.appendleft(chunk)
             broken = True
+        if while_waiting is not None:
+            while_waiting()
+            while_waiting = None
         finished = wait(list(running), return_when=FIRST_COMPLETED)[0] if running else ()
         for future in finished:
             chunk = running.pop(future)
@@ -285,14 +301,19 @@ def run_sweep(
     options = stride_options(config)
     opts = options.as_array()
     inputs = expand_inputs(config)
-    work = _chunks(store.missing(n), chunk_size)
     handle = ExecutorHandle(executor, workers, address)
+    work = _chunks(store.missing(n), chunk_size, handle.workers)
     computed = 0
     tables = OrderedTables(store, n, out_dir, options)
+
+    facts: dict = {}
 
     def keep(start: int, rows: np.ndarray) -> None:
         store.save(start, rows)  # on disk first: the table may still be lost
         tables.add(start, rows)
+
+    def while_waiting() -> None:
+        facts.update(environment())
 
     try:
         if work:
@@ -303,7 +324,7 @@ def run_sweep(
             with _sigterm_as_interrupt(), _progress(n, done_before, quiet) as bar:
                 try:
                     computed = _run_chunks(
-                        handle, work, inputs, opts, options.integrator, keep, bar
+                        handle, work, inputs, opts, options.integrator, keep, bar, while_waiting
                     )
                 except KeyboardInterrupt as stop:
                     handle.close(wait=False)
@@ -311,7 +332,7 @@ def run_sweep(
                     signum = signal.SIGTERM if isinstance(stop, _Terminated) else signal.SIGINT
                     raise SweepInterrupted(saved, n, out_dir, int(signum)) from None
                 handle.close()
-        counts = tables.finish()
+        counts, digests = tables.finish()
     except BaseException:
         tables.abort()
         raise
@@ -322,10 +343,11 @@ def run_sweep(
             config,
             plan,
             counts,
-            out_dir,
+            digests,
             executor=handle.describe(),
             chunk_size=chunk_size,
             wall_time=wall,
+            facts=facts or None,
         ),
     )
     store.remove()

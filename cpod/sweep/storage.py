@@ -8,14 +8,15 @@ records which config (and which build of the compiled core) the chunks belong to
 
 Meanwhile the rows are streamed, in row order, into temporary ``strides.parquet`` and
 ``strides.csv`` (OrderedTables: a chunk that finishes early waits for the ones before
-it), in fixed-size blocks, so the files depend only on the rows, never on chunk
-sizes, worker counts or the order chunks finished in.  When the last row is written
+it; Parquet in row groups of a fixed size), so the files depend only on the rows,
+never on chunk sizes, worker counts or the order chunks finished in.  When the last row is written
 the files are renamed into place, ``manifest.json`` is written, and the chunks are
 removed.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
@@ -25,11 +26,18 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
 from cpod.sim.options import StrideOptions
-from cpod.sweep.table import N_ROW, SCHEMA, STRING_COLUMNS, strides_table
+from cpod.sweep.table import (
+    N_ROW,
+    SCHEMA,
+    STRING_COLUMNS,
+    csv_header,
+    row_labels,
+    strides_csv,
+    strides_table,
+)
 
 CHUNKS = "chunks"
 PLAN = "plan.json"
@@ -133,13 +141,17 @@ class ChunkStore:
 
 
 class TableWriter:
-    """Writes rows, in order, to temporary strides.parquet and strides.csv in blocks of
-    exactly BLOCK_ROWS (the last one shorter): one Parquet row group per block."""
+    """Writes rows, in order, to temporary strides.parquet and strides.csv.
+
+    CSV lines go out as each piece of rows comes (cpod.sweep.csv_rows: the bytes of
+    Arrow's CSV writer); Parquet gets row groups of exactly BLOCK_ROWS (the last one
+    shorter).  Either way the files depend on the rows alone, not on how they were
+    cut into pieces."""
 
     def __init__(self, out_dir: Path, options: StrideOptions) -> None:
         self.out_dir, self.options = out_dir, options
         self.counts: dict[str, int] = {}
-        self._pending: list[np.ndarray] = []
+        self._pending: list[pa.Table] = []
         self._held = 0
         tag = f"{os.getpid()}.{uuid.uuid4().hex}.tmp"
         self._parquet_tmp = out_dir / f".{PARQUET}.{tag}"
@@ -149,50 +161,55 @@ class TableWriter:
         self._parquet = pq.ParquetWriter(
             self._parquet_tmp, SCHEMA, compression="snappy", use_dictionary=list(STRING_COLUMNS)
         )
-        self._csv_file = open(self._csv_tmp, "wb")  # noqa: SIM115 (closed in finish/abort)
-        self._csv = pa_csv.CSVWriter(
-            self._csv_file, SCHEMA, write_options=pa_csv.WriteOptions(quoting_style="needed")
-        )
+        self._csv = open(self._csv_tmp, "wb")  # noqa: SIM115 (closed in finish/abort)
+        self._csv_digest = hashlib.sha256()
+        self._write_csv(csv_header())
+
+    def _write_csv(self, data) -> None:
+        self._csv.write(data)
+        self._csv_digest.update(data)
 
     def feed(self, rows: np.ndarray) -> None:
-        while len(rows):
-            take = min(BLOCK_ROWS - self._held, len(rows))
-            self._pending.append(rows[:take])
-            self._held += take
-            rows = rows[take:]
-            if self._held == BLOCK_ROWS:
-                self._write_block()
+        if not len(rows):
+            return
+        labels = row_labels(rows, self.options)
+        self._write_csv(strides_csv(rows, self.options, labels))
+        index, names = labels["status"]
+        for name, count in zip(names, np.bincount(index, minlength=len(names)), strict=True):
+            self.counts[name] = self.counts.get(name, 0) + int(count)
+        self._pending.append(strides_table(rows, self.options, labels))
+        self._held += len(rows)
+        while self._held >= BLOCK_ROWS:
+            self._write_row_group(BLOCK_ROWS)
 
-    def _write_block(self) -> None:
-        block = np.concatenate(self._pending)
-        self._pending, self._held = [], 0
-        table = strides_table(block, self.options)
-        for item in table.column("status").value_counts().to_pylist():
-            self.counts[item["values"]] = self.counts.get(item["values"], 0) + item["counts"]
-        self._parquet.write_table(table, row_group_size=BLOCK_ROWS)
-        self._csv.write_table(table)
+    def _write_row_group(self, size: int) -> None:
+        # One contiguous table per row group, however the rows arrived.
+        joined = pa.concat_tables(self._pending)
+        self._parquet.write_table(joined.slice(0, size).combine_chunks(), row_group_size=size)
+        rest = joined.slice(size)
+        self._pending = [rest] if rest.num_rows else []
+        self._held = rest.num_rows
 
-    def finish(self) -> dict[str, int]:
-        """Write what is left, put both files in place; returns counts per status."""
+    def finish(self) -> tuple[dict[str, int], dict[str, str]]:
+        """Write what is left and put both files in place; returns the counts per
+        status and the files' SHA-256 digests."""
         if self._held:
-            self._write_block()
+            self._write_row_group(self._held)
         if not self.counts:  # no rows at all: still a valid, empty table
-            empty = pa.Table.from_pylist([], schema=SCHEMA)
-            self._parquet.write_table(empty)
-            self._csv.write_table(empty)
+            self._parquet.write_table(pa.Table.from_pylist([], schema=SCHEMA))
         self._close()
         for tmp in (self._parquet_tmp, self._csv_tmp):
             with open(tmp, "rb+") as handle:
                 os.fsync(handle.fileno())
+        digests = {PARQUET: _sha256(self._parquet_tmp), CSV: self._csv_digest.hexdigest()}
         os.replace(self._parquet_tmp, self.out_dir / PARQUET)
         os.replace(self._csv_tmp, self.out_dir / CSV)
         _fsync_dir(self.out_dir)
-        return {k: self.counts[k] for k in sorted(self.counts)}
+        return {k: self.counts[k] for k in sorted(self.counts)}, digests
 
     def _close(self) -> None:
         self._parquet.close()
         self._csv.close()
-        self._csv_file.close()
 
     def abort(self) -> None:
         try:
@@ -200,6 +217,14 @@ class TableWriter:
         finally:
             self._parquet_tmp.unlink(missing_ok=True)
             self._csv_tmp.unlink(missing_ok=True)
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 class OrderedTables:
@@ -230,7 +255,7 @@ class OrderedTables:
             self.writer.feed(rows)
             self.next_row += len(rows)
 
-    def finish(self) -> dict[str, int]:
+    def finish(self) -> tuple[dict[str, int], dict[str, str]]:
         if self.next_row != self.n:
             raise RuntimeError(f"rows {self.next_row}.. of {self.n} were never computed")
         return self.writer.finish()

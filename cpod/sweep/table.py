@@ -1,17 +1,20 @@
 """Kernel output rows as the sweep's results table (strides.parquet / strides.csv).
 
 Built as an Arrow table straight from the float rows (string columns from a handful
-of distinct labels), so writing the results costs little beside simulating them.
+of distinct labels), for Parquet; the CSV text comes from the same rows and labels
+through cpod.sweep.csv_rows, byte for byte what Arrow would write, at less cost.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.csv as pa_csv
 
 from cpod.sim import codes
 from cpod.sim.options import StrideOptions
 from cpod.sim.stride import stride_message
+from cpod.sweep.csv_rows import FLOAT, LABEL, csv_field, csv_lines
 from cpod.sweep.points import INPUT_COLUMNS, N_INPUT
 
 RESULT_COLUMNS = (
@@ -59,39 +62,78 @@ def _floats(values: np.ndarray) -> pa.Array:
     return pa.array(np.ascontiguousarray(values), from_pandas=True)
 
 
-def _labelled(keys: np.ndarray, label) -> pa.Array:
-    """A string column from integer keys, calling ``label`` once per distinct key."""
+def _label_keys(keys: np.ndarray, label) -> tuple[np.ndarray, list[str]]:
+    """(index of each row's label, the labels) from integer keys, calling ``label``
+    once per distinct key."""
     uniques, inverse = np.unique(keys, return_inverse=True)
-    labels = pa.array([label(int(u)) for u in uniques], type=pa.string())
-    indices = pa.array(inverse.astype(np.int32).ravel())
-    return pa.DictionaryArray.from_arrays(indices, labels).dictionary_decode()
+    return inverse.astype(np.int32).ravel(), [label(int(u)) for u in uniques]
 
 
-def strides_table(rows: np.ndarray, options: StrideOptions) -> pa.Table:
-    """The results table (SCHEMA) of stored rows (inputs + kernel output), in order."""
+def row_labels(rows: np.ndarray, options: StrideOptions) -> dict[str, tuple[np.ndarray, list]]:
+    """The string columns of stored rows, each as (label index per row, labels)."""
+    out = rows[:, N_INPUT:]
+    status = out[:, codes.STATUS].astype(np.int64)
+    phases = out[:, codes.PHASES].astype(np.int64)
+    # The message depends on the status alone, but for solver failures (their time).
+    error = status == codes.ERROR
+    message_key = np.where(error, -1 - np.arange(len(rows)), status)
+    return {
+        "status": _label_keys(status, lambda k: codes.STATUS_NAMES[k]),
+        "phases": _label_keys(phases, codes.decode_phases),
+        "stride_class": _label_keys(
+            np.where(status == codes.OK, phases, -1),
+            lambda k: codes.stride_class(codes.decode_phases(k)) if k >= 0 else "",
+        ),
+        "message": _label_keys(
+            message_key,
+            lambda k: stride_message(out[-1 - k] if k < 0 else _row_of(out, status, k), options),
+        ),
+    }
+
+
+def strides_table(rows: np.ndarray, options: StrideOptions, labels: dict | None = None) -> pa.Table:
+    """The results table (SCHEMA) of stored rows (inputs + kernel output), in order;
+    ``labels`` from row_labels, if already made."""
+    labels = row_labels(rows, options) if labels is None else labels
     out = rows[:, N_INPUT:]
     columns: dict[str, pa.Array] = {
         name: _floats(rows[:, j]) for j, name in enumerate(INPUT_COLUMNS)
     }
     columns["toe_to_rolling"] = pa.array(np.full(len(rows), options.toe_to_rolling))
-    status = out[:, codes.STATUS].astype(np.int64)
-    phases = out[:, codes.PHASES].astype(np.int64)
-    columns["status"] = _labelled(status, lambda k: codes.STATUS_NAMES[k])
-    columns["phases"] = _labelled(phases, codes.decode_phases)
-    columns["stride_class"] = _labelled(
-        np.where(status == codes.OK, phases, -1),
-        lambda k: codes.stride_class(codes.decode_phases(k)) if k >= 0 else "",
-    )
+    for name, (index, names) in labels.items():
+        columns[name] = pa.DictionaryArray.from_arrays(
+            pa.array(index), pa.array(names, type=pa.string())
+        ).dictionary_decode()
     for name, column in _FLOAT_OUTPUTS.items():
         columns[name] = _floats(out[:, column])
-    # The message depends on the status alone, but for solver failures (their time).
-    error = status == codes.ERROR
-    message_key = np.where(error, -1 - np.arange(len(rows)), status)
-    columns["message"] = _labelled(
-        message_key,
-        lambda k: stride_message(out[-1 - k] if k < 0 else _row_of(out, status, k), options),
-    )
     return pa.table([columns[name] for name in RESULT_COLUMNS], schema=SCHEMA)
+
+
+def strides_csv(rows: np.ndarray, options: StrideOptions, labels: dict | None = None):
+    """The strides.csv lines (no header) of stored rows, byte for byte what Arrow's
+    CSV writer makes of strides_table(rows) (quoting style "needed"), as a buffer."""
+    labels = row_labels(rows, options) if labels is None else labels
+    rendered = [b"true" if options.toe_to_rolling else b"false"]
+    ids = np.zeros((len(rows), 1 + len(labels)), np.int64)
+    label_column = {"toe_to_rolling": 0}
+    for j, (name, (index, names)) in enumerate(labels.items(), start=1):
+        ids[:, j] = index + len(rendered)
+        rendered.extend(csv_field(text) for text in names)
+        label_column[name] = j
+    float_column = dict(zip(INPUT_COLUMNS, range(N_INPUT), strict=True))
+    float_column.update({name: N_INPUT + j for name, j in _FLOAT_OUTPUTS.items()})
+    layout = [
+        (FLOAT, float_column[name]) if name in float_column else (LABEL, label_column[name])
+        for name in RESULT_COLUMNS
+    ]
+    return csv_lines(rows, layout, ids, rendered)
+
+
+def csv_header() -> bytes:
+    """The header line of strides.csv, as Arrow writes it."""
+    sink = pa.BufferOutputStream()
+    pa_csv.write_csv(pa.Table.from_pylist([], schema=SCHEMA), sink)
+    return sink.getvalue().to_pybytes()
 
 
 def _row_of(out: np.ndarray, status: np.ndarray, k: int) -> np.ndarray:

@@ -1,0 +1,162 @@
+"""strides.csv text: the compiled shortest-float formatter and row writer against
+Arrow's CSV writer (the reference the files used to come from) and against the
+definition of shortest round-trip text."""
+
+import io
+import math
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.csv as pa_csv
+import pytest
+from numba import njit
+
+from cpod.sim import codes
+from cpod.sim.options import StrideOptions
+from cpod.sweep.csv_rows import csv_field
+from cpod.sweep.shortest_float import write_float_text
+from cpod.sweep.storage import CSV, TableWriter
+from cpod.sweep.table import SCHEMA, csv_header, strides_csv, strides_table
+from cpod.sweep.worker import failed_rows, simulate_chunk
+from tests.conftest import table2_domain_sample
+
+
+@njit(cache=True)
+def _format_each(bits, buf, ends):
+    pos = 0
+    for i in range(len(bits)):
+        pos = write_float_text(bits[i], buf, pos)
+        ends[i] = pos
+
+
+def formatted(values: np.ndarray) -> list[str]:
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    buf = np.zeros(len(values) * 24 + 1, np.uint8)
+    ends = np.zeros(len(values), np.int64)
+    _format_each(values.view(np.uint64), buf, ends)
+    text = buf.tobytes().decode()
+    starts = np.concatenate([[0], ends[:-1]])
+    return [text[a:b] for a, b in zip(starts, ends, strict=True)]
+
+
+def arrow_text(values: np.ndarray) -> list[str]:
+    return pc.cast(pa.array(values), pa.string()).to_pylist()
+
+
+def hard_cases() -> np.ndarray:
+    """Every power of 2 and of 10, the extremes, subnormals, neighbours of round
+    numbers (where the shortest text is hardest to find)."""
+    powers = np.concatenate([2.0 ** np.arange(-1074, 1024), 10.0 ** np.arange(-323, 309)])
+    edges = np.array([5e-324, 2.2250738585072014e-308, 2.225073858507201e-308,
+                      1.7976931348623157e308, 0.1, 0.2, 0.3, 1 / 3, 2 / 3, 9007199254740993.0,
+                      1e21, 1e22, 1e23, 5e-7, 1e-6, 9.999999999999999e9, 1e10, 123456789.0,
+                      0.000015])  # fmt: skip
+    near = np.concatenate([np.nextafter(powers, np.inf), np.nextafter(powers, -np.inf)])
+    values = np.concatenate([powers, edges, near])
+    values = values[np.isfinite(values) & (values != 0)]
+    return np.concatenate([values, -values])
+
+
+def random_floats(n: int, seed: int) -> np.ndarray:
+    """Uniform over bit patterns (every exponent alike), plus numbers of few digits."""
+    rng = np.random.default_rng(seed)
+    bits = rng.integers(0, 2**64 - 1, n, dtype=np.uint64, endpoint=True)
+    values = bits.view(np.float64)
+    values = values[np.isfinite(values)]
+    short = np.round(rng.standard_normal(n) * 1e4) / 10.0 ** rng.integers(0, 9, n)
+    return np.concatenate([values, short])
+
+
+CASES = {"hard": hard_cases(), "random": random_floats(300_000, 1)}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_float_text_reads_back_exactly_and_is_the_shortest(case):
+    values = CASES[case]
+    texts = formatted(values)
+    assert all(float(t) == v for t, v in zip(texts, values, strict=True))
+    # Python's repr is the shortest round-trip text (closest to the float among the
+    # shortest); same digits, same decimal exponent.
+    for text, value in zip(texts, values, strict=True):
+        assert _digits_and_exponent(text) == _digits_and_exponent(repr(float(value)))
+
+
+def _digits_and_exponent(text: str) -> tuple[str, int]:
+    mantissa, _, exp = text.lstrip("-").partition("e")
+    whole, _, fraction = mantissa.partition(".")
+    digits = (whole + fraction).lstrip("0")
+    exponent = (int(exp) if exp else 0) + len(whole) - 1 - (len(whole + fraction) - len(digits))
+    return digits.rstrip("0"), exponent if digits else 0
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_float_text_is_arrows(seed):
+    values = np.concatenate([hard_cases(), random_floats(300_000, seed)])
+    assert formatted(values) == arrow_text(values)
+
+
+def test_zero_and_infinities_as_arrow_writes_them():
+    values = np.array([0.0, -0.0, math.inf, -math.inf])
+    assert formatted(values) == arrow_text(values) == ["0", "-0", "inf", "-inf"]
+
+
+def _arrow_csv(rows: np.ndarray, options: StrideOptions) -> bytes:
+    sink = io.BytesIO()
+    writer = pa_csv.CSVWriter(
+        sink, SCHEMA, write_options=pa_csv.WriteOptions(quoting_style="needed")
+    )
+    writer.write_table(strides_table(rows, options))
+    writer.close()
+    return sink.getvalue()
+
+
+@pytest.fixture(scope="module")
+def mixed_rows() -> np.ndarray:
+    """Simulated strides of every common status, rows of a failed worker (NaN), and
+    a stride whose solver failed (a message with its time), with varied parameters."""
+    rng = np.random.default_rng(3)
+    ics = table2_domain_sample(600, seed=3)
+    params = np.column_stack([
+        rng.choice([1.5, 3.0], len(ics)), np.full(len(ics), 0.19),
+        rng.choice([2.7859, 1e-3], len(ics)), np.full(len(ics), 9.81),
+    ])  # fmt: skip
+    inputs = np.column_stack([ics, params])
+    _, rows = simulate_chunk(0, inputs, StrideOptions().as_array(), "fast")
+    rows = np.concatenate([rows, failed_rows(inputs[:3])])
+    rows[-1, 7 + codes.ERR_CODE] = codes.ERR_STEP_TOO_SMALL
+    rows[-1, 7 + codes.ERR_TIME] = 0.0123
+    rows[5, 0] = -0.0
+    rows[6, 7 + codes.E0] = math.inf
+    return rows
+
+
+@pytest.mark.parametrize("toe_to_rolling", [False, True])
+def test_csv_lines_are_arrows_bytes(mixed_rows, toe_to_rolling):
+    options = StrideOptions(toe_to_rolling=toe_to_rolling)
+    statuses = set(mixed_rows[:, 7 + codes.STATUS].astype(int))
+    assert {codes.OK, codes.INFEASIBLE, codes.ERROR} <= statuses
+    ours = csv_header() + bytes(strides_csv(mixed_rows, options))
+    assert ours == _arrow_csv(mixed_rows, options)
+
+
+def test_quoted_fields_as_arrow_quotes_them():
+    texts = ["ok", "", 'say "stop", then go', "a,b"]
+    sink = io.BytesIO()
+    pa_csv.write_csv(
+        pa.table({"s": texts}),
+        sink,
+        write_options=pa_csv.WriteOptions(include_header=False, quoting_style="needed"),
+    )
+    assert sink.getvalue() == b"".join(csv_field(t) + b"\n" for t in texts)
+
+
+@pytest.mark.parametrize("pieces", [1, 7, 600])
+def test_csv_file_does_not_depend_on_how_rows_arrive(mixed_rows, tmp_path, pieces):
+    options = StrideOptions()
+    writer = TableWriter(tmp_path, options)
+    for part in np.array_split(mixed_rows, pieces):
+        writer.feed(part)
+    counts, digests = writer.finish()
+    assert (tmp_path / CSV).read_bytes() == _arrow_csv(mixed_rows, options)
+    assert sum(counts.values()) == len(mixed_rows)
