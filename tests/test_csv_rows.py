@@ -106,7 +106,7 @@ def _arrow_csv(rows: np.ndarray, options: StrideOptions) -> bytes:
     writer = pa_csv.CSVWriter(
         sink, SCHEMA, write_options=pa_csv.WriteOptions(quoting_style="needed")
     )
-    writer.write_table(strides_table(rows, options))
+    writer.write_table(strides_table(rows, options).cast(SCHEMA))
     writer.close()
     return sink.getvalue()
 

@@ -351,14 +351,14 @@ def test_worker_failures_become_error_rows(tmp_path, monkeypatch):
     import cpod.sweep.runner as runner
 
     config = load_config(write(tmp_path, GRID))
-    real = runner.simulate_chunk
+    real = runner.sweep_chunk
 
-    def flaky(start, inputs, opts, integrator):
+    def flaky(start, inputs, options):
         if start <= 100 < start + len(inputs):
             raise RuntimeError("this stride crashes its worker")
-        return real(start, inputs, opts, integrator)
+        return real(start, inputs, options)
 
-    monkeypatch.setattr(runner, "simulate_chunk", flaky)
+    monkeypatch.setattr(runner, "sweep_chunk", flaky)
     from concurrent.futures import ThreadPoolExecutor
 
     monkeypatch.setattr(

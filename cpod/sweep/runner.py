@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +35,7 @@ from cpod.sweep.storage import (
     read_json,
     write_json,
 )
-from cpod.sweep.worker import failed_rows, simulate_chunk
+from cpod.sweep.worker import failed_rows, sweep_chunk
 
 DEFAULT_CHUNK_SIZE = 2000
 REPORT_FILES = ("table2*.csv", "table2*.md", "status_counts*.csv", "fig2.png", "fig3*.png")
@@ -199,14 +199,13 @@ def _run_chunks(
     handle: ExecutorHandle,
     work: deque,
     inputs: np.ndarray,
-    opts: np.ndarray,
-    integrator: str,
+    options: StrideOptions,
     keep,
     bar,
     while_waiting=None,
 ) -> int:
-    """Simulate every chunk in ``work`` and ``keep(start, rows)`` it; returns strides
-    computed.  ``while_waiting()`` is called once, when the first chunks are
+    """Simulate every chunk in ``work`` and ``keep(start, rows, csv)`` it; returns
+    strides computed.  ``while_waiting()`` is called once, when the first chunks are
     running."""
     executor = handle.open()
     window = max(2, IN_FLIGHT_PER_WORKER * handle.workers)
@@ -219,9 +218,7 @@ def _run_chunks(
             while work and len(running) < window:
                 chunk = work.popleft()
                 start, stop, _ = chunk
-                running[
-                    executor.submit(simulate_chunk, start, inputs[start:stop], opts, integrator)
-                ] = chunk
+                running[executor.submit(sweep_chunk, start, inputs[start:stop], options)] = chunk
         except BrokenProcessPool:  # a worker died since the last wait
             work.appendleft(chunk)
             broken = True
@@ -232,7 +229,7 @@ def _run_chunks(
         for future in finished:
             chunk = running.pop(future)
             try:
-                _, rows = future.result()
+                _, rows, csv = future.result()
             except Exception as error:  # a dead worker, a lost dask worker, a crash
                 broken = broken or isinstance(error, BrokenProcessPool)
                 failures_in_a_row += 1
@@ -244,7 +241,7 @@ def _run_chunks(
                 _retry(chunk, work, inputs, keep, bar)
                 continue
             failures_in_a_row = 0
-            keep(chunk[0], rows)
+            keep(chunk[0], rows, csv)
             computed += len(rows)
             bar.update(len(rows))
         if broken:  # every chunk still running on the dead pool is lost too
@@ -266,7 +263,7 @@ def _retry(chunk: tuple[int, int, int], work: deque, inputs: np.ndarray, keep, b
         middle = (start + stop) // 2
         work.extendleft([(middle, stop, 0), (start, middle, 0)])
     else:
-        keep(start, failed_rows(inputs[start:stop]))
+        keep(start, failed_rows(inputs[start:stop]), None)
         bar.update(1)
 
 
@@ -299,7 +296,6 @@ def run_sweep(
         raise SweepSetupError(f"{out_dir}: cannot write results there: {_reason(error)}") from None
     plan = store.plan() or plan
     options = stride_options(config)
-    opts = options.as_array()
     inputs = expand_inputs(config)
     handle = ExecutorHandle(executor, workers, address)
     work = _chunks(store.missing(n), chunk_size, handle.workers)
@@ -308,24 +304,23 @@ def run_sweep(
 
     facts: dict = {}
 
-    def keep(start: int, rows: np.ndarray) -> None:
+    def keep(start: int, rows: np.ndarray, csv: bytes | None) -> None:
         store.save(start, rows)  # on disk first: the table may still be lost
-        tables.add(start, rows)
+        tables.add(start, rows, csv)
 
     def while_waiting() -> None:
         facts.update(environment())
 
     try:
         if work:
-            # Load (or compile) the kernel here first, on a stride of no consequence:
-            # workers then find it in the cache, and forked workers inherit it.
-            simulate_chunk(0, WARM_UP_INPUTS, opts, "fast")
+            # Load (or compile) the kernel and the CSV writer here first, on a stride
+            # of no consequence: workers then find them in the cache, and forked
+            # workers inherit them.
+            sweep_chunk(0, WARM_UP_INPUTS, replace(options, integrator="fast"))
             done_before = n - sum(stop - start for start, stop, _ in work)
             with _sigterm_as_interrupt(), _progress(n, done_before, quiet) as bar:
                 try:
-                    computed = _run_chunks(
-                        handle, work, inputs, opts, options.integrator, keep, bar, while_waiting
-                    )
+                    computed = _run_chunks(handle, work, inputs, options, keep, bar, while_waiting)
                 except KeyboardInterrupt as stop:
                     handle.close(wait=False)
                     saved = n - sum(b - a for a, b in store.missing(n))

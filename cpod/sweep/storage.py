@@ -30,8 +30,8 @@ import pyarrow.parquet as pq
 
 from cpod.sim.options import StrideOptions
 from cpod.sweep.table import (
+    ENCODED_SCHEMA,
     N_ROW,
-    SCHEMA,
     STRING_COLUMNS,
     csv_header,
     row_labels,
@@ -145,21 +145,26 @@ class TableWriter:
 
     CSV lines go out as each piece of rows comes (cpod.sweep.csv_rows: the bytes of
     Arrow's CSV writer); Parquet gets row groups of exactly BLOCK_ROWS (the last one
-    shorter).  Either way the files depend on the rows alone, not on how they were
-    cut into pieces."""
+    shorter), each built from its rows at once.  Either way the files depend on the
+    rows alone, not on how they were cut into pieces."""
 
     def __init__(self, out_dir: Path, options: StrideOptions) -> None:
         self.out_dir, self.options = out_dir, options
         self.counts: dict[str, int] = {}
-        self._pending: list[pa.Table] = []
+        self._pending: list[np.ndarray] = []
         self._held = 0
         tag = f"{os.getpid()}.{uuid.uuid4().hex}.tmp"
         self._parquet_tmp = out_dir / f".{PARQUET}.{tag}"
         self._csv_tmp = out_dir / f".{CSV}.{tag}"
-        # Dictionary encoding pays only for the few distinct strings; tried on float
-        # columns it costs half the writing time for nothing.
+        # The string columns arrive dictionary-encoded, as Parquet stores them; no
+        # Arrow schema is stored, so they read back as plain strings.  Dictionary
+        # encoding tried on float columns costs half the writing time for nothing.
         self._parquet = pq.ParquetWriter(
-            self._parquet_tmp, SCHEMA, compression="snappy", use_dictionary=list(STRING_COLUMNS)
+            self._parquet_tmp,
+            ENCODED_SCHEMA,
+            compression="snappy",
+            use_dictionary=list(STRING_COLUMNS),
+            store_schema=False,
         )
         self._csv = open(self._csv_tmp, "wb")  # noqa: SIM115 (closed in finish/abort)
         self._csv_digest = hashlib.sha256()
@@ -169,34 +174,36 @@ class TableWriter:
         self._csv.write(data)
         self._csv_digest.update(data)
 
-    def feed(self, rows: np.ndarray) -> None:
+    def feed(self, rows: np.ndarray, csv: bytes | None = None) -> None:
+        """Append rows; ``csv``: their strides.csv lines, if a worker made them."""
         if not len(rows):
             return
-        labels = row_labels(rows, self.options)
-        self._write_csv(strides_csv(rows, self.options, labels))
+        self._write_csv(strides_csv(rows, self.options) if csv is None else csv)
+        while len(rows):
+            take = min(BLOCK_ROWS - self._held, len(rows))
+            self._pending.append(rows[:take])
+            self._held += take
+            rows = rows[take:]
+            if self._held == BLOCK_ROWS:
+                self._write_row_group()
+
+    def _write_row_group(self) -> None:
+        block = np.concatenate(self._pending)
+        self._pending, self._held = [], 0
+        labels = row_labels(block, self.options)
         index, names = labels["status"]
         for name, count in zip(names, np.bincount(index, minlength=len(names)), strict=True):
             self.counts[name] = self.counts.get(name, 0) + int(count)
-        self._pending.append(strides_table(rows, self.options, labels))
-        self._held += len(rows)
-        while self._held >= BLOCK_ROWS:
-            self._write_row_group(BLOCK_ROWS)
-
-    def _write_row_group(self, size: int) -> None:
-        # One contiguous table per row group, however the rows arrived.
-        joined = pa.concat_tables(self._pending)
-        self._parquet.write_table(joined.slice(0, size).combine_chunks(), row_group_size=size)
-        rest = joined.slice(size)
-        self._pending = [rest] if rest.num_rows else []
-        self._held = rest.num_rows
+        table = strides_table(block, self.options, labels)
+        self._parquet.write_table(table, row_group_size=len(block))
 
     def finish(self) -> tuple[dict[str, int], dict[str, str]]:
         """Write what is left and put both files in place; returns the counts per
         status and the files' SHA-256 digests."""
         if self._held:
-            self._write_row_group(self._held)
+            self._write_row_group()
         if not self.counts:  # no rows at all: still a valid, empty table
-            self._parquet.write_table(pa.Table.from_pylist([], schema=SCHEMA))
+            self._parquet.write_table(pa.Table.from_pylist([], schema=ENCODED_SCHEMA))
         self._close()
         for tmp in (self._parquet_tmp, self._csv_tmp):
             with open(tmp, "rb+") as handle:
@@ -240,19 +247,19 @@ class OrderedTables:
         self.writer = TableWriter(out_dir, options)
         self._advance()
 
-    def add(self, start: int, rows: np.ndarray) -> None:
-        self._waiting[start] = rows
+    def add(self, start: int, rows: np.ndarray, csv: bytes | None = None) -> None:
+        self._waiting[start] = (rows, csv)
         self._advance()
 
     def _advance(self) -> None:
         while self.next_row < self.n:
             if self.next_row in self._waiting:
-                rows = self._waiting.pop(self.next_row)
+                rows, csv = self._waiting.pop(self.next_row)
             elif self.next_row in self._on_disk:
-                rows = np.load(self._on_disk.pop(self.next_row))
+                rows, csv = np.load(self._on_disk.pop(self.next_row)), None
             else:
                 return
-            self.writer.feed(rows)
+            self.writer.feed(rows, csv)
             self.next_row += len(rows)
 
     def finish(self) -> tuple[dict[str, int], dict[str, str]]:

@@ -56,6 +56,15 @@ SCHEMA = pa.schema(
 )
 
 
+# strides_table's schema: SCHEMA with the string columns dictionary-encoded.
+ENCODED_SCHEMA = pa.schema(
+    [
+        pa.field(f.name, pa.dictionary(pa.int32(), pa.string())) if f.name in STRING_COLUMNS else f
+        for f in SCHEMA
+    ]
+)
+
+
 def _floats(values: np.ndarray) -> pa.Array:
     """A float column; NaN (a value the stride did not reach) is stored as null, an
     empty field in the CSV."""
@@ -63,10 +72,20 @@ def _floats(values: np.ndarray) -> pa.Array:
 
 
 def _label_keys(keys: np.ndarray, label) -> tuple[np.ndarray, list[str]]:
-    """(index of each row's label, the labels) from integer keys, calling ``label``
-    once per distinct key."""
-    uniques, inverse = np.unique(keys, return_inverse=True)
-    return inverse.astype(np.int32).ravel(), [label(int(u)) for u in uniques]
+    """(index of each row's label, the labels, in key order) from integer keys,
+    calling ``label`` once per distinct key."""
+    keys = keys.astype(np.int64).ravel()
+    if not len(keys):
+        return np.zeros(0, np.int32), []
+    low = int(keys.min())
+    span = int(keys.max()) - low + 1
+    if span <= 4 * len(keys) + 64:  # keys in a small range (always, here): count, no sort
+        present = np.bincount(keys - low, minlength=span) > 0
+        uniques = np.flatnonzero(present) + low
+        inverse = (np.cumsum(present) - 1)[keys - low]
+    else:
+        uniques, inverse = np.unique(keys, return_inverse=True)
+    return inverse.astype(np.int32), [label(int(u)) for u in uniques]
 
 
 def row_labels(rows: np.ndarray, options: StrideOptions) -> dict[str, tuple[np.ndarray, list]]:
@@ -93,7 +112,9 @@ def row_labels(rows: np.ndarray, options: StrideOptions) -> dict[str, tuple[np.n
 
 def strides_table(rows: np.ndarray, options: StrideOptions, labels: dict | None = None) -> pa.Table:
     """The results table (SCHEMA) of stored rows (inputs + kernel output), in order;
-    ``labels`` from row_labels, if already made."""
+    ``labels`` from row_labels, if already made.  The string columns are
+    dictionary-encoded (what Parquet stores anyway); ``.cast(SCHEMA)`` gives plain
+    strings."""
     labels = row_labels(rows, options) if labels is None else labels
     out = rows[:, N_INPUT:]
     columns: dict[str, pa.Array] = {
@@ -103,10 +124,10 @@ def strides_table(rows: np.ndarray, options: StrideOptions, labels: dict | None 
     for name, (index, names) in labels.items():
         columns[name] = pa.DictionaryArray.from_arrays(
             pa.array(index), pa.array(names, type=pa.string())
-        ).dictionary_decode()
+        )
     for name, column in _FLOAT_OUTPUTS.items():
         columns[name] = _floats(out[:, column])
-    return pa.table([columns[name] for name in RESULT_COLUMNS], schema=SCHEMA)
+    return pa.table([columns[name] for name in RESULT_COLUMNS], schema=ENCODED_SCHEMA)
 
 
 def strides_csv(rows: np.ndarray, options: StrideOptions, labels: dict | None = None):

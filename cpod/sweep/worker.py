@@ -1,13 +1,16 @@
 """What a sweep worker runs: one chunk of strides through the compiled kernel's batch
-loop (no per-stride Python objects), returned as one array."""
+loop (no per-stride Python objects), returned as one array, with its strides.csv
+lines: the workers encode the CSV text in parallel, so that the parent, which only
+writes it, does not become the bottleneck on many cores."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from cpod.sim import codes
+from cpod.sim.options import StrideOptions
 from cpod.sweep.points import N_INPUT
-from cpod.sweep.table import N_ROW
+from cpod.sweep.table import N_ROW, strides_csv
 
 
 def simulate_chunk(
@@ -42,6 +45,14 @@ def simulate_chunk(
         )
     rows[:, N_INPUT:] = out
     return start, rows
+
+
+def sweep_chunk(
+    start: int, inputs: np.ndarray, options: StrideOptions
+) -> tuple[int, np.ndarray, bytes]:
+    """A sweep's task: simulate_chunk, and the chunk's strides.csv lines."""
+    _, rows = simulate_chunk(start, inputs, options.as_array(), options.integrator)
+    return start, rows, bytes(strides_csv(rows, options))
 
 
 def failed_rows(inputs: np.ndarray) -> np.ndarray:
