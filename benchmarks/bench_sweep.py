@@ -5,11 +5,11 @@
 1. The scipy path's strides per second on feasible Table 2 strides, for comparison.
 2. For n random strides (a sample config), in two domains (one where every stride is
    simulated, and the Table 2 domain itself): the bare kernel on exactly the config's
-   strides (cpod.sim.kernel.run_strides in this process, one core, kernel loaded);
-   run_sweep on them in this process with 1 and W workers (chunks, executor, chunk
-   files, result tables, manifest: the machinery), against the bare kernel's time
-   divided among the workers; then the `cpod sweep` command end to end.  Timings
-   are the best of --repeat runs.
+   strides (cpod.sim.kernel.run_strides, kernel loaded), on one core and split over
+   W processes at once; run_sweep on them in this process with 1 and W workers
+   (chunks, executor, chunk files, result tables, manifest: the machinery), against
+   the bare kernel on as many cores; wall and CPU seconds; then the `cpod sweep`
+   command end to end.  The runs are interleaved --repeat times, best of each.
 3. `cpod sweep` on a grid of --big strides: wall time and the peak memory of the
    whole process tree (the sum of the processes' proportional set sizes, sampled
    every 20 ms from /proc), and the largest single process.
@@ -21,8 +21,10 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
+import multiprocessing
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -104,40 +106,89 @@ def sweep(config: Path, out: Path, workers: int) -> list[str]:
     ]
 
 
-def best_of(repeat: int, run) -> float:
-    """The shortest of ``repeat`` timed runs (timings on a shared machine only ever
-    come out too long)."""
-    best = math.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        run()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
-def bare_kernel_seconds(config_path: Path, repeat: int) -> tuple[float, int]:
-    """The config's strides through the kernel's batch loop here, on one core."""
+def _config_inputs(config_path: Path):
     from cpod.sweep.config import load_config
     from cpod.sweep.points import expand_inputs
     from cpod.sweep.runner import stride_options
 
     config = load_config(config_path)
     inputs = expand_inputs(config)
+    return config, inputs, stride_options(config).as_array()
+
+
+def _bare_kernel(inputs: np.ndarray, opts: np.ndarray) -> None:
     ics = np.ascontiguousarray(inputs[:, :3])
     params = np.ascontiguousarray(inputs[:, 3:])
-    opts = stride_options(config).as_array()
-    out = np.empty((len(inputs), codes.N_OUT))
-    run_strides(ics[:2], params[:2], opts, out[:2])
-    return best_of(repeat, lambda: run_strides(ics, params, opts, out)), len(inputs)
+    run_strides(ics, params, opts, np.empty((len(inputs), codes.N_OUT)))
 
 
-def sweep_seconds(config_path: Path, out: Path, workers: int, repeat: int) -> float:
-    """run_sweep in this process (the machinery, no interpreter start-up)."""
-    from cpod.sweep.config import load_config
+def _bare_worker(inputs, opts, ready, go, done) -> None:
+    ready.put(0)
+    go.wait()
+    c0 = time.process_time()
+    _bare_kernel(inputs, opts)
+    done.put((time.perf_counter(), time.process_time() - c0))
+
+
+def bare_kernel_run(inputs: np.ndarray, opts: np.ndarray, processes: int) -> tuple[float, float]:
+    """(wall s, CPU s) of the strides through the kernel's batch loop: here on one
+    core, or split into ``processes`` contiguous parts run at once by forked copies
+    of this process (the kernel loaded), which is what the machine itself gives
+    for that many cores: two busy cores each run slower than one alone."""
+    if processes == 1:
+        t0, c0 = time.perf_counter(), time.process_time()
+        _bare_kernel(inputs, opts)
+        return time.perf_counter() - t0, time.process_time() - c0
+    ctx = multiprocessing.get_context("fork")
+    ready, done, go = ctx.Queue(), ctx.Queue(), ctx.Event()
+    procs = [
+        ctx.Process(target=_bare_worker, args=(part, opts, ready, go, done))
+        for part in np.array_split(inputs, processes)
+    ]
+    for proc in procs:
+        proc.start()
+    for _ in procs:
+        ready.get()
+    t0 = time.perf_counter()
+    go.set()
+    ends = [done.get() for _ in procs]
+    for proc in procs:
+        proc.join()
+    return max(end for end, _ in ends) - t0, sum(cpu for _, cpu in ends)
+
+
+def sweep_run(config, out: Path, workers: int) -> tuple[float, float]:
+    """(wall s, CPU s of this process and its workers) of run_sweep in this process:
+    the machinery, no interpreter start-up."""
     from cpod.sweep.runner import run_sweep
 
-    config = load_config(config_path)
-    return best_of(repeat, lambda: run_sweep(config, out, workers=workers, force=True, quiet=True))
+    t0, c0 = time.perf_counter(), time.process_time()
+    children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    run_sweep(config, out, workers=workers, force=True, quiet=True)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = time.process_time() - c0
+    cpu += (children.ru_utime - children0.ru_utime) + (children.ru_stime - children0.ru_stime)
+    return time.perf_counter() - t0, cpu
+
+
+def compare(config_path: Path, out: Path, workers: int, repeat: int) -> dict:
+    """Bare kernel and run_sweep, on 1 and ``workers`` cores, interleaved ``repeat``
+    times (so that a slow spell of the shared machine hits all alike); the best wall
+    time and the least CPU time of each."""
+    config, inputs, opts = _config_inputs(config_path)
+    _bare_kernel(inputs[:2], opts)
+    counts = sorted({1, workers})
+    best: dict = {}
+    for _ in range(repeat):
+        for w in counts:
+            for what, run in (
+                ("bare", lambda w=w: bare_kernel_run(inputs, opts, w)),
+                ("sweep", lambda w=w: sweep_run(config, out / f"w{w}", w)),
+            ):
+                wall, cpu = run()
+                old = best.get((what, w), (math.inf, math.inf))
+                best[(what, w)] = (min(old[0], wall), min(old[1], cpu))
+    return {"n": len(inputs), "counts": counts, "best": best}
 
 
 def sample_config(path: Path, n: int, height: tuple[float, float]) -> Path:
@@ -192,16 +243,26 @@ def main() -> None:
         }
         for label, height in domains.items():
             config = sample_config(tmp / f"s{height[0]}.yaml", args.n, height)
-            t_kernel, n = bare_kernel_seconds(config, args.repeat)
+            found = compare(config, tmp, args.workers, args.repeat)
+            n, best = found["n"], found["best"]
+            t1 = best[("bare", 1)][0]
             print(f"{n:,} random strides, {label}:")
-            print(f"  bare kernel, 1 core: {t_kernel:.2f} s = {n / t_kernel:,.0f} strides/s")
-            for workers in sorted({1, args.workers}):
-                ideal = t_kernel / workers
-                inside = sweep_seconds(config, tmp / f"in{workers}", workers, args.repeat)
+            print(f"  bare kernel, 1 core: {t1:.2f} s = {n / t1:,.0f} strides/s")
+            for w in found["counts"]:
+                bare, (wall, cpu) = best[("bare", w)], best[("sweep", w)]
                 print(
-                    f"  run_sweep, {workers} worker(s): {inside:.2f} s = {n / inside:,.0f} "
-                    f"strides/s; overhead against bare kernel / workers: "
-                    f"{100 * (inside - ideal) / ideal:+.0f} %"
+                    f"  run_sweep, {w} worker(s): {wall:.2f} s = {n / wall:,.0f} strides/s; "
+                    f"overhead against the bare kernel on {w} core(s) ({bare[0]:.2f} s): "
+                    f"{100 * (wall / bare[0] - 1):+.1f} %"
+                    + (
+                        f", against 1 core's time / {w}: {100 * (wall * w / t1 - 1):+.1f} %"
+                        if w > 1
+                        else ""
+                    )  # fmt: skip
+                )
+                print(
+                    f"    CPU seconds of all processes: bare kernel {bare[1]:.2f}, "
+                    f"run_sweep {cpu:.2f} ({100 * (cpu / bare[1] - 1):+.1f} %)"
                 )
             wall, _, _, _ = run_measured(sweep(config, tmp / "cmd", args.workers))
             print(

@@ -48,6 +48,9 @@ BLOCK_ROWS = 16_384  # rows per Parquet row group and per CSV write
 _CHUNK_NAME = re.compile(r"^rows-(\d+)-(\d+)\.npy$")
 
 
+_fdatasync = getattr(os, "fdatasync", os.fsync)  # (macOS has no fdatasync)
+
+
 def _fsync_dir(path: Path) -> None:
     try:
         fd = os.open(path, os.O_RDONLY)
@@ -196,6 +199,10 @@ class TableWriter:
             self.counts[name] = self.counts.get(name, 0) + int(count)
         table = strides_table(block, self.options, labels)
         self._parquet.write_table(table, row_group_size=len(block))
+        # Flushed to disk as it goes (the parent has time while workers compute), so
+        # that the final fsync has little left to wait for.
+        self._csv.flush()
+        _fdatasync(self._csv.fileno())
 
     def finish(self) -> tuple[dict[str, int], dict[str, str]]:
         """Write what is left and put both files in place; returns the counts per
