@@ -191,6 +191,71 @@ def compare(config_path: Path, out: Path, workers: int, repeat: int) -> dict:
     return {"n": len(inputs), "counts": counts, "best": best}
 
 
+def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
+    """CPU seconds per 100,000 rows of each step the results go through, on one core,
+    for the config's rows: what a sweep adds to the kernel's own cost."""
+    import hashlib
+    import io
+    import pickle
+
+    import pyarrow.csv as pa_csv
+
+    from cpod.sweep.storage import CSV, ChunkStore, TableWriter
+    from cpod.sweep.table import SCHEMA, row_labels, strides_csv, strides_table
+    from cpod.sweep.worker import simulate_chunk
+
+    config, inputs, opts = _config_inputs(config_path)
+    _, rows = simulate_chunk(0, inputs, opts, "fast")
+    options = stride_options_of(config)
+    size = 2000
+    chunks = [rows[a : a + size] for a in range(0, len(rows), size)]
+    csv_of = [bytes(strides_csv(c, options)) for c in chunks]
+    store = ChunkStore(tmp / "costs")
+    store.dir.mkdir(parents=True, exist_ok=True)
+    table = strides_table(rows, options).cast(SCHEMA)
+
+    def arrow_csv() -> None:
+        pa_csv.write_csv(table, io.BytesIO(), pa_csv.WriteOptions(quoting_style="needed"))
+
+    def tables_only() -> None:  # the parent's writer, CSV text given (as workers send it)
+        writer = TableWriter(tmp / "costs", options)
+        for c, text in zip(chunks, csv_of, strict=True):
+            writer.feed(c, text)
+        writer.finish()
+
+    steps = {
+        "CSV text, cpod (worker)": lambda: [strides_csv(c, options) for c in chunks],
+        "CSV text, Arrow's writer (for comparison)": arrow_csv,
+        "result rows and CSV text pickled and unpickled (a pipe's copies aside)": lambda: [
+            pickle.loads(pickle.dumps(pair, protocol=5))
+            for pair in zip(chunks, csv_of, strict=True)
+        ],
+        "chunk files (np.save, fsync, rename)": lambda: [
+            store.save(a * size, c) for a, c in enumerate(chunks)
+        ],
+        "labels (the string columns)": lambda: [row_labels(c, options) for c in chunks],
+        "parent's writer: CSV out + SHA-256, Parquet row groups, fsync": tables_only,
+        "  of which SHA-256 of the CSV": lambda: hashlib.sha256(b"".join(csv_of)).digest(),
+    }
+    costs = {}
+    for name, step in steps.items():
+        best = math.inf
+        for _ in range(repeat):
+            c0 = time.process_time()
+            step()
+            best = min(best, time.process_time() - c0)
+        costs[name] = best * 100_000 / len(rows)
+    store.remove()
+    (tmp / "costs" / CSV).unlink(missing_ok=True)
+    return costs
+
+
+def stride_options_of(config):
+    from cpod.sweep.runner import stride_options
+
+    return stride_options(config)
+
+
 def sample_config(path: Path, n: int, height: tuple[float, float]) -> Path:
     path.write_text(
         yaml.safe_dump(
@@ -244,6 +309,7 @@ def main() -> None:
         for label, height in domains.items():
             config = sample_config(tmp / f"s{height[0]}.yaml", args.n, height)
             found = compare(config, tmp, args.workers, args.repeat)
+            costs = output_costs(config, tmp, args.repeat)
             n, best = found["n"], found["best"]
             t1 = best[("bare", 1)][0]
             print(f"{n:,} random strides, {label}:")
@@ -264,6 +330,9 @@ def main() -> None:
                     f"    CPU seconds of all processes: bare kernel {bare[1]:.2f}, "
                     f"run_sweep {cpu:.2f} ({100 * (cpu / bare[1] - 1):+.1f} %)"
                 )
+            print("  CPU seconds per 100,000 rows, one core, of each step the results take:")
+            for step, seconds in costs.items():
+                print(f"    {step}: {seconds:.3f}")
             wall, _, _, _ = run_measured(sweep(config, tmp / "cmd", args.workers))
             print(
                 f"  `cpod sweep` command, {args.workers} workers, with interpreter start-up "
