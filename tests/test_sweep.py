@@ -353,10 +353,10 @@ def test_worker_failures_become_error_rows(tmp_path, monkeypatch):
     config = load_config(write(tmp_path, GRID))
     real = runner.sweep_chunk
 
-    def flaky(start, inputs, options):
+    def flaky(start, inputs, *rest):
         if start <= 100 < start + len(inputs):
             raise RuntimeError("this stride crashes its worker")
-        return real(start, inputs, options)
+        return real(start, inputs, *rest)
 
     monkeypatch.setattr(runner, "sweep_chunk", flaky)
     from concurrent.futures import ThreadPoolExecutor

@@ -69,6 +69,12 @@ class ExecutorHandle:
             self.executor = self._client.get_executor(pure=False)
         return self.executor
 
+    @property
+    def parent_has_a_core(self) -> bool:
+        """Whether this process has a core to itself beside the workers (a process
+        pool smaller than the machine): then it can encode results itself."""
+        return self.kind == "process" and self.workers < default_workers()
+
     def reopen(self) -> Executor:
         """A fresh process pool after a worker died (dask reschedules by itself)."""
         if self.kind == "process":

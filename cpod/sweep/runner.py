@@ -208,6 +208,7 @@ def _run_chunks(
     strides computed.  ``while_waiting()`` is called once, when the first chunks are
     running."""
     executor = handle.open()
+    csv_in_workers = not handle.parent_has_a_core
     window = max(2, IN_FLIGHT_PER_WORKER * handle.workers)
     running: dict = {}
     computed = 0
@@ -218,7 +219,8 @@ def _run_chunks(
             while work and len(running) < window:
                 chunk = work.popleft()
                 start, stop, _ = chunk
-                running[executor.submit(sweep_chunk, start, inputs[start:stop], options)] = chunk
+                task = (sweep_chunk, start, inputs[start:stop], options, csv_in_workers)
+                running[executor.submit(*task)] = chunk
         except BrokenProcessPool:  # a worker died since the last wait
             work.appendleft(chunk)
             broken = True

@@ -1,7 +1,7 @@
 """What a sweep worker runs: one chunk of strides through the compiled kernel's batch
 loop (no per-stride Python objects), returned as one array, with its strides.csv
-lines: the workers encode the CSV text in parallel, so that the parent, which only
-writes it, does not become the bottleneck on many cores."""
+lines: where the workers take every core, they encode the CSV text in parallel, so
+that the parent, which only writes it, does not become the bottleneck."""
 
 from __future__ import annotations
 
@@ -48,11 +48,12 @@ def simulate_chunk(
 
 
 def sweep_chunk(
-    start: int, inputs: np.ndarray, options: StrideOptions
-) -> tuple[int, np.ndarray, bytes]:
-    """A sweep's task: simulate_chunk, and the chunk's strides.csv lines."""
+    start: int, inputs: np.ndarray, options: StrideOptions, with_csv: bool = True
+) -> tuple[int, np.ndarray, bytes | None]:
+    """A sweep's task: simulate_chunk, and (``with_csv``) the chunk's strides.csv
+    lines, else None."""
     _, rows = simulate_chunk(start, inputs, options.as_array(), options.integrator)
-    return start, rows, bytes(strides_csv(rows, options))
+    return start, rows, bytes(strides_csv(rows, options)) if with_csv else None
 
 
 def failed_rows(inputs: np.ndarray) -> np.ndarray:
