@@ -152,11 +152,14 @@ def test_quoted_fields_as_arrow_quotes_them():
 
 
 @pytest.mark.parametrize("pieces", [1, 7, 600])
-def test_csv_file_does_not_depend_on_how_rows_arrive(mixed_rows, tmp_path, pieces):
+@pytest.mark.parametrize("text_from_workers", [False, True])
+def test_csv_file_does_not_depend_on_how_rows_arrive(
+    mixed_rows, tmp_path, pieces, text_from_workers
+):
     options = StrideOptions()
     writer = TableWriter(tmp_path, options)
     for part in np.array_split(mixed_rows, pieces):
-        writer.feed(part)
+        writer.feed(part, bytes(strides_csv(part, options)) if text_from_workers else None)
     counts, digests = writer.finish()
     assert (tmp_path / CSV).read_bytes() == _arrow_csv(mixed_rows, options)
     assert sum(counts.values()) == len(mixed_rows)
