@@ -15,9 +15,10 @@ from numba import njit
 from cpod.sim import codes
 from cpod.sim.options import StrideOptions
 from cpod.sweep.csv_rows import csv_field
+from cpod.sweep.points import N_INPUT
 from cpod.sweep.shortest_float import write_float_text
 from cpod.sweep.storage import CSV, TableWriter
-from cpod.sweep.table import SCHEMA, csv_header, strides_csv, strides_table
+from cpod.sweep.table import N_ROW, SCHEMA, csv_header, strides_csv, strides_table
 from cpod.sweep.worker import failed_rows, simulate_chunk
 from tests.conftest import table2_domain_sample
 
@@ -32,7 +33,7 @@ def _format_each(bits, buf, ends):
 
 def formatted(values: np.ndarray) -> list[str]:
     values = np.ascontiguousarray(values, dtype=np.float64)
-    buf = np.zeros(len(values) * 24 + 1, np.uint8)
+    buf = np.zeros(len(values) * 25 + 1, np.uint8)
     ends = np.zeros(len(values), np.int64)
     _format_each(values.view(np.uint64), buf, ends)
     text = buf.tobytes().decode()
@@ -94,6 +95,25 @@ def _digits_and_exponent(text: str) -> tuple[str, int]:
 def test_float_text_is_arrows(seed):
     values = np.concatenate([hard_cases(), random_floats(300_000, seed)])
     assert formatted(values) == arrow_text(values)
+
+
+def test_longest_texts_fit_their_bound():
+    """25 bytes at most: 17 digits after "-0.00000", or with a 3-digit exponent."""
+    longest = np.array([-1.2345678901234567e-06, -1.2345678901234567e-308])
+    assert [len(t) for t in formatted(longest)] == [25, 24]
+    assert max(len(t) for t in formatted(random_floats(100_000, 4))) <= 25
+    rows = np.full((50, N_ROW), -1.2345678901234567e-06)  # every float field at its longest
+    rows[:, N_INPUT + codes.STATUS] = codes.ERROR
+    rows[:, N_INPUT + codes.ERR_CODE] = codes.ERR_STEP_TOO_SMALL
+    lines = bytes(strides_csv(rows, StrideOptions())).splitlines()
+    assert len(lines) == 50 and lines[0].startswith(b"-0.0000012345678901234567,")
+
+
+def test_bits_given_as_signed_integers_are_the_same_float():
+    buf = np.zeros(32, np.uint8)
+    bits = int(np.array([-1e300]).view(np.int64)[0])
+    end = write_float_text(bits, buf, 0)
+    assert bytes(buf[:end]) == b"-1e+300"
 
 
 def test_zero_and_infinities_as_arrow_writes_them():

@@ -17,7 +17,7 @@ from cpod.sweep.shortest_float import write_float_text
 
 FLOAT = 0
 LABEL = 1
-MAX_FLOAT_TEXT = 25  # "-1.2345678901234567e-308" and a separator
+MAX_FLOAT_TEXT = 26  # "-0.0000012345678901234567" (25 bytes) and a separator
 _NAN_ABOVE = np.uint64(0x7FF0000000000000)  # |bits| above this: NaN
 _MAGNITUDE = np.uint64((1 << 63) - 1)
 
@@ -36,19 +36,23 @@ def write_csv_rows(
     label_start: np.ndarray,
     kinds: np.ndarray,
     sources: np.ndarray,
+    row_width: int,
     buf: np.ndarray,
 ) -> int:
     """Write one CSV line per row of ``bits`` (the rows' float64 bits) into ``buf``;
-    returns the number of bytes.  Output column c is float column ``sources[c]`` of
-    the rows where ``kinds[c] == FLOAT`` (a NaN is an empty field), else label
-    ``label_ids[row, sources[c]]``: the bytes label_text[label_start[id]:
-    label_start[id + 1]]."""
+    returns the number of bytes, or -1 if a line of at most ``row_width`` bytes might
+    not fit (nothing is ever written past the end of ``buf``).  Output column c is
+    float column ``sources[c]`` of the rows where ``kinds[c] == FLOAT`` (a NaN is an
+    empty field), else label ``label_ids[row, sources[c]]``: the bytes
+    label_text[label_start[id]:label_start[id + 1]]."""
     n_columns = len(kinds)
     last_bits = np.zeros(n_columns, np.uint64)
     last_start = np.full(n_columns, -1, np.int64)
     last_end = np.zeros(n_columns, np.int64)
     pos = 0
     for row in range(bits.shape[0]):
+        if pos + row_width > len(buf):
+            return -1
         for c in range(n_columns):
             if c > 0:
                 buf[pos] = 44  # ','
@@ -93,9 +97,11 @@ def csv_lines(
     np.cumsum([len(label) for label in labels], out=label_start[1:])
     label_text = np.frombuffer(b"".join(labels) or b"\0", np.uint8)
     longest_label = max((len(label) for label in labels), default=0)
-    width = sum(MAX_FLOAT_TEXT if kind == FLOAT else longest_label + 1 for kind in kinds)
-    buf = np.empty(len(rows) * (width + 1), np.uint8)
+    width = 1 + sum(MAX_FLOAT_TEXT if kind == FLOAT else longest_label + 1 for kind in kinds)
+    buf = np.empty(len(rows) * width, np.uint8)
     size = write_csv_rows(
-        rows.view(np.uint64), label_ids, label_text, label_start, kinds, sources, buf
+        rows.view(np.uint64), label_ids, label_text, label_start, kinds, sources, width, buf
     )
+    if size < 0:
+        raise RuntimeError("strides.csv: a line was longer than its bound (a bug in cpod)")
     return memoryview(buf)[:size]

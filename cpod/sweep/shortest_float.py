@@ -236,7 +236,8 @@ def decimal_length(v: np.uint64) -> int:
 def write_float_text(bits: np.uint64, buf: np.ndarray, pos: int) -> int:
     """Write the float64 with these bits at buf[pos:] as Arrow's CSV writer does
     (finite or infinite; a NaN is the caller's null); returns the end position.
-    At most 24 bytes."""
+    At most 25 bytes: "-0.0000012345678901234567"."""
+    bits = np.uint64(bits)  # the same bits, should a caller pass them as int64
     if bits & _SIGN_BIT:
         buf[pos] = 45  # '-'
         pos += 1
