@@ -17,13 +17,13 @@ from cpod.sim.options import StrideOptions
 from cpod.sweep.csv_rows import csv_field
 from cpod.sweep.points import N_INPUT
 from cpod.sweep.shortest_float import write_float_text
-from cpod.sweep.storage import CSV, TableWriter
+from cpod.sweep.storage import CSV, PARQUET, TableWriter
 from cpod.sweep.table import N_ROW, SCHEMA, csv_header, strides_csv, strides_table
 from cpod.sweep.worker import failed_rows, simulate_chunk
 from tests.conftest import table2_domain_sample
 
 
-@njit(cache=True)
+@njit  # (not cached: a cache here would keep an old copy of write_float_text)
 def _format_each(bits, buf, ends):
     pos = 0
     for i in range(len(bits)):
@@ -183,3 +183,21 @@ def test_csv_file_does_not_depend_on_how_rows_arrive(
     counts, digests = writer.finish()
     assert (tmp_path / CSV).read_bytes() == _arrow_csv(mixed_rows, options)
     assert sum(counts.values()) == len(mixed_rows)
+    single = tmp_path / "whole"
+    single.mkdir()
+    whole = TableWriter(single, options)
+    whole.feed(mixed_rows)
+    assert whole.finish()[1] == digests
+    assert (single / PARQUET).read_bytes() == (tmp_path / PARQUET).read_bytes()
+
+
+def test_string_dictionaries_hold_each_text_once(mixed_rows):
+    """Rows of failed workers share one message: a dictionary holding it twice makes
+    Arrow write part of a Parquet page from uninitialised memory."""
+    rows = np.concatenate([mixed_rows, failed_rows(mixed_rows[:5, :N_INPUT])])
+    table = strides_table(rows, StrideOptions())
+    for name in ("status", "phases", "stride_class", "message"):
+        dictionary = table.column(name).chunk(0).dictionary.to_pylist()
+        assert len(dictionary) == len(set(dictionary)), name
+    messages = table.cast(SCHEMA).column("message").to_pylist()[-5:]
+    assert len(set(messages)) == 1 and "failed on this stride" in messages[0]

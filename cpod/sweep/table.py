@@ -72,8 +72,8 @@ def _floats(values: np.ndarray) -> pa.Array:
 
 
 def _label_keys(keys: np.ndarray, label) -> tuple[np.ndarray, list[str]]:
-    """(index of each row's label, the labels, in key order) from integer keys,
-    calling ``label`` once per distinct key."""
+    """(index of each row's label, the distinct labels, in key order) from integer
+    keys, calling ``label`` once per distinct key."""
     keys = keys.astype(np.int64).ravel()
     if not len(keys):
         return np.zeros(0, np.int32), []
@@ -85,7 +85,12 @@ def _label_keys(keys: np.ndarray, label) -> tuple[np.ndarray, list[str]]:
         inverse = (np.cumsum(present) - 1)[keys - low]
     else:
         uniques, inverse = np.unique(keys, return_inverse=True)
-    return inverse.astype(np.int32), [label(int(u)) for u in uniques]
+    # Distinct keys may share a text (two solver failures at the same time): one
+    # entry per text, else Parquet's dictionary page would repeat them (and Arrow then
+    # writes part of that page from uninitialised memory).
+    distinct: dict[str, int] = {}
+    remap = np.array([distinct.setdefault(label(int(u)), len(distinct)) for u in uniques])
+    return remap.astype(np.int32)[inverse], list(distinct)
 
 
 def row_labels(rows: np.ndarray, options: StrideOptions) -> dict[str, tuple[np.ndarray, list]]:
