@@ -122,14 +122,19 @@ def sweep(
         Path | None, typer.Option(help="Output folder [default: results/<name>].")
     ] = None,
     workers: Annotated[
-        int | None, typer.Option(help="Worker processes [default: every core].")
+        int | None,
+        typer.Option(
+            help="Worker processes [default: every core; with --address, the scheduler's threads]."
+        ),
     ] = None,
     executor: Annotated[str, typer.Option(help="process or dask.")] = "process",
     address: Annotated[
         str | None,
         typer.Option(help="Dask scheduler, e.g. tcp://HOST:8786 (with --executor dask)."),
     ] = None,
-    chunk_size: Annotated[int, typer.Option(help="Strides per chunk of work.")] = 2000,
+    chunk_size: Annotated[
+        int, typer.Option(help="Most strides per chunk of work (the last are smaller).")
+    ] = 2000,
     force: Annotated[
         bool, typer.Option("--force", help="Replace results of another config.")
     ] = False,

@@ -156,17 +156,19 @@ def test_dask_on_an_existing_scheduler(reference, tmp_path):
     from distributed import LocalCluster
 
     config, out, _ = reference
-    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
         run_sweep(
             config,
             tmp_path / "o",
-            workers=1,
+            workers=1,  # the scheduler's threads count, not this
             executor="dask",
             address=cluster.scheduler_address,
             chunk_size=500,
             quiet=True,
         )
     assert (tmp_path / "o" / "strides.csv").read_bytes() == (out / "strides.csv").read_bytes()
+    manifest = json.loads((tmp_path / "o" / "manifest.json").read_text())
+    assert manifest["executor"].endswith(", 2 threads")
 
 
 def test_rerun_is_up_to_date_and_another_config_is_refused(reference, tmp_path):
@@ -205,6 +207,33 @@ def _wait_for_chunks(out: Path, proc, at_least: int, timeout: float = 60.0):
         assert proc.poll() is None, proc.communicate()
         assert time.time() < deadline, "the sweep made no progress"
         time.sleep(0.05)
+
+
+def test_results_of_another_build_are_recomputed_and_its_chunks_refused(
+    reference, tmp_path, monkeypatch
+):
+    """Finished results from another build of the compiled code are computed again
+    (a changed CSV writer alone included); partial ones are refused."""
+    import shutil
+
+    import cpod.sweep.runner as runner
+
+    config, out, _ = reference
+    shutil.copytree(out, tmp_path / "o")
+    assert run_sweep(config, tmp_path / "o", quiet=True).up_to_date
+    monkeypatch.setattr(runner, "writer_fingerprint", lambda: "another writer")
+    again = run_sweep(config, tmp_path / "o", quiet=True)
+    assert not again.up_to_date and again.computed == again.n_strides
+    assert (tmp_path / "o" / "strides.csv").read_bytes() == (out / "strides.csv").read_bytes()
+    monkeypatch.undo()
+
+    plan = json.loads((out / "manifest.json").read_text())
+    (tmp_path / "p" / "chunks").mkdir(parents=True)
+    (tmp_path / "p" / "chunks" / "plan.json").write_text(
+        json.dumps({"config_hash": plan["config_hash"], "kernel": "another build"})
+    )
+    with pytest.raises(runner.SweepRefused, match="another build"):
+        run_sweep(config, tmp_path / "p", quiet=True)
 
 
 @pytest.fixture(scope="module")

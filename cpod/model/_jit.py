@@ -30,18 +30,19 @@ _COMPILED_MODULES = ("sweep/shortest_float.py", "sweep/csv_rows.py")  # strides.
 _STAMP = _PACKAGE / "__pycache__" / "numba-sources.sha256"
 
 
-def compiled_sources_fingerprint() -> str:
-    """SHA-256 of every source file that holds compiled code, and numba's version."""
+def compiled_sources_fingerprint(writer: bool = True) -> str:
+    """SHA-256 of every source file that holds compiled code (without ``writer``:
+    only the physics, not the strides.csv writer), and numba's version."""
     digest = hashlib.sha256(numba.__version__.encode())
-    for path in _compiled_sources():
+    for path in _compiled_sources(writer):
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
 
 
-def _compiled_sources() -> list[Path]:
+def _compiled_sources(writer: bool = True) -> list[Path]:
     found = [p for folder in _COMPILED_PACKAGES for p in sorted((_PACKAGE / folder).glob("*.py"))]
-    modules = [_PACKAGE / module for module in _COMPILED_MODULES]
+    modules = [_PACKAGE / module for module in _COMPILED_MODULES] if writer else []
     return found + [path for path in modules if path.exists()]
 
 

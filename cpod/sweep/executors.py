@@ -57,6 +57,8 @@ class ExecutorHandle:
                         f"--address {self.address}: cannot reach a dask scheduler there "
                         f"({type(error).__name__}: {error})"
                     ) from None
+                # Keep every thread of the cluster busy, not --workers of them.
+                self.workers = max(1, sum(self._client.nthreads().values()))
             else:
                 self._cluster = LocalCluster(
                     n_workers=self.workers,
@@ -86,7 +88,7 @@ class ExecutorHandle:
         if self.kind == "process":
             return f"process pool, {self.workers} workers"
         if self.address:
-            return f"dask scheduler at {self.address}"
+            return f"dask scheduler at {self.address}, {self.workers} threads"
         return f"dask LocalCluster, {self.workers} workers"
 
     def _shutdown_pool(self, wait: bool) -> None:

@@ -30,10 +30,18 @@ PACKAGES = (
 
 
 def kernel_fingerprint() -> str:
-    """Fingerprint of the compiled core's sources (results depend on it)."""
+    """Fingerprint of the compiled physics' sources (the result rows depend on it)."""
     from cpod.model._jit import compiled_sources_fingerprint
 
-    return compiled_sources_fingerprint()
+    return compiled_sources_fingerprint(writer=False)
+
+
+def writer_fingerprint() -> str:
+    """Fingerprint of all compiled sources, the strides.csv writer's included (the
+    files depend on it)."""
+    from cpod.model._jit import compiled_sources_fingerprint
+
+    return compiled_sources_fingerprint(writer=True)
 
 
 def git_commit() -> dict | None:
@@ -115,6 +123,7 @@ def build_manifest(
         "status_counts": counts,
         "outputs": {name: {"sha256": digests[name]} for name in (PARQUET, CSV)},
         "kernel_fingerprint": plan["kernel"],
+        "writer_fingerprint": writer_fingerprint(),
         **(facts if facts is not None else environment()),
         "executor": executor,
         "chunk_size": chunk_size,

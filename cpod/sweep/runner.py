@@ -24,7 +24,12 @@ import numpy as np
 from cpod.sim.options import StrideOptions
 from cpod.sweep.config import SweepConfig
 from cpod.sweep.executors import ExecutorHandle
-from cpod.sweep.manifest import build_manifest, environment, kernel_fingerprint
+from cpod.sweep.manifest import (
+    build_manifest,
+    environment,
+    kernel_fingerprint,
+    writer_fingerprint,
+)
 from cpod.sweep.points import count_strides, expand_inputs
 from cpod.sweep.storage import (
     CSV,
@@ -137,7 +142,12 @@ def _check_existing(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -
             )
         return "resume"
     outputs = (out_dir / PARQUET).exists() and (out_dir / CSV).exists()
-    if manifest is not None and outputs and manifest.get("kernel_fingerprint") == plan["kernel"]:
+    if (
+        manifest is not None
+        and outputs
+        and manifest.get("kernel_fingerprint") == plan["kernel"]
+        and manifest.get("writer_fingerprint") == writer_fingerprint()
+    ):
         return "complete"
     return "new"  # nothing yet, or finished by another build of the core: compute again
 
@@ -162,10 +172,11 @@ def _sigterm_as_interrupt() -> Iterator[None]:
 
 def _chunks(gaps: list[tuple[int, int]], size: int, workers: int) -> deque:
     """The chunks (start, stop, attempts) covering ``gaps``, in row order, at most
-    ``size`` rows each.  Toward the end they shrink (each at most 1/(2 workers) of the
-    rows left, down to size/16) so that the workers run out of work together instead
-    of one finishing a full chunk while the others wait; the results do not depend on
-    where chunks begin."""
+    ``size`` rows each, and each at most 1/(2 workers) of the rows left (down to
+    size/16): toward the end they shrink, so that the workers run out of work
+    together instead of one finishing a full chunk while the others wait (and with
+    more workers than a sweep has chunks, all are small).  The results do not depend
+    on where chunks begin."""
     work = deque()
     left = sum(stop - start for start, stop in gaps)
     smallest = max(1, size // 16)
@@ -197,17 +208,19 @@ def _progress(total: int, initial: int, quiet: bool):
 
 def _run_chunks(
     handle: ExecutorHandle,
-    work: deque,
+    gaps: list[tuple[int, int]],
+    chunk_size: int,
     inputs: np.ndarray,
     options: StrideOptions,
     keep,
     bar,
     while_waiting=None,
 ) -> int:
-    """Simulate every chunk in ``work`` and ``keep(start, rows, csv)`` it; returns
-    strides computed.  ``while_waiting()`` is called once, when the first chunks are
-    running."""
-    executor = handle.open()
+    """Simulate the rows in ``gaps``, in chunks, and ``keep(start, rows, csv)`` each;
+    returns strides computed.  ``while_waiting()`` is called once, when the first
+    chunks are running."""
+    executor = handle.open()  # (on a dask scheduler, this learns how many workers)
+    work = _chunks(gaps, chunk_size, handle.workers)
     csv_in_workers = not handle.parent_has_a_core
     window = max(2, IN_FLIGHT_PER_WORKER * handle.workers)
     running: dict = {}
@@ -280,7 +293,11 @@ def run_sweep(
     force: bool = False,
     quiet: bool = False,
 ) -> SweepReport:
-    """Run (or resume) the sweep of ``config`` into ``out_dir`` (results/<name>)."""
+    """Run (or resume) the sweep of ``config`` into ``out_dir`` (results/<name>), with
+    ``workers`` worker processes (on a dask scheduler at ``address``: as many as it
+    has threads) and chunks of at most ``chunk_size`` strides."""
+    if chunk_size < 1 or workers < 1:
+        raise ValueError(f"chunk_size and workers must be >= 1, got {chunk_size}, {workers}")
     started = time.perf_counter()
     out_dir = Path(out_dir) if out_dir is not None else Path("results") / config.name
     n = count_strides(config)
@@ -300,7 +317,7 @@ def run_sweep(
     options = stride_options(config)
     inputs = expand_inputs(config)
     handle = ExecutorHandle(executor, workers, address)
-    work = _chunks(store.missing(n), chunk_size, handle.workers)
+    gaps = store.missing(n)
     computed = 0
     tables = OrderedTables(store, n, out_dir, options)
 
@@ -314,15 +331,17 @@ def run_sweep(
         facts.update(environment())
 
     try:
-        if work:
+        if gaps:
             # Load (or compile) the kernel and the CSV writer here first, on a stride
             # of no consequence: workers then find them in the cache, and forked
             # workers inherit them.
             sweep_chunk(0, WARM_UP_INPUTS, replace(options, integrator="fast"))
-            done_before = n - sum(stop - start for start, stop, _ in work)
+            done_before = n - sum(stop - start for start, stop in gaps)
             with _sigterm_as_interrupt(), _progress(n, done_before, quiet) as bar:
                 try:
-                    computed = _run_chunks(handle, work, inputs, options, keep, bar, while_waiting)
+                    computed = _run_chunks(
+                        handle, gaps, chunk_size, inputs, options, keep, bar, while_waiting
+                    )
                 except KeyboardInterrupt as stop:
                     handle.close(wait=False)
                     saved = n - sum(b - a for a, b in store.missing(n))
