@@ -224,7 +224,7 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
         writer.finish()
 
     steps = {
-        "CSV text, cpod (worker)": lambda: [strides_csv(c, options) for c in chunks],
+        "CSV text, cpod's writer": lambda: [strides_csv(c, options) for c in chunks],
         "CSV text, Arrow's writer (for comparison)": arrow_csv,
         "result rows and CSV text pickled and unpickled (a pipe's copies aside)": lambda: [
             pickle.loads(pickle.dumps(pair, protocol=5))
