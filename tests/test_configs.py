@@ -47,3 +47,23 @@ def test_table2_grid_is_dense_enough():
     }
     finer = parse_config(doubled, "doubled")
     assert abs(mean_pe(finer) - mean_pe(config)) < 0.1
+
+
+def test_rolling_only_loss_peaks_at_the_domain_corner_below_the_papers_maximum():
+    """README: within the Table 2 domain no rolling-only stride loses more than
+    4.32 % (the paper reports 5.92 %); the largest loss is at its corner."""
+    config = load_config(CONFIGS[0].parent / "rolling-only-edge.yaml")
+    inputs = expand_inputs(config)
+    out = np.empty((len(inputs), codes.N_OUT))
+    run_strides(
+        np.ascontiguousarray(inputs[:, :3]),
+        np.ascontiguousarray(inputs[:, 3:]),
+        stride_options(config).as_array(),
+        out,
+    )
+    ok = out[:, codes.STATUS] == codes.OK
+    rolling_only = ok & (out[:, codes.PHASES] == codes.ROLLING)
+    assert codes.decode_phases(codes.ROLLING) == "rolling" and rolling_only.sum() > 30_000
+    worst = np.flatnonzero(rolling_only)[np.argmax(out[rolling_only, codes.PE])]
+    assert 4.31 < out[worst, codes.PE] < 4.33
+    assert inputs[worst, 0] == 2 * 0.19 and inputs[worst, 2] == 45.0
