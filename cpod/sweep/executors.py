@@ -57,8 +57,9 @@ class ExecutorHandle:
                         f"--address {self.address}: cannot reach a dask scheduler there "
                         f"({type(error).__name__}: {error})"
                     ) from None
-                # Keep every thread of the cluster busy, not --workers of them.
-                self.workers = max(1, sum(self._client.nthreads().values()))
+                # Keep every thread of the cluster busy, not just --workers of them
+                # (which still counts for a cluster that is starting up).
+                self.workers = max(self.workers, sum(self._client.nthreads().values()))
             else:
                 self._cluster = LocalCluster(
                     n_workers=self.workers,
