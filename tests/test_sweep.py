@@ -160,7 +160,7 @@ def test_dask_on_an_existing_scheduler(reference, tmp_path):
         run_sweep(
             config,
             tmp_path / "o",
-            workers=1,  # the scheduler's threads count, not this
+            workers=1,  # fewer than the scheduler's threads: those count
             executor="dask",
             address=cluster.scheduler_address,
             chunk_size=500,

@@ -294,8 +294,8 @@ def run_sweep(
     quiet: bool = False,
 ) -> SweepReport:
     """Run (or resume) the sweep of ``config`` into ``out_dir`` (results/<name>), with
-    ``workers`` worker processes (on a dask scheduler at ``address``: as many as it
-    has threads) and chunks of at most ``chunk_size`` strides."""
+    ``workers`` worker processes (on a dask scheduler at ``address``: at least as
+    many as it has threads) and chunks of at most ``chunk_size`` strides."""
     if chunk_size < 1 or workers < 1:
         raise ValueError(f"chunk_size and workers must be >= 1, got {chunk_size}, {workers}")
     started = time.perf_counter()
