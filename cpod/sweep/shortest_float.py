@@ -70,7 +70,7 @@ _SIGN_BIT = np.uint64(1 << 63)
 
 
 @compiled
-def high_word_of_product(a: np.uint64, b: np.uint64) -> tuple:
+def product_128(a: np.uint64, b: np.uint64) -> tuple:
     """(high, low) 64-bit words of the 128-bit product a * b."""
     a_lo = a & _MASK32
     a_hi = a >> _U32
@@ -91,8 +91,8 @@ def high_word_of_product(a: np.uint64, b: np.uint64) -> tuple:
 def mul_shift(m: np.uint64, factor_low: np.uint64, factor_high: np.uint64, j: int) -> np.uint64:
     """(m * factor) >> j for a 128-bit factor, where the result fits 64 bits
     (64 < j < 128)."""
-    high0, _ = high_word_of_product(m, factor_low)
-    high1, low1 = high_word_of_product(m, factor_high)
+    high0, _ = product_128(m, factor_low)
+    high1, low1 = product_128(m, factor_high)
     total = high0 + low1
     if total < high0:
         high1 += _U1
@@ -110,6 +110,7 @@ def pow5_bits(e: int) -> int:
 
 @compiled
 def pow5_factor(value: np.uint64) -> int:
+    """The largest p with 5**p dividing value > 0."""
     count = 0
     while value > _U0:
         if value % _U5 != _U0:
