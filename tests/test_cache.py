@@ -27,23 +27,38 @@ def test_second_process_loads_the_kernel_from_the_cache():
 
 
 def test_caches_from_other_sources_are_dropped(tmp_path, monkeypatch):
+    """Wherever numba keeps cpod's caches (beside the sources, under NUMBA_CACHE_DIR,
+    in the user-wide cache), they are dropped once any compiled source changes."""
+    package = tmp_path / "cpod"
     modules = {"model": "core", "sim": "core", "sweep": "shortest_float"}
     for folder, module in modules.items():
-        (tmp_path / folder / "__pycache__").mkdir(parents=True)
-        (tmp_path / folder / f"{module}.py").write_text("x = 1\n")
-        (tmp_path / folder / "__pycache__" / f"{module}.f-1.py311.nbi").write_bytes(b"old")
-        (tmp_path / folder / "__pycache__" / f"{module}.f-1.py311.1.nbc").write_bytes(b"old")
-    monkeypatch.setattr(_jit, "_PACKAGE", tmp_path)
-    monkeypatch.setattr(_jit, "_STAMP", tmp_path / "__pycache__" / "numba-sources.sha256")
-    assert _jit.drop_stale_caches() is True  # no stamp yet: whatever is there is dropped
-    assert not list(tmp_path.glob("*/__pycache__/*.nb?"))
-    (tmp_path / "sim" / "__pycache__" / "core.f-1.py311.nbi").write_bytes(b"new")
+        (package / folder).mkdir(parents=True)
+        (package / folder / f"{module}.py").write_text("x = 1\n")
+    monkeypatch.setattr(_jit, "_PACKAGE", package)
+    monkeypatch.setattr(_jit.numba.config, "CACHE_DIR", str(tmp_path / "numba-cache-dir"))
+    monkeypatch.setattr(_jit, "_user_wide_cache_root", lambda: tmp_path / "user-cache")
+    folders = _jit.cache_folders()
+    assert len(folders) == 9  # three source folders, three places each
+
+    def fill(text: bytes) -> None:
+        for folder in folders:
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / "core.f-1.py311.nbi").write_bytes(text)
+            (folder / "core.f-1.py311.1.nbc").write_bytes(text)
+
+    def cached() -> list:
+        return [f for folder in folders for f in folder.glob("*.nb?")]
+
+    fill(b"old")
+    assert _jit.drop_stale_caches() is True  # no fingerprint yet: whatever is there goes
+    assert cached() == []
+    fill(b"new")
     assert _jit.drop_stale_caches() is False  # same sources: kept
-    assert list(tmp_path.glob("*/__pycache__/*.nbi"))
-    (tmp_path / "model" / "core.py").write_text("x = 2\n")  # a callee's file changes
+    assert len(cached()) == 18
+    (package / "model" / "core.py").write_text("x = 2\n")  # a callee's file changes
     assert _jit.drop_stale_caches() is True
-    assert not list(tmp_path.glob("*/__pycache__/*.nb?"))
-    (tmp_path / "sweep" / "__pycache__" / "shortest_float.f-1.py311.nbi").write_bytes(b"new")
-    (tmp_path / "sweep" / "shortest_float.py").write_text("x = 2\n")  # the CSV writer's
+    assert cached() == []
+    fill(b"new")
+    (package / "sweep" / "shortest_float.py").write_text("x = 2\n")  # the CSV writer's
     assert _jit.drop_stale_caches() is True
-    assert not list(tmp_path.glob("*/__pycache__/*.nb?"))
+    assert cached() == []

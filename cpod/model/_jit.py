@@ -12,8 +12,9 @@ numba checks a cached function against its own source file only, not against the
 files of the functions it calls and inlines (cpod.sim.kernel calls into a dozen
 modules).  So on import the compiled sources are fingerprinted, and when the
 fingerprint differs from the one the caches were built from, cpod's cache files are
-dropped before anything loads them: an edited or upgraded core can never run with
-machine code built from an older one.
+dropped before anything loads them, wherever numba keeps them (beside the sources,
+under NUMBA_CACHE_DIR, or in the user-wide cache of a read-only install): an edited
+or upgraded core can never run with machine code built from an older one.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from numba import njit
 _PACKAGE = Path(__file__).resolve().parents[1]
 _COMPILED_PACKAGES = ("model", "sim")
 _COMPILED_MODULES = ("sweep/shortest_float.py", "sweep/csv_rows.py")  # strides.csv text
-_STAMP = _PACKAGE / "__pycache__" / "numba-sources.sha256"
+_STAMP_NAME = "cpod-sources.sha256"  # in each cache folder
 
 
 def compiled_sources_fingerprint(writer: bool = True) -> str:
@@ -46,24 +47,55 @@ def _compiled_sources(writer: bool = True) -> list[Path]:
     return found + [path for path in modules if path.exists()]
 
 
+def _user_wide_cache_root() -> Path:
+    """Where numba caches when the install is read-only (its UserWideCacheLocator)."""
+    from numba.misc.appdirs import AppDirs
+
+    return Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)
+
+
+def cache_folders() -> list[Path]:
+    """Every folder where numba may keep caches of cpod's compiled functions: each
+    source folder's __pycache__, its folder under NUMBA_CACHE_DIR (if set), and in
+    the user-wide cache, numba's choice for a read-only install.  (numba names the
+    latter two after the source folder's path, so they hold cpod's caches only.)"""
+    from numba.core.caching import _CacheLocator
+
+    roots = [Path(numba.config.CACHE_DIR)] if numba.config.CACHE_DIR else []
+    roots.append(_user_wide_cache_root())
+    folders = []
+    for source in sorted({path.parent for path in _compiled_sources()}):
+        folders.append(source / "__pycache__")
+        sub = _CacheLocator.get_suitable_cache_subpath(str(source / "module.py"))
+        folders.extend(root / sub for root in roots)
+    return folders
+
+
 def drop_stale_caches() -> bool:
-    """Delete cpod's numba cache files if they were built from other sources.
-    Returns whether anything was dropped.  A read-only install is left alone."""
+    """Delete cpod's numba cache files, wherever numba keeps them, if they were built
+    from other sources: each cache folder keeps the fingerprint of the sources its
+    files came from.  Returns whether a folder was cleaned.  A folder that cannot be
+    written is left alone (numba cannot cache there either)."""
     fingerprint = compiled_sources_fingerprint()
-    try:
-        if _STAMP.read_text() == fingerprint:
-            return False
-    except OSError:
-        pass
-    try:
-        for folder in {path.parent for path in _compiled_sources()}:
-            for cached in (folder / "__pycache__").glob("*.nb[ic]"):
+    dropped = False
+    for folder in cache_folders():
+        stamp = folder / _STAMP_NAME
+        try:
+            if stamp.read_text() == fingerprint:
+                continue
+        except OSError:
+            pass
+        if not folder.is_dir() and folder.name != "__pycache__":
+            continue  # numba has not cached there: nothing to drop
+        try:
+            for cached in folder.glob("*.nb[ic]"):
                 cached.unlink(missing_ok=True)
-        _STAMP.parent.mkdir(exist_ok=True)
-        _STAMP.write_text(fingerprint)
-    except OSError:
-        return False
-    return True
+            folder.mkdir(exist_ok=True)
+            stamp.write_text(fingerprint)
+        except OSError:
+            continue
+        dropped = True
+    return dropped
 
 
 drop_stale_caches()
