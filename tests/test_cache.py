@@ -2,6 +2,7 @@
 and a cache built from other sources is dropped, never run."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -26,6 +27,21 @@ def test_second_process_loads_the_kernel_from_the_cache():
     assert stats == {"hits": 1, "misses": 0}
 
 
+def test_a_cache_under_numba_cache_dir_is_loaded_by_the_next_process(tmp_path):
+    """With NUMBA_CACHE_DIR set (as for a read-only install), the first process
+    compiles into it and the next one loads from it: nothing takes the fresh cache
+    for a stale one."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", PROBE], capture_output=True, text=True, check=True, env=env
+        )
+        for _ in range(2)
+    ]
+    stats = [json.loads(run.stdout.strip().splitlines()[-1]) for run in runs]
+    assert stats == [{"hits": 0, "misses": 1}, {"hits": 1, "misses": 0}]
+
+
 def test_caches_from_other_sources_are_dropped(tmp_path, monkeypatch):
     """Wherever numba keeps cpod's caches (beside the sources, under NUMBA_CACHE_DIR,
     in the user-wide cache), they are dropped once any compiled source changes."""
@@ -37,7 +53,7 @@ def test_caches_from_other_sources_are_dropped(tmp_path, monkeypatch):
     monkeypatch.setattr(_jit, "_PACKAGE", package)
     monkeypatch.setattr(_jit.numba.config, "CACHE_DIR", str(tmp_path / "numba-cache-dir"))
     monkeypatch.setattr(_jit, "_user_wide_cache_root", lambda: tmp_path / "user-cache")
-    folders = _jit.cache_folders()
+    folders = [folder for places in _jit.cache_folders() for folder in places]
     assert len(folders) == 9  # three source folders, three places each
 
     def fill(text: bytes) -> None:
@@ -49,8 +65,12 @@ def test_caches_from_other_sources_are_dropped(tmp_path, monkeypatch):
     def cached() -> list:
         return [f for folder in folders for f in folder.glob("*.nb?")]
 
+    assert _jit.drop_stale_caches() is False  # nothing cached anywhere yet
+    assert [f.exists() for f in folders] == [True, False, False] * 3  # numba uses CACHE_DIR
     fill(b"old")
-    assert _jit.drop_stale_caches() is True  # no fingerprint yet: whatever is there goes
+    for folder in folders:
+        (folder / "cpod-sources.sha256").unlink(missing_ok=True)
+    assert _jit.drop_stale_caches() is True  # no fingerprint: whatever is there goes
     assert cached() == []
     fill(b"new")
     assert _jit.drop_stale_caches() is False  # same sources: kept

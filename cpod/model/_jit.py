@@ -54,47 +54,55 @@ def _user_wide_cache_root() -> Path:
     return Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)
 
 
-def cache_folders() -> list[Path]:
-    """Every folder where numba may keep caches of cpod's compiled functions: each
-    source folder's __pycache__, its folder under NUMBA_CACHE_DIR (if set), and in
-    the user-wide cache, numba's choice for a read-only install.  (numba names the
-    latter two after the source folder's path, so they hold cpod's caches only.)"""
+def cache_folders() -> list[list[Path]]:
+    """For each compiled source folder, the folders where numba may cache its
+    functions, in the order numba tries them: under NUMBA_CACHE_DIR (if set), its
+    __pycache__, and the user-wide cache (numba's choice for a read-only install).
+    numba names the first and the last after the source folder's path, so they hold
+    cpod's caches only."""
     from numba.core.caching import _CacheLocator
 
-    roots = [Path(numba.config.CACHE_DIR)] if numba.config.CACHE_DIR else []
-    roots.append(_user_wide_cache_root())
     folders = []
     for source in sorted({path.parent for path in _compiled_sources()}):
-        folders.append(source / "__pycache__")
         sub = _CacheLocator.get_suitable_cache_subpath(str(source / "module.py"))
-        folders.extend(root / sub for root in roots)
+        places = [Path(numba.config.CACHE_DIR) / sub] if numba.config.CACHE_DIR else []
+        places += [source / "__pycache__", _user_wide_cache_root() / sub]
+        folders.append(places)
     return folders
 
 
 def drop_stale_caches() -> bool:
     """Delete cpod's numba cache files, wherever numba keeps them, if they were built
     from other sources: each cache folder keeps the fingerprint of the sources its
-    files came from.  Returns whether a folder was cleaned.  A folder that cannot be
-    written is left alone (numba cannot cache there either)."""
+    files came from.  Returns whether any cache file was deleted.
+
+    The folder numba will use (the first it can write to) is made ready with the
+    current fingerprint, so that the caches numba then writes there count as fresh;
+    the others are only cleaned where they exist.  A folder that cannot be written is
+    left alone: numba cannot cache there either."""
     fingerprint = compiled_sources_fingerprint()
     dropped = False
-    for folder in cache_folders():
-        stamp = folder / _STAMP_NAME
-        try:
-            if stamp.read_text() == fingerprint:
+    for places in cache_folders():
+        numba_uses_one = False  # a folder before this one is writable: numba takes it
+        for folder in places:
+            stamp = folder / _STAMP_NAME
+            try:
+                fresh = stamp.read_text() == fingerprint
+            except OSError:
+                fresh = False
+            if fresh or (numba_uses_one and not folder.is_dir()):
+                numba_uses_one = numba_uses_one or fresh
                 continue
-        except OSError:
-            pass
-        if not folder.is_dir() and folder.name != "__pycache__":
-            continue  # numba has not cached there: nothing to drop
-        try:
-            for cached in folder.glob("*.nb[ic]"):
-                cached.unlink(missing_ok=True)
-            folder.mkdir(exist_ok=True)
-            stamp.write_text(fingerprint)
-        except OSError:
-            continue
-        dropped = True
+            try:
+                stale = list(folder.glob("*.nb[ic]"))
+                for cached in stale:
+                    cached.unlink(missing_ok=True)
+                folder.mkdir(parents=True, exist_ok=True)
+                stamp.write_text(fingerprint)
+            except OSError:
+                continue
+            dropped = dropped or bool(stale)
+            numba_uses_one = True
     return dropped
 
 
