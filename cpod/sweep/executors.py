@@ -27,6 +27,20 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+def _widen_pipes(pool: ProcessPoolExecutor) -> None:
+    """Let the pool's pipes hold a whole chunk (up to 1 MiB, Linux's limit for any
+    user): a worker then hands over its results (about 0.9 MB per 2000 strides) and
+    takes its next chunk without waiting for this process to read, instead of
+    idling some 1.5 ms per chunk.  Where that is not possible, nothing changes."""
+    try:
+        import fcntl
+
+        for queue in (pool._result_queue, pool._call_queue):  # (private, so guarded)
+            fcntl.fcntl(queue._reader.fileno(), fcntl.F_SETPIPE_SZ, 1 << 20)
+    except (ImportError, AttributeError, OSError):
+        pass
+
+
 class ExecutorHandle:
     """Opens an executor, can replace a broken one, and closes what it opened."""
 
@@ -46,6 +60,7 @@ class ExecutorHandle:
                 mp_context=multiprocessing.get_context(method),
                 initializer=worker_setup,
             )
+            _widen_pipes(self.executor)
         else:
             from distributed import Client, LocalCluster
 
