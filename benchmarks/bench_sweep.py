@@ -200,13 +200,14 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
 
     import pyarrow.csv as pa_csv
 
+    from cpod.sweep.runner import stride_options
     from cpod.sweep.storage import CSV, ChunkStore, TableWriter
     from cpod.sweep.table import SCHEMA, row_labels, strides_csv, strides_table
     from cpod.sweep.worker import simulate_chunk
 
     config, inputs, opts = _config_inputs(config_path)
     _, rows = simulate_chunk(0, inputs, opts, "fast")
-    options = stride_options_of(config)
+    options = stride_options(config)
     size = 2000
     chunks = [rows[a : a + size] for a in range(0, len(rows), size)]
     csv_of = [bytes(strides_csv(c, options)) for c in chunks]
@@ -248,12 +249,6 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
     store.remove()
     (tmp / "costs" / CSV).unlink(missing_ok=True)
     return costs
-
-
-def stride_options_of(config):
-    from cpod.sweep.runner import stride_options
-
-    return stride_options(config)
 
 
 def sample_config(path: Path, n: int, height: tuple[float, float]) -> Path:

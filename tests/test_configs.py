@@ -20,7 +20,8 @@ def test_shipped_configs_are_valid(path):
     assert config.name == path.stem
 
 
-def mean_pe(config) -> float:
+def simulated(config) -> tuple[np.ndarray, np.ndarray]:
+    """(inputs, kernel output rows) of every stride of a config."""
     inputs = expand_inputs(config)
     out = np.empty((len(inputs), codes.N_OUT))
     run_strides(
@@ -29,6 +30,11 @@ def mean_pe(config) -> float:
         stride_options(config).as_array(),
         out,
     )
+    return inputs, out
+
+
+def mean_pe(config) -> float:
+    _, out = simulated(config)
     return float(np.mean(out[out[:, codes.STATUS] == codes.OK, codes.PE]))
 
 
@@ -52,15 +58,7 @@ def test_table2_grid_is_dense_enough():
 def test_rolling_only_loss_peaks_at_the_domain_corner_below_the_papers_maximum():
     """README: within the Table 2 domain no rolling-only stride loses more than
     4.32 % (the paper reports 5.92 %); the largest loss is at its corner."""
-    config = load_config(CONFIGS[0].parent / "rolling-only-edge.yaml")
-    inputs = expand_inputs(config)
-    out = np.empty((len(inputs), codes.N_OUT))
-    run_strides(
-        np.ascontiguousarray(inputs[:, :3]),
-        np.ascontiguousarray(inputs[:, 3:]),
-        stride_options(config).as_array(),
-        out,
-    )
+    inputs, out = simulated(load_config(CONFIGS[0].parent / "rolling-only-edge.yaml"))
     ok = out[:, codes.STATUS] == codes.OK
     rolling_only = ok & (out[:, codes.PHASES] == codes.ROLLING)
     assert codes.decode_phases(codes.ROLLING) == "rolling" and rolling_only.sum() > 30_000
