@@ -18,7 +18,7 @@ from cpod.sweep.csv_rows import csv_field
 from cpod.sweep.points import N_INPUT
 from cpod.sweep.shortest_float import write_float_text
 from cpod.sweep.storage import CSV, PARQUET, TableWriter
-from cpod.sweep.table import N_ROW, SCHEMA, csv_header, strides_csv, strides_table
+from cpod.sweep.table import N_ROW, ROW_COLUMN, SCHEMA, csv_header, strides_csv, strides_table
 from cpod.sweep.worker import failed_rows, simulate_chunk
 from tests.conftest import table2_domain_sample
 
@@ -103,8 +103,8 @@ def test_longest_texts_fit_their_bound():
     assert [len(t) for t in formatted(longest)] == [25, 24]
     assert max(len(t) for t in formatted(random_floats(100_000, 4))) <= 25
     rows = np.full((50, N_ROW), -1.2345678901234567e-06)  # every float field at its longest
-    rows[:, N_INPUT + codes.STATUS] = codes.ERROR
-    rows[:, N_INPUT + codes.ERR_CODE] = codes.ERR_STEP_TOO_SMALL
+    rows[:, ROW_COLUMN[codes.STATUS]] = codes.ERROR
+    rows[:, ROW_COLUMN[codes.ERR_CODE]] = codes.ERR_STEP_TOO_SMALL
     lines = bytes(strides_csv(rows, StrideOptions())).splitlines()
     assert len(lines) == 50 and lines[0].startswith(b"-0.0000012345678901234567,")
 
@@ -144,17 +144,17 @@ def mixed_rows() -> np.ndarray:
     inputs = np.column_stack([ics, params])
     _, rows = simulate_chunk(0, inputs, StrideOptions().as_array(), "fast")
     rows = np.concatenate([rows, failed_rows(inputs[:3])])
-    rows[-1, 7 + codes.ERR_CODE] = codes.ERR_STEP_TOO_SMALL
-    rows[-1, 7 + codes.ERR_TIME] = 0.0123
+    rows[-1, ROW_COLUMN[codes.ERR_CODE]] = codes.ERR_STEP_TOO_SMALL
+    rows[-1, ROW_COLUMN[codes.ERR_TIME]] = 0.0123
     rows[5, 0] = -0.0
-    rows[6, 7 + codes.E0] = math.inf
+    rows[6, ROW_COLUMN[codes.E0]] = math.inf
     return rows
 
 
 @pytest.mark.parametrize("toe_to_rolling", [False, True])
 def test_csv_lines_are_arrows_bytes(mixed_rows, toe_to_rolling):
     options = StrideOptions(toe_to_rolling=toe_to_rolling)
-    statuses = set(mixed_rows[:, 7 + codes.STATUS].astype(int))
+    statuses = set(mixed_rows[:, ROW_COLUMN[codes.STATUS]].astype(int))
     assert {codes.OK, codes.INFEASIBLE, codes.ERROR} <= statuses
     ours = csv_header() + bytes(strides_csv(mixed_rows, options))
     assert ours == _arrow_csv(mixed_rows, options)

@@ -16,7 +16,7 @@ import pytest
 from cpod import simulate_stride
 from cpod.sweep.config import load_config
 from cpod.sweep.runner import run_sweep
-from cpod.sweep.table import RESULT_COLUMNS
+from cpod.sweep.table import RESULT_COLUMNS, ROW_LAYOUT
 
 GRID = """
 name: demo
@@ -228,12 +228,18 @@ def test_results_of_another_build_are_recomputed_and_its_chunks_refused(
     monkeypatch.undo()
 
     plan = json.loads((out / "manifest.json").read_text())
-    (tmp_path / "p" / "chunks").mkdir(parents=True)
-    (tmp_path / "p" / "chunks" / "plan.json").write_text(
-        json.dumps({"config_hash": plan["config_hash"], "kernel": "another build"})
-    )
-    with pytest.raises(runner.SweepRefused, match="another build"):
-        run_sweep(config, tmp_path / "p", quiet=True)
+    ours = {"config_hash": plan["config_hash"], "kernel": plan["kernel_fingerprint"]}
+    # another compiled core, or chunks of rows laid out otherwise (older cpod)
+    for i, other in enumerate(
+        [{"kernel": "another build"}, {"row_layout": ["height", "speed"]}, {}]
+    ):
+        (tmp_path / f"p{i}" / "chunks").mkdir(parents=True)
+        partial = {"row_layout": list(ROW_LAYOUT), **ours, **other}
+        if not other:
+            del partial["row_layout"]
+        (tmp_path / f"p{i}" / "chunks" / "plan.json").write_text(json.dumps(partial))
+        with pytest.raises(runner.SweepRefused, match="another build"):
+            run_sweep(config, tmp_path / f"p{i}", quiet=True)
 
 
 @pytest.fixture(scope="module")
@@ -380,14 +386,18 @@ def test_worker_failures_become_error_rows(tmp_path, monkeypatch):
     import cpod.sweep.runner as runner
 
     config = load_config(write(tmp_path, GRID))
-    real = runner.sweep_chunk
 
-    def flaky(start, inputs, *rest):
-        if start <= 100 < start + len(inputs):
-            raise RuntimeError("this stride crashes its worker")
-        return real(start, inputs, *rest)
+    def flaky(real):
+        def task(start, inputs, *rest):
+            if start <= 100 < start + len(inputs):
+                raise RuntimeError("this stride crashes its worker")
+            return real(start, inputs, *rest)
 
-    monkeypatch.setattr(runner, "sweep_chunk", flaky)
+        return task
+
+    # (both kinds of task: files written by the worker, or rows sent back)
+    for name in ("sweep_chunk", "sweep_chunk_to_files"):
+        monkeypatch.setattr(runner, name, flaky(getattr(runner, name)))
     from concurrent.futures import ThreadPoolExecutor
 
     monkeypatch.setattr(

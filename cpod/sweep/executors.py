@@ -8,6 +8,7 @@ import logging
 import multiprocessing
 import os
 import threading
+from collections.abc import Callable
 from concurrent.futures import Executor, ProcessPoolExecutor
 from typing import Any
 
@@ -118,11 +119,23 @@ class ExecutorHandle:
             pool.shutdown(wait=wait, cancel_futures=True)
 
     def close(self, wait: bool = True) -> None:
+        """Close what was opened (again: nothing); without ``wait``, a process pool's
+        workers are killed rather than waited for."""
         if self.kind == "process":
             self._shutdown_pool(wait)
         else:
-            if self._client is not None:
-                self._client.close()
-            if self._cluster is not None:
-                self._cluster.close()
+            client, cluster, self._client, self._cluster = self._client, self._cluster, None, None
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
         self.executor = None
+
+    def close_soon(self) -> Callable[[], None]:
+        """Start closing (a process pool's workers exit meanwhile, in a thread);
+        returns the function that waits until it is closed."""
+        if self.kind != "process":
+            return self.close  # (dask's client stays in this thread)
+        closing = threading.Thread(target=self.close)
+        closing.start()
+        return closing.join

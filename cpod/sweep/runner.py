@@ -32,15 +32,21 @@ from cpod.sweep.manifest import (
 )
 from cpod.sweep.points import count_strides, expand_inputs
 from cpod.sweep.storage import (
+    CHUNKS,
     CSV,
     MANIFEST,
     PARQUET,
+    REPLACED,
     ChunkStore,
     OrderedTables,
+    discard,
     read_json,
+    remove_unfinished,
+    set_aside,
     write_json,
 )
-from cpod.sweep.worker import failed_rows, sweep_chunk
+from cpod.sweep.table import ROW_LAYOUT
+from cpod.sweep.worker import ChunkFiles, failed_rows, sweep_chunk, sweep_chunk_to_files
 
 DEFAULT_CHUNK_SIZE = 2000
 REPORT_FILES = ("table2*.csv", "table2*.md", "status_counts*.csv", "fig2.png", "fig3*.png")
@@ -110,24 +116,27 @@ def _plan(config: SweepConfig, n: int) -> dict:
     return {
         "config_hash": config.hash,
         "kernel": kernel_fingerprint(),
+        "row_layout": list(ROW_LAYOUT),
         "n_strides": n,
         "started": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
     }
 
 
-def _check_existing(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -> str:
-    """'new', 'resume' or 'complete' (done, by this build of the compiled core); raises
-    SweepRefused for another config's results."""
+def _check_existing(
+    out_dir: Path, store: ChunkStore, plan: dict, force: bool
+) -> tuple[str, list[Path]]:
+    """('new', 'resume' or 'complete' (done, by this build of cpod), what ``force``
+    set aside, to be discarded); raises SweepRefused for another config's results."""
     manifest = read_json(out_dir / MANIFEST)
     previous = store.plan()
     if force:
-        store.remove()
-        for name in (PARQUET, CSV, MANIFEST):
-            (out_dir / name).unlink(missing_ok=True)
+        # The old results are renamed out of the way now, and removed while the
+        # workers compute (hundreds of MB can take a while to free).
+        replaced = set_aside([out_dir / name for name in (MANIFEST, PARQUET, CSV, CHUNKS)])
         for pattern in REPORT_FILES:  # reports of the results being replaced
             for stale in out_dir.glob(pattern) if out_dir.is_dir() else ():
                 stale.unlink(missing_ok=True)
-        return "new"
+        return "new", replaced
     for found, what in ((previous, "partial results"), (manifest, "results")):
         if found is not None and found.get("config_hash") != plan["config_hash"]:
             raise SweepRefused(
@@ -135,12 +144,15 @@ def _check_existing(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -
                 "(use --force to replace them)"
             )
     if previous is not None:
-        if previous.get("kernel") != plan["kernel"]:
+        if (
+            previous.get("kernel") != plan["kernel"]
+            or previous.get("row_layout") != plan["row_layout"]
+        ):
             raise SweepRefused(
-                f"{out_dir}: partial results were computed by another build of "
-                "cpod's compiled core; use --force to recompute them"
+                f"{out_dir}: partial results were computed by another build of cpod "
+                "(its compiled core or its stored rows differ); use --force to recompute them"
             )
-        return "resume"
+        return "resume", []
     outputs = (out_dir / PARQUET).exists() and (out_dir / CSV).exists()
     if (
         manifest is not None
@@ -148,8 +160,8 @@ def _check_existing(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -
         and manifest.get("kernel_fingerprint") == plan["kernel"]
         and manifest.get("writer_fingerprint") == writer_fingerprint()
     ):
-        return "complete"
-    return "new"  # nothing yet, or finished by another build of the core: compute again
+        return "complete", []
+    return "new", []  # nothing yet, or finished by another build: compute again
 
 
 @contextmanager
@@ -210,15 +222,18 @@ def _run_chunks(
     handle: ExecutorHandle,
     gaps: list[tuple[int, int]],
     chunk_size: int,
-    inputs: np.ndarray,
-    options: StrideOptions,
+    task,
     keep,
+    keep_failed,
     bar,
     while_waiting=None,
 ) -> int:
-    """Simulate the rows in ``gaps``, in chunks, and ``keep(start, rows, csv)`` each;
-    returns strides computed.  ``while_waiting()`` is called once, when the first
-    chunks are running."""
+    """Run ``task(start, stop, with_csv)`` (what to submit for rows start .. stop;
+    ``with_csv``: whether the worker writes the CSV lines) over the rows in ``gaps``,
+    in chunks, and ``keep(result)`` each (it returns the rows kept); returns strides
+    computed.  A chunk that fails every time is split down to single strides, which
+    go to ``keep_failed(start, stop)``.  ``while_waiting()`` is called once, when the
+    first chunks are running."""
     executor = handle.open()  # (on a dask scheduler, this learns how many workers)
     work = _chunks(gaps, chunk_size, handle.workers)
     csv_in_workers = not handle.parent_has_a_core
@@ -231,9 +246,7 @@ def _run_chunks(
         try:
             while work and len(running) < window:
                 chunk = work.popleft()
-                start, stop, _ = chunk
-                task = (sweep_chunk, start, inputs[start:stop], options, csv_in_workers)
-                running[executor.submit(*task)] = chunk
+                running[executor.submit(*task(chunk[0], chunk[1], csv_in_workers))] = chunk
         except BrokenProcessPool:  # a worker died since the last wait
             work.appendleft(chunk)
             broken = True
@@ -244,7 +257,7 @@ def _run_chunks(
         for future in finished:
             chunk = running.pop(future)
             try:
-                _, rows, csv = future.result()
+                result = future.result()
             except Exception as error:  # a dead worker, a lost dask worker, a crash
                 broken = broken or isinstance(error, BrokenProcessPool)
                 failures_in_a_row += 1
@@ -253,12 +266,12 @@ def _run_chunks(
                         f"the workers failed {failures_in_a_row} times in a row; last: "
                         f"{type(error).__name__}: {error}"
                     ) from error
-                _retry(chunk, work, inputs, keep, bar)
+                _retry(chunk, work, keep_failed, bar)
                 continue
             failures_in_a_row = 0
-            keep(chunk[0], rows, csv)
-            computed += len(rows)
-            bar.update(len(rows))
+            kept = keep(result)
+            computed += kept
+            bar.update(kept)
         if broken:  # every chunk still running on the dead pool is lost too
             for future, chunk in running.items():
                 future.cancel()
@@ -268,7 +281,7 @@ def _run_chunks(
     return computed
 
 
-def _retry(chunk: tuple[int, int, int], work: deque, inputs: np.ndarray, keep, bar) -> None:
+def _retry(chunk: tuple[int, int, int], work: deque, keep_failed, bar) -> None:
     """A chunk failed: try it again; after MAX_ATTEMPTS split it in two, so that a
     stride that always fails ends up alone; such a stride becomes an error row."""
     start, stop, attempts = chunk
@@ -278,7 +291,7 @@ def _retry(chunk: tuple[int, int, int], work: deque, inputs: np.ndarray, keep, b
         middle = (start + stop) // 2
         work.extendleft([(middle, stop, 0), (start, middle, 0)])
     else:
-        keep(start, failed_rows(inputs[start:stop]), None)
+        keep_failed(start, stop)
         bar.update(1)
 
 
@@ -303,7 +316,8 @@ def run_sweep(
     n = count_strides(config)
     store = ChunkStore(out_dir)
     plan = _plan(config, n)
-    state = _check_existing(out_dir, store, plan, force)
+    remove_unfinished(out_dir, REPLACED)  # what a killed run had set aside
+    state, replaced = _check_existing(out_dir, store, plan, force)
     if state == "complete":
         manifest = read_json(out_dir / MANIFEST) or {}
         return SweepReport(out_dir, n, 0, manifest.get("status_counts", {}), 0.0, True)
@@ -311,6 +325,9 @@ def run_sweep(
         out_dir.mkdir(parents=True, exist_ok=True)
         if state == "new":
             store.start(plan)
+        remove_unfinished(store.dir)  # a killed run's temporary files
+        for name in (PARQUET, CSV):
+            remove_unfinished(out_dir, f".{name}.")
     except (OSError, ValueError) as error:
         raise SweepSetupError(f"{out_dir}: cannot write results there: {_reason(error)}") from None
     plan = store.plan() or plan
@@ -322,14 +339,34 @@ def run_sweep(
     tables = OrderedTables(store, n, out_dir, options)
 
     facts: dict = {}
+    # Workers on this machine write their chunks to files themselves (ChunkFiles);
+    # dask's may be elsewhere: they send them back.
+    on_this_disk = executor == "process"
 
-    def keep(start: int, rows: np.ndarray, csv: bytes | None) -> None:
+    def task(start: int, stop: int, with_csv: bool) -> tuple:
+        if on_this_disk:
+            folder = str(out_dir)
+            return (sweep_chunk_to_files, start, inputs[start:stop], options, with_csv, folder)
+        return (sweep_chunk, start, inputs[start:stop], options, with_csv)
+
+    def keep(result: ChunkFiles | tuple[int, np.ndarray, bytes | None]) -> int:
+        if isinstance(result, ChunkFiles):  # the worker saved the rows
+            rows = store.load(result.start, result.stop)
+            tables.add(result.start, rows, None if result.csv is None else Path(result.csv))
+            return len(rows)
+        start, rows, csv = result
         store.save(start, rows)  # on disk first: the table may still be lost
         tables.add(start, rows, csv)
+        return len(rows)
+
+    def keep_failed(start: int, stop: int) -> None:
+        keep((start, failed_rows(inputs[start:stop]), None))
 
     def while_waiting() -> None:
         facts.update(environment())
+        discard(replaced)
 
+    closed = handle.close
     try:
         if gaps:
             # Load (or compile) the kernel and the CSV writer here first, on a stride
@@ -340,18 +377,24 @@ def run_sweep(
             with _sigterm_as_interrupt(), _progress(n, done_before, quiet) as bar:
                 try:
                     computed = _run_chunks(
-                        handle, gaps, chunk_size, inputs, options, keep, bar, while_waiting
+                        handle, gaps, chunk_size, task, keep, keep_failed, bar, while_waiting
                     )
                 except KeyboardInterrupt as stop:
                     handle.close(wait=False)
                     saved = n - sum(b - a for a, b in store.missing(n))
                     signum = signal.SIGTERM if isinstance(stop, _Terminated) else signal.SIGINT
                     raise SweepInterrupted(saved, n, out_dir, int(signum)) from None
-                handle.close()
+                except BaseException:
+                    handle.close(wait=False)
+                    raise
+            closed = handle.close_soon()  # the workers exit while the files are finished
         counts, digests = tables.finish()
     except BaseException:
         tables.abort()
         raise
+    finally:
+        closed()
+        discard(replaced)
     wall = time.perf_counter() - started
     write_json(
         out_dir / MANIFEST,

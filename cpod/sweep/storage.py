@@ -1,10 +1,11 @@
 """Chunked, crash-safe storage of a sweep's results.
 
 While a sweep runs, every finished chunk of strides is one file
-``chunks/rows-<start>-<stop>.npy`` (its inputs and the kernel's output rows), written
-to a temporary name, flushed to disk and renamed: a file of that name is complete, so
-a sweep killed at any moment keeps every chunk it finished. ``chunks/plan.json``
-records which config (and which build of the compiled core) the chunks belong to.
+``chunks/rows-<start>-<stop>.npy`` (its stored rows: inputs and the table's kernel
+outputs), written to a temporary name (by the worker itself, where it shares this
+disk), flushed to disk and renamed: a file of that name is complete, so a sweep
+killed at any moment keeps every chunk it finished. ``chunks/plan.json`` records
+which config (and which build of cpod) the chunks belong to.
 
 Meanwhile the rows are streamed, in row order, into temporary ``strides.parquet`` and
 ``strides.csv`` (OrderedTables: a chunk that finishes early waits for the ones before
@@ -16,8 +17,11 @@ removed.
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import io
 import json
+import mmap
 import os
 import re
 import shutil
@@ -45,6 +49,7 @@ PARQUET = "strides.parquet"
 CSV = "strides.csv"
 MANIFEST = "manifest.json"
 BLOCK_ROWS = 16_384  # rows per Parquet row group and per CSV write
+REPLACED = ".replaced-"  # the prefix of results that --force set aside
 _CHUNK_NAME = re.compile(r"^rows-(\d+)-(\d+)\.npy$")
 
 
@@ -62,23 +67,97 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def write_atomic(path: Path, write, sync_dir: bool = True) -> None:
-    """Call ``write(file)`` on a temporary file beside ``path``, flush it to disk and
-    rename it to ``path``: readers see the old file or the complete new one.
-
-    Without ``sync_dir`` the rename itself may be lost in a power cut (not in a
-    crash of the process): the file is then missing, never partial."""
+def write_atomic(path: Path, write, durable: bool = True) -> None:
+    """Call ``write(file)`` on a temporary file beside ``path`` and rename it to
+    ``path``: readers see the old file or the complete new one, whenever the process
+    is killed.  ``durable``: the file and the rename are also flushed to disk first,
+    so that a power cut cannot lose them either."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex}.tmp")
     try:
         with open(tmp, "wb") as handle:
             write(handle)
-            handle.flush()
-            os.fsync(handle.fileno())
+            if durable:
+                handle.flush()
+                os.fsync(handle.fileno())
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
-    if sync_dir:
+    if durable:
         _fsync_dir(path.parent)
+
+
+def unfinished_path(folder: Path | str, kind: str, start: int, stop: int) -> Path:
+    """A new temporary name in ``folder`` for a worker's ``kind`` (here "csv") of
+    rows start .. stop: never taken for a finished chunk, removed if left behind."""
+    name = f".{kind}-{start:012d}-{stop:012d}.{os.getpid()}.{uuid.uuid4().hex}.tmp"
+    return Path(folder) / name
+
+
+def remove_unfinished(folder: Path, prefix: str = ".") -> None:
+    """Temporary files and folders (whose names begin with ``prefix``) left in
+    ``folder`` by a sweep that was killed."""
+    if folder.is_dir():
+        discard(list(folder.glob(f"{prefix}*.tmp")))
+
+
+def set_aside(paths: list[Path]) -> list[Path]:
+    """Rename those of ``paths`` that exist to temporary names beside them (at once,
+    whatever their size: removing them can wait, see discard); returns the new names."""
+    moved = []
+    for path in paths:
+        if path.exists():
+            aside = path.with_name(f"{REPLACED}{path.name}.{uuid.uuid4().hex}.tmp")
+            os.replace(path, aside)
+            moved.append(aside)
+    return moved
+
+
+def discard(paths: list[Path]) -> None:
+    """Remove these files and folders (those that are left)."""
+    for path in paths:
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+
+
+@functools.cache
+def _npy_header(n: int) -> bytes:
+    """The .npy header of n stored rows (C-ordered float64), as np.save writes it."""
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        header, {"descr": "<f8", "fortran_order": False, "shape": (n, N_ROW)}
+    )
+    return header.getvalue()
+
+
+def write_rows(handle, rows: np.ndarray) -> None:
+    """Stored rows as an .npy file (np.load reads it; read_rows checks it)."""
+    rows = np.ascontiguousarray(rows, dtype="<f8")
+    handle.write(_npy_header(len(rows)))
+    handle.write(rows.data)
+
+
+def read_rows(path: Path, n: int) -> np.ndarray | None:
+    """The n stored rows in the .npy file ``path``, or None if it is not exactly
+    such a file (a chunk whose data a power cut lost is empty or short)."""
+    rows = np.empty((n, N_ROW))
+    header = _npy_header(n)
+    view = memoryview(rows).cast("B")
+    try:
+        with open(path, "rb", buffering=0) as handle:
+            if handle.read(len(header)) != header:
+                return None
+            while len(view):
+                got = handle.readinto(view)
+                if not got:
+                    return None
+                view = view[got:]
+            if handle.read(1):
+                return None
+    except OSError:
+        return None
+    return rows
 
 
 def write_json(path: Path, data: dict) -> None:
@@ -110,22 +189,43 @@ class ChunkStore:
         self.dir.mkdir(parents=True, exist_ok=True)
         write_json(self.plan_path, plan)
 
-    def save(self, start: int, rows: np.ndarray) -> None:
-        """Store the finished rows start .. start + len(rows) (atomically)."""
+    def path(self, start: int, stop: int) -> Path:
+        return self.dir / f"rows-{start:012d}-{stop:012d}.npy"
+
+    def save(self, start: int, rows: np.ndarray) -> Path:
+        """Store the finished rows start .. start + len(rows) (atomically).
+
+        Not flushed to disk one by one (that costs as much CPU as writing a chunk's
+        CSV text): a sweep killed at any moment keeps every chunk, as the system
+        does; after a power cut, a chunk the disk had not got yet is found empty or
+        short (``ranges`` drops it) and computed again."""
         assert rows.ndim == 2 and rows.shape[1] == N_ROW
-        path = self.dir / f"rows-{start:012d}-{start + len(rows):012d}.npy"
-        # A chunk lost to a power cut is recomputed: no directory sync per chunk.
-        write_atomic(path, lambda f: np.save(f, np.ascontiguousarray(rows)), sync_dir=False)
+        path = self.path(start, start + len(rows))
+        write_atomic(path, lambda handle: write_rows(handle, rows), durable=False)
+        return path
+
+    def load(self, start: int, stop: int) -> np.ndarray:
+        """The stored rows start .. stop (a chunk this sweep saved)."""
+        rows = read_rows(self.path(start, stop), stop - start)
+        if rows is None:
+            raise RuntimeError(f"{self.path(start, stop)}: not the chunk this sweep saved")
+        return rows
 
     def ranges(self) -> list[tuple[int, int, Path]]:
-        """The stored chunks (start, stop, path), sorted; unreadable ones are dropped."""
+        """The stored chunks (start, stop, path), sorted; a file that is not a
+        complete chunk (see save) is removed."""
         found = []
         if not self.dir.is_dir():
             return found
         for path in self.dir.iterdir():
             match = _CHUNK_NAME.match(path.name)
             if match:
-                found.append((int(match[1]), int(match[2]), path))
+                start, stop = int(match[1]), int(match[2])
+                size = len(_npy_header(stop - start)) + (stop - start) * N_ROW * 8
+                if stop > start and path.stat().st_size == size:
+                    found.append((start, stop, path))
+                else:
+                    path.unlink(missing_ok=True)
         return sorted(found)
 
     def missing(self, n: int) -> list[tuple[int, int]]:
@@ -169,19 +269,41 @@ class TableWriter:
             use_dictionary=list(STRING_COLUMNS),
             store_schema=False,
         )
-        self._csv = open(self._csv_tmp, "wb")  # noqa: SIM115 (closed in finish/abort)
+        self._parquet_digest = _AppendedDigest(self._parquet_tmp)
+        # unbuffered: what is written goes straight to the file, and so can a copy
+        # from a file (_append_csv_file) in between
+        self._csv = open(self._csv_tmp, "wb", buffering=0)  # noqa: SIM115 (see finish/abort)
         self._csv_digest = hashlib.sha256()
         self._write_csv(csv_header())
 
     def _write_csv(self, data) -> None:
-        self._csv.write(data)
         self._csv_digest.update(data)
+        _write_all(self._csv, data)
 
-    def feed(self, rows: np.ndarray, csv: bytes | None = None) -> None:
-        """Append rows; ``csv``: their strides.csv lines, if a worker made them."""
+    def _append_csv_file(self, piece: Path) -> None:
+        """Append the CSV lines a worker wrote to ``piece``, copied by the kernel
+        (copy_file_range) where it can, and remove the piece."""
+        with open(piece, "rb") as source:
+            size = os.fstat(source.fileno()).st_size
+            if size:
+                with mmap.mmap(source.fileno(), 0, access=mmap.ACCESS_READ) as view:
+                    self._csv_digest.update(view)
+                    copied = _copy_file_range(source.fileno(), self._csv.fileno(), size)
+                    if copied < size:  # no kernel copy here: write it ourselves
+                        _write_all(self._csv, view)
+        piece.unlink()
+
+    def feed(self, rows: np.ndarray, csv: bytes | Path | None = None) -> None:
+        """Append rows; ``csv``: their strides.csv lines, if a worker made them, as
+        bytes or a file (which is then removed)."""
         if not len(rows):
             return
-        self._write_csv(strides_csv(rows, self.options) if csv is None else csv)
+        if csv is None:
+            self._write_csv(strides_csv(rows, self.options))
+        elif isinstance(csv, Path):
+            self._append_csv_file(csv)
+        else:
+            self._write_csv(csv)
         while len(rows):
             take = min(BLOCK_ROWS - self._held, len(rows))
             self._pending.append(rows[:take])
@@ -199,9 +321,9 @@ class TableWriter:
             self.counts[name] = self.counts.get(name, 0) + int(count)
         table = strides_table(block, self.options, labels)
         self._parquet.write_table(table, row_group_size=len(block))
-        # Flushed to disk as it goes (the parent has time while workers compute), so
-        # that the final fsync has little left to wait for.
-        self._csv.flush()
+        # Hashed and flushed to disk as they grow (the parent has time while workers
+        # compute), so that finishing has little left to do.
+        self._parquet_digest.catch_up()
         _fdatasync(self._csv.fileno())
 
     def finish(self) -> tuple[dict[str, int], dict[str, str]]:
@@ -212,10 +334,10 @@ class TableWriter:
         if not self.counts:  # no rows at all: still a valid, empty table
             self._parquet.write_table(pa.Table.from_pylist([], schema=ENCODED_SCHEMA))
         self._close()
-        for tmp in (self._parquet_tmp, self._csv_tmp):
-            with open(tmp, "rb+") as handle:
-                os.fsync(handle.fileno())
-        digests = {PARQUET: _sha256(self._parquet_tmp), CSV: self._csv_digest.hexdigest()}
+        digests = {PARQUET: self._parquet_digest.catch_up(), CSV: self._csv_digest.hexdigest()}
+        self._parquet_digest.close()
+        with open(self._csv_tmp, "rb+") as handle:
+            os.fsync(handle.fileno())
         os.replace(self._parquet_tmp, self.out_dir / PARQUET)
         os.replace(self._csv_tmp, self.out_dir / CSV)
         _fsync_dir(self.out_dir)
@@ -229,16 +351,60 @@ class TableWriter:
         try:
             self._close()
         finally:
+            self._parquet_digest.close()
             self._parquet_tmp.unlink(missing_ok=True)
             self._csv_tmp.unlink(missing_ok=True)
 
 
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+def _write_all(file, data) -> None:
+    """Write all of ``data`` to an unbuffered file (whose write may take part)."""
+    view = memoryview(data).cast("B")
+    while len(view):
+        view = view[file.write(view) :]
+
+
+def _copy_file_range(source: int, target: int, size: int) -> int:
+    """Copy ``size`` bytes from ``source``'s start to ``target``'s position inside
+    the kernel; returns how many were copied: all, or none where it cannot."""
+    copied = 0
+    try:
+        while copied < size:
+            n = os.copy_file_range(source, target, size - copied, copied)
+            if n == 0:
+                break
+            copied += n
+    except (AttributeError, OSError):
+        if copied:
+            raise
+    return copied
+
+
+class _AppendedDigest:
+    """SHA-256 of a file that another writer only appends to (Parquet's): catch_up()
+    hashes what was appended since, flushes it to disk, and returns the digest so far."""
+
+    def __init__(self, path: Path) -> None:
+        self._fd = os.open(path, os.O_RDONLY)
+        self._done = 0
+        self._digest = hashlib.sha256()
+
+    def catch_up(self) -> str:
+        size = os.fstat(self._fd).st_size
+        if size > self._done:
+            with (
+                mmap.mmap(self._fd, size, access=mmap.ACCESS_READ) as view,
+                memoryview(view) as whole,
+                whole[self._done :] as appended,
+            ):
+                self._digest.update(appended)
+            self._done = size
+            os.fsync(self._fd)
+        return self._digest.hexdigest()
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
 
 
 class OrderedTables:
@@ -249,12 +415,13 @@ class OrderedTables:
     def __init__(self, store: ChunkStore, n: int, out_dir: Path, options: StrideOptions) -> None:
         self.n = n
         self.next_row = 0
-        self._waiting: dict[int, np.ndarray] = {}
-        self._on_disk = {start: path for start, _, path in store.ranges()}
+        self._waiting: dict[int, tuple[np.ndarray, bytes | Path | None]] = {}
+        self._store = store
+        self._on_disk = {start: stop for start, stop, _ in store.ranges()}
         self.writer = TableWriter(out_dir, options)
         self._advance()
 
-    def add(self, start: int, rows: np.ndarray, csv: bytes | None = None) -> None:
+    def add(self, start: int, rows: np.ndarray, csv: bytes | Path | None = None) -> None:
         self._waiting[start] = (rows, csv)
         self._advance()
 
@@ -263,7 +430,8 @@ class OrderedTables:
             if self.next_row in self._waiting:
                 rows, csv = self._waiting.pop(self.next_row)
             elif self.next_row in self._on_disk:
-                rows, csv = np.load(self._on_disk.pop(self.next_row)), None
+                rows = self._store.load(self.next_row, self._on_disk.pop(self.next_row))
+                csv = None
             else:
                 return
             self.writer.feed(rows, csv)

@@ -40,7 +40,36 @@ _FLOAT_OUTPUTS = {
     "t_stance": codes.T_STANCE,
 }
 STRING_COLUMNS = ("status", "phases", "stride_class", "message")
-N_ROW = N_INPUT + codes.N_OUT  # a stored row: the inputs, then the kernel's output
+# A stored row: the inputs, then the kernel outputs the table is made of (the rest of
+# the kernel's row, touchdown and liftoff states, is not in the table: not sent from
+# the workers nor stored in chunk files, a third of the size).
+ROW_OUTPUTS = (
+    codes.STATUS,
+    codes.PHASES,
+    *_FLOAT_OUTPUTS.values(),
+    codes.ERR_CODE,
+    codes.ERR_TIME,
+)
+N_ROW = N_INPUT + len(ROW_OUTPUTS)
+ROW_COLUMN = {code: N_INPUT + i for i, code in enumerate(ROW_OUTPUTS)}  # kernel column -> row
+ROW_LAYOUT = (*INPUT_COLUMNS, *(f"out[{code}]" for code in ROW_OUTPUTS))  # for resume checks
+
+
+def stored_rows(inputs: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Stored rows from the strides' inputs and the kernel's full output rows."""
+    rows = np.empty((len(inputs), N_ROW))
+    rows[:, :N_INPUT] = inputs
+    rows[:, N_INPUT:] = out[:, ROW_OUTPUTS]
+    return rows
+
+
+def kernel_row(row: np.ndarray) -> np.ndarray:
+    """A stored row's outputs back in the kernel's layout (NaN where not stored)."""
+    out = np.full(codes.N_OUT, np.nan)
+    out[list(ROW_OUTPUTS)] = row[N_INPUT:]
+    return out
+
+
 SCHEMA = pa.schema(
     [
         pa.field(
@@ -95,9 +124,8 @@ def _label_keys(keys: np.ndarray, label) -> tuple[np.ndarray, list[str]]:
 
 def row_labels(rows: np.ndarray, options: StrideOptions) -> dict[str, tuple[np.ndarray, list]]:
     """The string columns of stored rows, each as (label index per row, labels)."""
-    out = rows[:, N_INPUT:]
-    status = out[:, codes.STATUS].astype(np.int64)
-    phases = out[:, codes.PHASES].astype(np.int64)
+    status = rows[:, ROW_COLUMN[codes.STATUS]].astype(np.int64)
+    phases = rows[:, ROW_COLUMN[codes.PHASES]].astype(np.int64)
     # The message depends on the status alone, but for solver failures (their time).
     error = status == codes.ERROR
     message_key = np.where(error, -1 - np.arange(len(rows)), status)
@@ -110,7 +138,9 @@ def row_labels(rows: np.ndarray, options: StrideOptions) -> dict[str, tuple[np.n
         ),
         "message": _label_keys(
             message_key,
-            lambda k: stride_message(out[-1 - k] if k < 0 else _row_of(out, status, k), options),
+            lambda k: stride_message(
+                kernel_row(rows[-1 - k] if k < 0 else _row_of(rows, status, k)), options
+            ),
         ),
     }
 
@@ -121,7 +151,6 @@ def strides_table(rows: np.ndarray, options: StrideOptions, labels: dict | None 
     dictionary-encoded (what Parquet stores anyway); ``.cast(SCHEMA)`` gives plain
     strings."""
     labels = row_labels(rows, options) if labels is None else labels
-    out = rows[:, N_INPUT:]
     columns: dict[str, pa.Array] = {
         name: _floats(rows[:, j]) for j, name in enumerate(INPUT_COLUMNS)
     }
@@ -131,7 +160,7 @@ def strides_table(rows: np.ndarray, options: StrideOptions, labels: dict | None 
             pa.array(index), pa.array(names, type=pa.string())
         )
     for name, column in _FLOAT_OUTPUTS.items():
-        columns[name] = _floats(out[:, column])
+        columns[name] = _floats(rows[:, ROW_COLUMN[column]])
     return pa.table([columns[name] for name in RESULT_COLUMNS], schema=ENCODED_SCHEMA)
 
 
@@ -147,7 +176,7 @@ def strides_csv(rows: np.ndarray, options: StrideOptions, labels: dict | None = 
         rendered.extend(csv_field(text) for text in names)
         label_column[name] = j
     float_column = dict(zip(INPUT_COLUMNS, range(N_INPUT), strict=True))
-    float_column.update({name: N_INPUT + j for name, j in _FLOAT_OUTPUTS.items()})
+    float_column.update({name: ROW_COLUMN[code] for name, code in _FLOAT_OUTPUTS.items()})
     layout = [
         (FLOAT, float_column[name]) if name in float_column else (LABEL, label_column[name])
         for name in RESULT_COLUMNS
@@ -162,5 +191,5 @@ def csv_header() -> bytes:
     return sink.getvalue().to_pybytes()
 
 
-def _row_of(out: np.ndarray, status: np.ndarray, k: int) -> np.ndarray:
-    return out[int(np.flatnonzero(status == k)[0])]
+def _row_of(rows: np.ndarray, status: np.ndarray, k: int) -> np.ndarray:
+    return rows[int(np.flatnonzero(status == k)[0])]

@@ -1,28 +1,41 @@
 """What a sweep worker runs: one chunk of strides through the compiled kernel's batch
-loop (no per-stride Python objects), returned as one array, with its strides.csv
+loop (no per-stride Python objects), as one array of rows, with its strides.csv
 lines: where the workers take every core, they encode the CSV text in parallel, so
-that the parent, which only writes it, does not become the bottleneck."""
+that the parent, which only writes it, does not become the bottleneck.
+
+A worker on the parent's machine writes both to files in the chunk folder and
+returns their names (ChunkFiles); a remote (dask) worker returns them."""
 
 from __future__ import annotations
+
+from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from cpod.sim import codes
 from cpod.sim.options import StrideOptions
-from cpod.sweep.points import N_INPUT
-from cpod.sweep.table import N_ROW, strides_csv
+from cpod.sweep.storage import ChunkStore, unfinished_path
+from cpod.sweep.table import stored_rows, strides_csv
+
+
+class ChunkFiles(NamedTuple):
+    """A chunk's rows start .. stop as a worker left them: saved in the chunk folder
+    (ChunkStore.save), and its CSV lines in an unfinished file (or None)."""
+
+    start: int
+    stop: int
+    csv: str | None
 
 
 def simulate_chunk(
     start: int, inputs: np.ndarray, opts: np.ndarray, integrator: str
 ) -> tuple[int, np.ndarray]:
     """Simulate rows ``inputs`` (height, speed, angle, mass, r0, EI, g) of a sweep that
-    begin at row ``start``.  Returns (start, rows of inputs + kernel output)."""
+    begin at row ``start``.  Returns (start, their stored rows: table.stored_rows)."""
     n = len(inputs)
     # (fresh, writeable copies go to the compiled code: a read-only view would be
     # another type to it, and another compilation)
-    rows = np.empty((n, N_ROW))
-    rows[:, :N_INPUT] = inputs
     out = np.empty((n, codes.N_OUT))
     if integrator == "scipy":
         from cpod.sim.scipy_path import run_stride_scipy
@@ -43,8 +56,7 @@ def simulate_chunk(
         run_strides(
             np.ascontiguousarray(inputs[:, :3]), np.ascontiguousarray(inputs[:, 3:7]), opts, out
         )
-    rows[:, N_INPUT:] = out
-    return start, rows
+    return start, stored_rows(inputs, out)
 
 
 def sweep_chunk(
@@ -56,16 +68,32 @@ def sweep_chunk(
     return start, rows, bytes(strides_csv(rows, options)) if with_csv else None
 
 
+def sweep_chunk_to_files(
+    start: int, inputs: np.ndarray, options: StrideOptions, with_csv: bool, out_dir: str
+) -> ChunkFiles:
+    """sweep_chunk for a worker that shares the parent's disk: it saves the rows in
+    the chunk folder of ``out_dir`` itself, and writes the CSV lines to a file there
+    (for the parent to copy into strides.csv), so that nothing big is pickled or
+    sent through a pipe."""
+    _, rows = simulate_chunk(start, inputs, options.as_array(), options.integrator)
+    store = ChunkStore(Path(out_dir))
+    store.save(start, rows)
+    csv_file = None
+    if with_csv:
+        csv_file = unfinished_path(store.dir, "csv", start, start + len(rows))
+        with open(csv_file, "wb") as handle:
+            handle.write(strides_csv(rows, options))
+    return ChunkFiles(start, start + len(rows), None if csv_file is None else str(csv_file))
+
+
 def failed_rows(inputs: np.ndarray) -> np.ndarray:
     """Rows for strides whose worker failed every time: status error, with a message."""
-    rows = np.full((len(inputs), N_ROW), np.nan)
-    rows[:, :N_INPUT] = inputs
-    out = rows[:, N_INPUT:]
+    out = np.full((len(inputs), codes.N_OUT), np.nan)
     out[:, codes.STATUS] = codes.ERROR
     out[:, codes.PHASES] = 0.0
     out[:, codes.ERR_CODE] = codes.ERR_WORKER_DIED
     out[:, codes.ERR_TIME] = 0.0
-    return rows
+    return stored_rows(inputs, out)
 
 
 def worker_setup() -> None:
