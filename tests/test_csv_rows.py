@@ -2,6 +2,7 @@
 Arrow's CSV writer (the reference the files used to come from) and against the
 definition of shortest round-trip text."""
 
+import hashlib
 import io
 import math
 
@@ -9,6 +10,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.csv as pa_csv
+import pyarrow.parquet as pq
 import pytest
 from numba import njit
 
@@ -172,23 +174,40 @@ def test_quoted_fields_as_arrow_quotes_them():
 
 
 @pytest.mark.parametrize("pieces", [1, 7, 600])
-@pytest.mark.parametrize("text_from_workers", [False, True])
-def test_csv_file_does_not_depend_on_how_rows_arrive(
-    mixed_rows, tmp_path, pieces, text_from_workers
+@pytest.mark.parametrize("text_from", ["parent", "bytes", "file"])
+def test_files_do_not_depend_on_how_rows_arrive(
+    mixed_rows, tmp_path, monkeypatch, pieces, text_from
 ):
+    """Rows in any pieces, their CSV text made here, sent as bytes or left in a file
+    by a worker: the same strides.csv (Arrow's bytes) and strides.parquet, whose row
+    groups (here of 64 rows, each filled from several pieces) hold the rows' table."""
+    import cpod.sweep.storage as storage
+
+    monkeypatch.setattr(storage, "BLOCK_ROWS", 64)
     options = StrideOptions()
     writer = TableWriter(tmp_path, options)
-    for part in np.array_split(mixed_rows, pieces):
-        writer.feed(part, bytes(strides_csv(part, options)) if text_from_workers else None)
+    for i, part in enumerate(np.array_split(mixed_rows, pieces)):
+        text = None if text_from == "parent" else bytes(strides_csv(part, options))
+        if text_from == "file":
+            text, piece = tmp_path / f"piece-{i}", text
+            text.write_bytes(piece)
+        writer.feed(part, text)
+        assert text is None or isinstance(text, bytes) or not text.exists()
     counts, digests = writer.finish()
     assert (tmp_path / CSV).read_bytes() == _arrow_csv(mixed_rows, options)
     assert sum(counts.values()) == len(mixed_rows)
+    parquet = pq.ParquetFile(tmp_path / PARQUET)
+    assert parquet.metadata.num_row_groups == -(-len(mixed_rows) // 64)
+    assert parquet.read().equals(strides_table(mixed_rows, options).cast(SCHEMA))
     single = tmp_path / "whole"
     single.mkdir()
     whole = TableWriter(single, options)
     whole.feed(mixed_rows)
     assert whole.finish()[1] == digests
     assert (single / PARQUET).read_bytes() == (tmp_path / PARQUET).read_bytes()
+    assert digests == {
+        name: hashlib.sha256((tmp_path / name).read_bytes()).hexdigest() for name in (CSV, PARQUET)
+    }
 
 
 def test_string_dictionaries_hold_each_text_once(mixed_rows):

@@ -186,6 +186,12 @@ def test_rerun_is_up_to_date_and_another_config_is_refused(reference, tmp_path):
     forced = cli(other, "--out", tmp_path / "o", "--force", "--quiet")
     assert forced.returncode == 0
     assert len(pd.read_parquet(tmp_path / "o" / "strides.parquet")) == 5 * 9 * 11 * 2
+    # the replaced results were set aside, then removed; nothing temporary is left
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == [
+        "manifest.json",
+        "strides.csv",
+        "strides.parquet",
+    ]
 
 
 def test_summary_line_and_quiet(tmp_path):
@@ -274,6 +280,12 @@ def test_resume_after_sigkill_gives_the_same_files(slow_reference, tmp_path):
     assert computed <= 3750 - 40 * kept  # only what was missing
     for name in ("strides.csv", "strides.parquet"):
         assert (out / name).read_bytes() == (slow_reference / name).read_bytes()
+    # the killed run's temporary files (its half-written tables) are gone
+    assert sorted(p.name for p in out.iterdir()) == [
+        "manifest.json",
+        "strides.csv",
+        "strides.parquet",
+    ]
 
 
 def test_sigterm_stops_cleanly_and_a_rerun_finishes(slow_reference, tmp_path):

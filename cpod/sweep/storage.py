@@ -139,25 +139,19 @@ def write_rows(handle, rows: np.ndarray) -> None:
 
 
 def read_rows(path: Path, n: int) -> np.ndarray | None:
-    """The n stored rows in the .npy file ``path``, or None if it is not exactly
-    such a file (a chunk whose data a power cut lost is empty or short)."""
-    rows = np.empty((n, N_ROW))
+    """The n stored rows in the .npy file ``path``, mapped, not read: copy-on-write,
+    so a plain writeable array (as the compiled CSV writer takes); None if it is not
+    exactly such a file (a chunk whose data a power cut lost is empty or short)."""
     header = _npy_header(n)
-    view = memoryview(rows).cast("B")
+    size = len(header) + n * N_ROW * 8
     try:
-        with open(path, "rb", buffering=0) as handle:
-            if handle.read(len(header)) != header:
+        with open(path, "rb") as handle:
+            if os.fstat(handle.fileno()).st_size != size or handle.read(len(header)) != header:
                 return None
-            while len(view):
-                got = handle.readinto(view)
-                if not got:
-                    return None
-                view = view[got:]
-            if handle.read(1):
-                return None
-    except OSError:
+            view = mmap.mmap(handle.fileno(), size, access=mmap.ACCESS_COPY)
+    except (OSError, ValueError):
         return None
-    return rows
+    return np.frombuffer(view, np.float64, n * N_ROW, len(header)).reshape(n, N_ROW)
 
 
 def write_json(path: Path, data: dict) -> None:
@@ -254,7 +248,9 @@ class TableWriter:
     def __init__(self, out_dir: Path, options: StrideOptions) -> None:
         self.out_dir, self.options = out_dir, options
         self.counts: dict[str, int] = {}
-        self._pending: list[np.ndarray] = []
+        # The next row group's rows, in a buffer used again for each: column-major,
+        # so that each column goes to Arrow as it is, without another copy.
+        self._block = np.empty((BLOCK_ROWS, N_ROW), order="F")
         self._held = 0
         tag = f"{os.getpid()}.{uuid.uuid4().hex}.tmp"
         self._parquet_tmp = out_dir / f".{PARQUET}.{tag}"
@@ -306,15 +302,14 @@ class TableWriter:
             self._write_csv(csv)
         while len(rows):
             take = min(BLOCK_ROWS - self._held, len(rows))
-            self._pending.append(rows[:take])
+            self._block[self._held : self._held + take] = rows[:take]
             self._held += take
             rows = rows[take:]
             if self._held == BLOCK_ROWS:
                 self._write_row_group()
 
     def _write_row_group(self) -> None:
-        block = np.concatenate(self._pending)
-        self._pending, self._held = [], 0
+        block, self._held = self._block[: self._held], 0
         labels = row_labels(block, self.options)
         index, names = labels["status"]
         for name, count in zip(names, np.bincount(index, minlength=len(names)), strict=True):
