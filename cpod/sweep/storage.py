@@ -331,8 +331,9 @@ class TableWriter:
         self._close()
         digests = {PARQUET: self._parquet_digest.catch_up(), CSV: self._csv_digest.hexdigest()}
         self._parquet_digest.close()
-        with open(self._csv_tmp, "rb+") as handle:
-            os.fsync(handle.fileno())
+        for tmp in (self._parquet_tmp, self._csv_tmp):
+            with open(tmp, "rb+") as handle:
+                os.fsync(handle.fileno())
         os.replace(self._parquet_tmp, self.out_dir / PARQUET)
         os.replace(self._csv_tmp, self.out_dir / CSV)
         _fsync_dir(self.out_dir)
@@ -376,7 +377,8 @@ def _copy_file_range(source: int, target: int, size: int) -> int:
 
 class _AppendedDigest:
     """SHA-256 of a file that another writer only appends to (Parquet's): catch_up()
-    hashes what was appended since, flushes it to disk, and returns the digest so far."""
+    hashes what was appended since, flushes it to disk (its data: finish() syncs the
+    file once), and returns the digest so far."""
 
     def __init__(self, path: Path) -> None:
         self._fd = os.open(path, os.O_RDONLY)
@@ -393,7 +395,7 @@ class _AppendedDigest:
             ):
                 self._digest.update(appended)
             self._done = size
-            os.fsync(self._fd)
+            _fdatasync(self._fd)
         return self._digest.hexdigest()
 
     def close(self) -> None:
