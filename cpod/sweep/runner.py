@@ -362,7 +362,8 @@ def run_sweep(
     def keep_failed(start: int, stop: int) -> None:
         keep((start, failed_rows(inputs[start:stop]), None))
 
-    def while_waiting() -> None:
+    def while_waiting() -> None:  # (the workers compute meanwhile)
+        tables.open()  # (a resumed sweep's stored chunks go to the files now)
         facts.update(environment())
         discard(replaced)
 

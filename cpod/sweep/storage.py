@@ -257,12 +257,15 @@ class TableWriter:
         self._csv_tmp = out_dir / f".{CSV}.{tag}"
         # The string columns arrive dictionary-encoded, as Parquet stores them; no
         # Arrow schema is stored, so they read back as plain strings.  Dictionary
-        # encoding tried on float columns costs half the writing time for nothing.
+        # encoding tried on float columns costs half the writing time for nothing;
+        # min/max statistics of the string columns, a third of theirs (and a reader
+        # can skip row groups by the numbers, not by those few labels).
         self._parquet = pq.ParquetWriter(
             self._parquet_tmp,
             ENCODED_SCHEMA,
             compression="snappy",
             use_dictionary=list(STRING_COLUMNS),
+            write_statistics=[n for n in ENCODED_SCHEMA.names if n not in STRING_COLUMNS],
             store_schema=False,
         )
         self._parquet_digest = _AppendedDigest(self._parquet_tmp)
@@ -407,7 +410,10 @@ class _AppendedDigest:
 class OrderedTables:
     """Feeds a TableWriter in row order from chunks that finish in any order: chunks
     stored by an earlier run are read from disk, chunks of this run are held in
-    memory until the rows before them are written (at most the chunks in flight)."""
+    memory until the rows before them are written (at most the chunks in flight).
+
+    The chunks stored before are those found now; the writer starts (and takes
+    those) at open(), or at the first add(): once the workers are busy."""
 
     def __init__(self, store: ChunkStore, n: int, out_dir: Path, options: StrideOptions) -> None:
         self.n = n
@@ -415,12 +421,20 @@ class OrderedTables:
         self._waiting: dict[int, tuple[np.ndarray, bytes | Path | None]] = {}
         self._store = store
         self._on_disk = {start: stop for start, stop, _ in store.ranges()}
-        self.writer = TableWriter(out_dir, options)
-        self._advance()
+        self._out_dir, self._options = out_dir, options
+        self.writer: TableWriter | None = None
+
+    def open(self) -> None:
+        if self.writer is None:
+            self.writer = TableWriter(self._out_dir, self._options)
+            self._advance()
 
     def add(self, start: int, rows: np.ndarray, csv: bytes | Path | None = None) -> None:
         self._waiting[start] = (rows, csv)
-        self._advance()
+        if self.writer is None:
+            self.open()
+        else:
+            self._advance()
 
     def _advance(self) -> None:
         while self.next_row < self.n:
@@ -435,9 +449,11 @@ class OrderedTables:
             self.next_row += len(rows)
 
     def finish(self) -> tuple[dict[str, int], dict[str, str]]:
+        self.open()
         if self.next_row != self.n:
             raise RuntimeError(f"rows {self.next_row}.. of {self.n} were never computed")
         return self.writer.finish()
 
     def abort(self) -> None:
-        self.writer.abort()
+        if self.writer is not None:
+            self.writer.abort()
