@@ -134,7 +134,7 @@ def sweep(
     ] = None,
     chunk_size: Annotated[
         int, typer.Option(help="Most strides per chunk of work (the last are smaller).")
-    ] = 2000,
+    ] = 8000,  # (runner.DEFAULT_CHUNK_SIZE; not imported here, so that --help stays quick)
     force: Annotated[
         bool, typer.Option("--force", help="Replace results of another config.")
     ] = False,

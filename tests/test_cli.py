@@ -153,3 +153,13 @@ def test_plot_needs_a_picture_file_name(capsys, tmp_path, plot):
         str(tmp_path / plot) if plot else plot,
     )
     assert code == 2 and "--plot" in err and len(err.strip().splitlines()) == 1
+
+
+def test_sweep_chunk_size_default_is_the_runners():
+    """The CLI states the default itself (importing the runner would slow --help)."""
+    import inspect
+
+    from cpod.cli import sweep
+    from cpod.sweep.runner import DEFAULT_CHUNK_SIZE
+
+    assert inspect.signature(sweep).parameters["chunk_size"].default == DEFAULT_CHUNK_SIZE

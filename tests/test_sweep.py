@@ -38,8 +38,8 @@ grid:
 """
 
 
-# Many fast strides in default-size chunks (2000 rows, 480 kB of results each: more
-# than a pipe holds, so a worker can block writing one), lasting a few seconds.
+# Many fast strides in default-size chunks (8000 rows, 1 MB of rows and 2 MB of CSV
+# text each: more than a pipe holds, where they are sent back), lasting a few seconds.
 BIG = """
 name: big
 sample:

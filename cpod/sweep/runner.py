@@ -48,7 +48,7 @@ from cpod.sweep.storage import (
 from cpod.sweep.table import ROW_LAYOUT
 from cpod.sweep.worker import ChunkFiles, failed_rows, sweep_chunk, sweep_chunk_to_files
 
-DEFAULT_CHUNK_SIZE = 2000
+DEFAULT_CHUNK_SIZE = 8000  # see docs/sweep.md: fewer, larger chunks cost less
 REPORT_FILES = ("table2*.csv", "table2*.md", "status_counts*.csv", "fig2.png", "fig3*.png")
 WARM_UP_INPUTS = np.array([[0.36, 0.7, 35.0, 1.5, 0.19, 2.7859, 9.81]])
 MAX_ATTEMPTS = 3  # a chunk that fails this often is split; a single stride, given up
@@ -185,13 +185,13 @@ def _sigterm_as_interrupt() -> Iterator[None]:
 def _chunks(gaps: list[tuple[int, int]], size: int, workers: int) -> deque:
     """The chunks (start, stop, attempts) covering ``gaps``, in row order, at most
     ``size`` rows each, and each at most 1/(2 workers) of the rows left (down to
-    size/16): toward the end they shrink, so that the workers run out of work
+    size/64): toward the end they shrink, so that the workers run out of work
     together instead of one finishing a full chunk while the others wait (and with
     more workers than a sweep has chunks, all are small).  The results do not depend
     on where chunks begin."""
     work = deque()
     left = sum(stop - start for start, stop in gaps)
-    smallest = max(1, size // 16)
+    smallest = max(1, size // 64)
     for start, stop in gaps:
         a = start
         while a < stop:
