@@ -193,57 +193,87 @@ def compare(config_path: Path, out: Path, workers: int, repeat: int) -> dict:
 
 def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
     """CPU seconds per 100,000 rows of each step the results go through, on one core,
-    for the config's rows: what a sweep adds to the kernel's own cost."""
+    for the config's rows in default-size chunks: what a sweep adds to the kernel's
+    own cost."""
     import hashlib
     import io
     import pickle
 
     import pyarrow.csv as pa_csv
 
-    from cpod.sweep.runner import stride_options
-    from cpod.sweep.storage import CSV, ChunkStore, TableWriter
+    from cpod.sweep.runner import DEFAULT_CHUNK_SIZE, stride_options
+    from cpod.sweep.storage import CSV, ChunkStore, TableWriter, unfinished_path
     from cpod.sweep.table import SCHEMA, row_labels, strides_csv, strides_table
     from cpod.sweep.worker import simulate_chunk
 
     config, inputs, opts = _config_inputs(config_path)
     _, rows = simulate_chunk(0, inputs, opts, "fast")
     options = stride_options(config)
-    size = 2000
-    chunks = [rows[a : a + size] for a in range(0, len(rows), size)]
+    size = DEFAULT_CHUNK_SIZE
+    starts = range(0, len(rows), size)
+    chunks = [rows[a : a + size] for a in starts]
     csv_of = [bytes(strides_csv(c, options)) for c in chunks]
     store = ChunkStore(tmp / "costs")
-    store.dir.mkdir(parents=True, exist_ok=True)
+    store.start({})
     table = strides_table(rows, options).cast(SCHEMA)
 
     def arrow_csv() -> None:
         pa_csv.write_csv(table, io.BytesIO(), pa_csv.WriteOptions(quoting_style="needed"))
 
-    def tables_only() -> None:  # the parent's writer, CSV text given (as workers send it)
+    def csv_files() -> list[Path]:  # names for the CSV lines of each chunk
+        ends = [a + len(c) for a, c in zip(starts, chunks, strict=True)]
+        return [unfinished_path(store.dir, "csv", a, b) for a, b in zip(starts, ends, strict=True)]
+
+    def write_csv_files(paths: list[Path]) -> list[Path]:  # as the workers write them
+        for path, text in zip(paths, csv_of, strict=True):
+            with open(path, "wb") as handle:
+                handle.write(text)
+        return paths
+
+    def tables(from_files: list[Path]) -> None:  # the parent's writer
         writer = TableWriter(tmp / "costs", options)
-        for c, text in zip(chunks, csv_of, strict=True):
-            writer.feed(c, text)
+        for a, c, piece in zip(starts, chunks, from_files, strict=True):
+            writer.feed(store.load(a, a + len(c)), piece)
         writer.finish()
 
     steps = {
-        "CSV text, cpod's writer": lambda: [strides_csv(c, options) for c in chunks],
-        "CSV text, Arrow's writer (for comparison)": arrow_csv,
-        "result rows and CSV text pickled and unpickled (a pipe's copies aside)": lambda: [
-            pickle.loads(pickle.dumps(pair, protocol=5))
-            for pair in zip(chunks, csv_of, strict=True)
-        ],
-        "chunk files (np.save, fsync, rename)": lambda: [
-            store.save(a * size, c) for a, c in enumerate(chunks)
-        ],
-        "labels (the string columns)": lambda: [row_labels(c, options) for c in chunks],
-        "parent's writer: CSV out + SHA-256, Parquet row groups, fsync": tables_only,
-        "  of which SHA-256 of the CSV": lambda: hashlib.sha256(b"".join(csv_of)).digest(),
+        "CSV text, cpod's writer (in the workers)": (
+            None,
+            lambda _: [strides_csv(c, options) for c in chunks],
+        ),
+        "CSV text, Arrow's writer (for comparison)": (None, lambda _: arrow_csv()),
+        "CSV text written to a file (in the workers)": (csv_files, write_csv_files),
+        "chunk files saved (in the workers)": (
+            None,
+            lambda _: [store.save(a, c) for a, c in zip(starts, chunks, strict=True)],
+        ),
+        "labels (the string columns; workers and parent)": (
+            None,
+            lambda _: [row_labels(c, options) for c in chunks],
+        ),
+        "parent's writer: chunks mapped, CSV lines copied + SHA-256, Parquet, flushes": (
+            lambda: write_csv_files(csv_files()),
+            tables,
+        ),
+        "  of which SHA-256 of the CSV": (
+            None,
+            lambda _: hashlib.sha256(b"".join(csv_of)).digest(),
+        ),
+        "rows and CSV text pickled and unpickled (dask only)": (
+            None,
+            lambda _: [
+                pickle.loads(pickle.dumps(pair, protocol=5))
+                for pair in zip(chunks, csv_of, strict=True)
+            ],
+        ),
     }
     costs = {}
-    for name, step in steps.items():
+    for name, (prepare, step) in steps.items():
         best = math.inf
         for _ in range(repeat):
+            given = prepare() if prepare else None
             c0 = time.process_time()
-            step()
+            step(given)
             best = min(best, time.process_time() - c0)
         costs[name] = best * 100_000 / len(rows)
     store.remove()

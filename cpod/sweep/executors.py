@@ -29,10 +29,11 @@ def default_workers() -> int:
 
 
 def _widen_pipes(pool: ProcessPoolExecutor) -> None:
-    """Let the pool's pipes hold a whole chunk (up to 1 MiB, Linux's limit for any
-    user): a worker then hands over its results (about 0.9 MB per 2000 strides) and
-    takes its next chunk without waiting for this process to read, instead of
-    idling some 1.5 ms per chunk.  Where that is not possible, nothing changes."""
+    """Let the pool's pipes hold a whole chunk's task (up to 1 MiB, Linux's limit for
+    any user; a chunk's inputs are 450 kB per 8000 strides): the next chunk then
+    waits in the pipe, whole, for a worker to take it, rather than a 64 kB piece of
+    it.  (The results come back as file names.)  Where that is not possible,
+    nothing changes."""
     try:
         import fcntl
 
