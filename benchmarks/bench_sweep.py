@@ -1,6 +1,7 @@
 """What the sweep machinery costs, and what a big sweep needs.
 
     python benchmarks/bench_sweep.py [--n 100000] [--big 1000000] [--workers 2]
+    python benchmarks/bench_sweep.py --chunk-sizes 2000,8000,12000,20000 --repeat 6
 
 1. The scipy path's strides per second on feasible Table 2 strides, for comparison.
 2. For n random strides (a sample config), in two domains (one where every stride is
@@ -191,6 +192,28 @@ def compare(config_path: Path, out: Path, workers: int, repeat: int) -> dict:
     return {"n": len(inputs), "counts": counts, "best": best}
 
 
+def chunk_sizes(config_path: Path, out: Path, workers: int, sizes: list[int], repeat: int):
+    """run_sweep with ``workers`` workers and each chunk size, interleaved with the
+    bare kernel on as many cores ``repeat`` times; (best wall s, best CPU s) of each
+    ("bare" and each size)."""
+    from cpod.sweep.runner import run_sweep
+
+    config, inputs, opts = _config_inputs(config_path)
+    _bare_kernel(inputs[:2], opts)
+    found: dict = {"bare": []} | {size: [] for size in sizes}
+    for _ in range(repeat):
+        found["bare"].append(bare_kernel_run(inputs, opts, workers))
+        for size in sizes:
+            t0, c0 = time.perf_counter(), time.process_time()
+            children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            run_sweep(config, out, workers=workers, chunk_size=size, force=True, quiet=True)
+            children = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = time.process_time() - c0 + (children.ru_utime - children0.ru_utime)
+            cpu += children.ru_stime - children0.ru_stime
+            found[size].append((time.perf_counter() - t0, cpu))
+    return {k: (min(w for w, _ in v), min(c for _, c in v)) for k, v in found.items()}
+
+
 def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
     """CPU seconds per 100,000 rows of each step the results go through, on one core,
     for the config's rows in default-size chunks: what a sweep adds to the kernel's
@@ -309,7 +332,25 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 2)
     parser.add_argument("--scipy-n", type=int, default=300)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument(
+        "--chunk-sizes",
+        help="only compare these chunk sizes (comma-separated) on the all-simulated strides",
+    )
     args = parser.parse_args()
+    if args.chunk_sizes:
+        sizes = [int(size) for size in args.chunk_sizes.split(",")]
+        with tempfile.TemporaryDirectory() as tmp:
+            config = sample_config(Path(tmp) / "s.yaml", args.n, (2.0, 2.6))
+            best = chunk_sizes(config, Path(tmp) / "o", args.workers, sizes, args.repeat)
+        print(f"{args.n:,} random strides, all simulated, {args.workers} workers:")
+        wall, cpu = best.pop("bare")
+        print(f"  bare kernel on {args.workers} cores: {wall:.2f} s, {cpu:.2f} CPU s")
+        for size, (w, c) in best.items():
+            print(
+                f"  chunks of {size}: {w:.2f} s ({100 * (w / wall - 1):+.1f} %), "
+                f"{c:.2f} CPU s ({100 * (c / cpu - 1):+.1f} %)"
+            )
+        return
 
     params = Params()
     ics = feasible_table2_ics(args.scipy_n, 0, params.r0)

@@ -206,7 +206,11 @@ def test_files_do_not_depend_on_how_rows_arrive(
     assert whole.finish()[1] == digests
     assert (single / PARQUET).read_bytes() == (tmp_path / PARQUET).read_bytes()
     assert digests == {
-        name: hashlib.sha256((tmp_path / name).read_bytes()).hexdigest() for name in (CSV, PARQUET)
+        name: {
+            "sha256": hashlib.sha256((tmp_path / name).read_bytes()).hexdigest(),
+            "bytes": (tmp_path / name).stat().st_size,
+        }
+        for name in (CSV, PARQUET)
     }
 
 

@@ -248,6 +248,24 @@ def test_results_of_another_build_are_recomputed_and_its_chunks_refused(
             run_sweep(config, tmp_path / f"p{i}", quiet=True)
 
 
+def test_results_cut_short_are_computed_again(reference, tmp_path):
+    """The finished files are not flushed to disk by the sweep: one a power cut left
+    short (its size is not the manifest's) is not taken for finished results."""
+    import shutil
+
+    config, out, _ = reference
+    manifest = json.loads((out / "manifest.json").read_text())
+    for name in ("strides.csv", "strides.parquet"):
+        assert manifest["outputs"][name]["bytes"] == (out / name).stat().st_size
+    for name in ("strides.csv", "strides.parquet"):
+        shutil.copytree(out, tmp_path / name)
+        whole = (out / name).read_bytes()
+        (tmp_path / name / name).write_bytes(whole[: len(whole) // 2])
+        again = run_sweep(config, tmp_path / name, quiet=True)
+        assert not again.up_to_date and again.computed == again.n_strides
+        assert (tmp_path / name / name).read_bytes() == whole
+
+
 @pytest.fixture(scope="module")
 def slow_reference(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("slow")

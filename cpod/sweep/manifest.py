@@ -106,7 +106,7 @@ def build_manifest(
     config: SweepConfig,
     plan: dict,
     counts: dict[str, int],
-    digests: dict[str, str],
+    outputs: dict[str, dict],
     *,
     executor: str,
     chunk_size: int,
@@ -121,7 +121,7 @@ def build_manifest(
         "config_hash": config.hash,
         "n_strides": plan["n_strides"],
         "status_counts": counts,
-        "outputs": {name: {"sha256": digests[name]} for name in (PARQUET, CSV)},
+        "outputs": {name: outputs[name] for name in (PARQUET, CSV)},  # sha256, bytes
         "kernel_fingerprint": plan["kernel"],
         "writer_fingerprint": writer_fingerprint(),
         **(facts if facts is not None else environment()),

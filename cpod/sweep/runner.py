@@ -153,15 +153,27 @@ def _check_existing(
                 "(its compiled core or its stored rows differ); use --force to recompute them"
             )
         return "resume", []
-    outputs = (out_dir / PARQUET).exists() and (out_dir / CSV).exists()
     if (
         manifest is not None
-        and outputs
+        and _outputs_as_recorded(out_dir, manifest)
         and manifest.get("kernel_fingerprint") == plan["kernel"]
         and manifest.get("writer_fingerprint") == writer_fingerprint()
     ):
         return "complete", []
     return "new", []  # nothing yet, or finished by another build: compute again
+
+
+def _outputs_as_recorded(out_dir: Path, manifest: dict) -> bool:
+    """Whether strides.parquet and strides.csv are there with the sizes the manifest
+    records (not flushed to disk by the sweep, a file a power cut cut short is not
+    a finished result)."""
+    recorded = manifest.get("outputs")
+    try:
+        return isinstance(recorded, dict) and all(
+            (out_dir / name).stat().st_size == recorded[name]["bytes"] for name in (PARQUET, CSV)
+        )
+    except (OSError, KeyError, TypeError):
+        return False
 
 
 @contextmanager
@@ -389,7 +401,7 @@ def run_sweep(
                     handle.close(wait=False)
                     raise
             closed = handle.close_soon()  # the workers exit while the files are finished
-        counts, digests = tables.finish()
+        counts, outputs = tables.finish()
     except BaseException:
         tables.abort()
         raise
@@ -403,7 +415,7 @@ def run_sweep(
             config,
             plan,
             counts,
-            digests,
+            outputs,
             executor=handle.describe(),
             chunk_size=chunk_size,
             wall_time=wall,

@@ -3,16 +3,21 @@
 While a sweep runs, every finished chunk of strides is one file
 ``chunks/rows-<start>-<stop>.npy`` (its stored rows: inputs and the table's kernel
 outputs), written to a temporary name (by the worker itself, where it shares this
-disk), flushed to disk and renamed: a file of that name is complete, so a sweep
-killed at any moment keeps every chunk it finished. ``chunks/plan.json`` records
-which config (and which build of cpod) the chunks belong to.
+disk) and renamed: a file of that name is complete, so a sweep killed at any moment
+keeps every chunk it finished. ``chunks/plan.json`` (flushed to disk before any
+chunk) records which config (and which build of cpod) the chunks belong to.
 
 Meanwhile the rows are streamed, in row order, into temporary ``strides.parquet`` and
 ``strides.csv`` (OrderedTables: a chunk that finishes early waits for the ones before
 it; Parquet in row groups of a fixed size), so the files depend only on the rows,
-never on chunk sizes, worker counts or the order chunks finished in.  When the last row is written
-the files are renamed into place, ``manifest.json`` is written, and the chunks are
-removed.
+never on chunk sizes, worker counts or the order chunks finished in.  When the last
+row is written the files are renamed into place, ``manifest.json`` (with their sizes
+and digests) is written, and the chunks are removed.
+
+Only the plan and the manifest are flushed to disk: the rest is left to the system
+to write back, so that the disk is not kept busy beside the workers.  Whatever a
+power cut cuts short (a chunk, a finished table) is found by its size and computed
+again.
 """
 
 from __future__ import annotations
@@ -51,9 +56,6 @@ MANIFEST = "manifest.json"
 BLOCK_ROWS = 16_384  # rows per Parquet row group and per CSV write
 REPLACED = ".replaced-"  # the prefix of results that --force set aside
 _CHUNK_NAME = re.compile(r"^rows-(\d+)-(\d+)\.npy$")
-
-
-_fdatasync = getattr(os, "fdatasync", os.fsync)  # (macOS has no fdatasync)
 
 
 def _fsync_dir(path: Path) -> None:
@@ -319,14 +321,17 @@ class TableWriter:
             self.counts[name] = self.counts.get(name, 0) + int(count)
         table = strides_table(block, self.options, labels)
         self._parquet.write_table(table, row_group_size=len(block))
-        # Hashed and flushed to disk as they grow (the parent has time while workers
-        # compute), so that finishing has little left to do.
-        self._parquet_digest.catch_up()
-        _fdatasync(self._csv.fileno())
+        self._parquet_digest.catch_up()  # (hashed as it grows, while workers compute)
 
-    def finish(self) -> tuple[dict[str, int], dict[str, str]]:
+    def finish(self) -> tuple[dict[str, int], dict[str, dict]]:
         """Write what is left and put both files in place; returns the counts per
-        status and the files' SHA-256 digests."""
+        status and, per file, its SHA-256 digest and size ("sha256", "bytes").
+
+        The files are not flushed to disk here: that would make the disk write them
+        while the workers compute (on this machine it cost about as much as all the
+        rest of the output).  The system writes them back; the manifest records
+        their sizes, so that a power cut's short file is not taken for a finished
+        sweep (see runner._check_existing)."""
         if self._held:
             self._write_row_group()
         if not self.counts:  # no rows at all: still a valid, empty table
@@ -334,13 +339,11 @@ class TableWriter:
         self._close()
         digests = {PARQUET: self._parquet_digest.catch_up(), CSV: self._csv_digest.hexdigest()}
         self._parquet_digest.close()
-        for tmp in (self._parquet_tmp, self._csv_tmp):
-            with open(tmp, "rb+") as handle:
-                os.fsync(handle.fileno())
-        os.replace(self._parquet_tmp, self.out_dir / PARQUET)
-        os.replace(self._csv_tmp, self.out_dir / CSV)
-        _fsync_dir(self.out_dir)
-        return {k: self.counts[k] for k in sorted(self.counts)}, digests
+        outputs = {}
+        for name, tmp in ((PARQUET, self._parquet_tmp), (CSV, self._csv_tmp)):
+            outputs[name] = {"sha256": digests[name], "bytes": tmp.stat().st_size}
+            os.replace(tmp, self.out_dir / name)
+        return {k: self.counts[k] for k in sorted(self.counts)}, outputs
 
     def _close(self) -> None:
         self._parquet.close()
@@ -380,8 +383,7 @@ def _copy_file_range(source: int, target: int, size: int) -> int:
 
 class _AppendedDigest:
     """SHA-256 of a file that another writer only appends to (Parquet's): catch_up()
-    hashes what was appended since, flushes it to disk (its data: finish() syncs the
-    file once), and returns the digest so far."""
+    hashes what was appended since and returns the digest so far."""
 
     def __init__(self, path: Path) -> None:
         self._fd = os.open(path, os.O_RDONLY)
@@ -398,7 +400,6 @@ class _AppendedDigest:
             ):
                 self._digest.update(appended)
             self._done = size
-            _fdatasync(self._fd)
         return self._digest.hexdigest()
 
     def close(self) -> None:
@@ -448,7 +449,7 @@ class OrderedTables:
             self.writer.feed(rows, csv)
             self.next_row += len(rows)
 
-    def finish(self) -> tuple[dict[str, int], dict[str, str]]:
+    def finish(self) -> tuple[dict[str, int], dict[str, dict]]:
         self.open()
         if self.next_row != self.n:
             raise RuntimeError(f"rows {self.next_row}.. of {self.n} were never computed")
