@@ -26,6 +26,7 @@ import multiprocessing
 import os
 import platform
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -175,21 +176,27 @@ def sweep_run(config, out: Path, workers: int) -> tuple[float, float]:
 def compare(config_path: Path, out: Path, workers: int, repeat: int) -> dict:
     """Bare kernel and run_sweep, on 1 and ``workers`` cores, interleaved ``repeat``
     times (so that a slow spell of the shared machine hits all alike); the best wall
-    time and the least CPU time of each."""
+    time and the least CPU time of each, and the median over the repetitions of
+    run_sweep's wall time over the bare kernel's just before it ("paired")."""
     config, inputs, opts = _config_inputs(config_path)
     _bare_kernel(inputs[:2], opts)
     counts = sorted({1, workers})
     best: dict = {}
+    ratios: dict = {w: [] for w in counts}
     for _ in range(repeat):
         for w in counts:
+            walls = {}
             for what, run in (
                 ("bare", lambda w=w: bare_kernel_run(inputs, opts, w)),
                 ("sweep", lambda w=w: sweep_run(config, out / f"w{w}", w)),
             ):
                 wall, cpu = run()
+                walls[what] = wall
                 old = best.get((what, w), (math.inf, math.inf))
                 best[(what, w)] = (min(old[0], wall), min(old[1], cpu))
-    return {"n": len(inputs), "counts": counts, "best": best}
+            ratios[w].append(walls["sweep"] / walls["bare"])
+    paired = {w: statistics.median(r) for w, r in ratios.items()}
+    return {"n": len(inputs), "counts": counts, "best": best, "paired": paired}
 
 
 def chunk_sizes(config_path: Path, out: Path, workers: int, sizes: list[int], repeat: int):
@@ -202,8 +209,8 @@ def chunk_sizes(config_path: Path, out: Path, workers: int, sizes: list[int], re
     _bare_kernel(inputs[:2], opts)
     found: dict = {"bare": []} | {size: [] for size in sizes}
     for _ in range(repeat):
-        found["bare"].append(bare_kernel_run(inputs, opts, workers))
         for size in sizes:
+            found["bare"].append(bare_kernel_run(inputs, opts, workers))
             t0, c0 = time.perf_counter(), time.process_time()
             children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             run_sweep(config, out, workers=workers, chunk_size=size, force=True, quiet=True)
@@ -211,7 +218,15 @@ def chunk_sizes(config_path: Path, out: Path, workers: int, sizes: list[int], re
             cpu = time.process_time() - c0 + (children.ru_utime - children0.ru_utime)
             cpu += children.ru_stime - children0.ru_stime
             found[size].append((time.perf_counter() - t0, cpu))
-    return {k: (min(w for w, _ in v), min(c for _, c in v)) for k, v in found.items()}
+    bare = found["bare"]
+    best = {k: (min(w for w, _ in v), min(c for _, c in v)) for k, v in found.items()}
+    paired = {  # each sweep over the bare kernel run just before it
+        size: statistics.median(
+            found[size][i][0] / bare[i * len(sizes) + j][0] for i in range(repeat)
+        )
+        for j, size in enumerate(sizes)
+    }
+    return best, paired
 
 
 def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
@@ -341,14 +356,15 @@ def main() -> None:
         sizes = [int(size) for size in args.chunk_sizes.split(",")]
         with tempfile.TemporaryDirectory() as tmp:
             config = sample_config(Path(tmp) / "s.yaml", args.n, (2.0, 2.6))
-            best = chunk_sizes(config, Path(tmp) / "o", args.workers, sizes, args.repeat)
+            best, paired = chunk_sizes(config, Path(tmp) / "o", args.workers, sizes, args.repeat)
         print(f"{args.n:,} random strides, all simulated, {args.workers} workers:")
         wall, cpu = best.pop("bare")
-        print(f"  bare kernel on {args.workers} cores: {wall:.2f} s, {cpu:.2f} CPU s")
+        print(f"  bare kernel on {args.workers} cores: {wall:.2f} s, {cpu:.2f} CPU s (best)")
         for size, (w, c) in best.items():
             print(
-                f"  chunks of {size}: {w:.2f} s ({100 * (w / wall - 1):+.1f} %), "
-                f"{c:.2f} CPU s ({100 * (c / cpu - 1):+.1f} %)"
+                f"  chunks of {size}: best {w:.2f} s ({100 * (w / wall - 1):+.1f} %), "
+                f"{c:.2f} CPU s ({100 * (c / cpu - 1):+.1f} %); paired runs, median of "
+                f"{args.repeat}: {100 * (paired[size] - 1):+.1f} %"
             )
         return
 
@@ -391,6 +407,10 @@ def main() -> None:
                         if w > 1
                         else ""
                     )  # fmt: skip
+                )
+                print(
+                    f"    paired runs (run_sweep / the bare kernel run just before it), "
+                    f"median of {args.repeat}: {100 * (found['paired'][w] - 1):+.1f} %"
                 )
                 print(
                     f"    CPU seconds of all processes: bare kernel {bare[1]:.2f}, "
