@@ -289,7 +289,7 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
             None,
             lambda _: [row_labels(c, options) for c in chunks],
         ),
-        "parent's writer: chunks mapped, CSV lines copied + SHA-256, Parquet, flushes": (
+        "parent's writer: chunks mapped, CSV lines copied + SHA-256, Parquet": (
             lambda: write_csv_files(csv_files()),
             tables,
         ),
