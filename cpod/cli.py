@@ -184,6 +184,10 @@ def sweep(
     except SweepInterrupted as error:
         typer.echo(f"{command}: {error}", err=True)
         raise SystemExit(128 + error.signum) from None
+    except OSError as error:  # the disk failed under the sweep (full, gone): what is saved stays
+        where = f"{error.filename}: " if error.filename else ""
+        typer.echo(f"{command}: error: {where}{error.strerror or error}", err=True)
+        raise SystemExit(1) from None
     typer.echo(report.summary())
 
 

@@ -224,3 +224,37 @@ def test_string_dictionaries_hold_each_text_once(mixed_rows):
         assert len(dictionary) == len(set(dictionary)), name
     messages = table.cast(SCHEMA).column("message").to_pylist()[-5:]
     assert len(set(messages)) == 1 and "failed on this stride" in messages[0]
+
+
+@pytest.mark.parametrize("kernel_copies", ["all", "part", "none", "part, then fails"])
+def test_csv_lines_from_files_whatever_the_kernel_copies(
+    mixed_rows, tmp_path, monkeypatch, kernel_copies
+):
+    """copy_file_range may copy all, part or none of a worker's CSV lines (another
+    file system, an old kernel): the rest is written, and the digest is the file's."""
+    import os
+
+    real = os.copy_file_range
+    calls = []
+
+    def copy(src, dst, count, offset_src=None, offset_dst=None):
+        calls.append(count)
+        if kernel_copies == "none":
+            raise OSError(38, "Function not implemented")
+        if kernel_copies != "all" and len(calls) > 1:
+            if kernel_copies == "part":
+                return 0
+            raise OSError(18, "Invalid cross-device link")
+        return real(src, dst, min(count, 1000) if kernel_copies != "all" else count, offset_src)
+
+    monkeypatch.setattr(os, "copy_file_range", copy)
+    options = StrideOptions()
+    writer = TableWriter(tmp_path, options)
+    for i, part in enumerate(np.array_split(mixed_rows, 3)):
+        piece = tmp_path / f"piece-{i}"
+        piece.write_bytes(bytes(strides_csv(part, options)))
+        writer.feed(part, piece)
+    _, outputs = writer.finish()
+    text = (tmp_path / CSV).read_bytes()
+    assert text == _arrow_csv(mixed_rows, options)
+    assert outputs[CSV]["sha256"] == hashlib.sha256(text).hexdigest()

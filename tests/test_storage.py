@@ -90,3 +90,43 @@ def test_replaced_results_are_set_aside_at_once_and_discarded_later(tmp_path):
     (tmp_path / "keep.tmp").write_text("a user's")
     remove_unfinished(tmp_path, ".replaced-")
     assert [p.name for p in tmp_path.iterdir()] == ["keep.tmp"]
+
+
+def test_a_chunk_damaged_in_place_is_computed_again(tmp_path, rows):
+    """A chunk of the right size whose header or data are not what was written (a
+    power cut's zeroed blocks) fails its size, header or CRC-32 check."""
+    store = ChunkStore(tmp_path)
+    store.start({"config_hash": "x"})
+    for start in (0, 37, 74):
+        store.save(start, rows)
+    whole = store.path(0, 37).read_bytes()
+    store.path(0, 37).write_bytes(bytes(len(whole)))  # all zeros
+    damaged = bytearray(whole)
+    damaged[200:208] = bytes(8)  # one value of the data
+    store.path(37, 74).write_bytes(bytes(damaged))
+    assert store.missing(111) == [(0, 74)]
+    assert [start for start, _, _ in store.ranges()] == [74]
+
+
+def test_a_new_sweep_clears_cpods_leftovers_and_refuses_anything_else(tmp_path, rows):
+    """Chunks whose plan is gone (a run killed while removing them) are not taken for
+    a new sweep's; a file that is not cpod's stops it, untouched."""
+    store = ChunkStore(tmp_path)
+    store.start({"config_hash": "old"})
+    store.save(0, rows)
+    store.plan_path.unlink()
+    ChunkStore(tmp_path).start({"config_hash": "new"})
+    assert [p.name for p in store.dir.iterdir()] == ["plan.json"]
+    assert store.missing(37) == [(0, 37)]
+    (store.dir / "notes.txt").write_text("a user's")
+    with pytest.raises(ValueError, match="notes.txt is not a file of cpod's"):
+        ChunkStore(tmp_path).start({"config_hash": "newer"})
+    assert (store.dir / "notes.txt").read_text() == "a user's"
+
+
+def test_removing_the_chunks_leaves_nothing_half_removed(tmp_path, rows):
+    store = ChunkStore(tmp_path)
+    store.start({"config_hash": "x"})
+    store.save(0, rows)
+    store.remove()
+    assert list(tmp_path.iterdir()) == []

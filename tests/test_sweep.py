@@ -248,9 +248,10 @@ def test_results_of_another_build_are_recomputed_and_its_chunks_refused(
             run_sweep(config, tmp_path / f"p{i}", quiet=True)
 
 
-def test_results_cut_short_are_computed_again(reference, tmp_path):
+def test_results_cut_short_or_damaged_are_computed_again(reference, tmp_path):
     """The finished files are not flushed to disk by the sweep: one a power cut left
-    short (its size is not the manifest's) is not taken for finished results."""
+    short or damaged (its size or digest is not the manifest's) is not taken for
+    finished results."""
     import shutil
 
     config, out, _ = reference
@@ -258,12 +259,15 @@ def test_results_cut_short_are_computed_again(reference, tmp_path):
     for name in ("strides.csv", "strides.parquet"):
         assert manifest["outputs"][name]["bytes"] == (out / name).stat().st_size
     for name in ("strides.csv", "strides.parquet"):
-        shutil.copytree(out, tmp_path / name)
         whole = (out / name).read_bytes()
-        (tmp_path / name / name).write_bytes(whole[: len(whole) // 2])
-        again = run_sweep(config, tmp_path / name, quiet=True)
-        assert not again.up_to_date and again.computed == again.n_strides
-        assert (tmp_path / name / name).read_bytes() == whole
+        zeroed = whole[:100] + bytes(100) + whole[200:]  # the same size
+        for i, damaged in enumerate((whole[: len(whole) // 2], zeroed)):
+            folder = tmp_path / f"{name}-{i}"
+            shutil.copytree(out, folder)
+            (folder / name).write_bytes(damaged)
+            again = run_sweep(config, folder, quiet=True)
+            assert not again.up_to_date and again.computed == again.n_strides
+            assert (folder / name).read_bytes() == whole
 
 
 @pytest.fixture(scope="module")
@@ -439,3 +443,49 @@ def test_worker_failures_become_error_rows(tmp_path, monkeypatch):
     assert table.status.iloc[100] == "error"
     assert "failed on this stride" in table.message.iloc[100]
     assert (table.status == "error").sum() == 1
+
+
+def test_a_worker_that_cannot_write_stops_the_sweep_with_one_line(tmp_path, monkeypatch):
+    """A full disk is not a stride's failure: no error rows, no retries; the sweep
+    stops, and the command says why in one line (exit code 1)."""
+    import errno
+    from concurrent.futures import ThreadPoolExecutor
+
+    import cpod.sweep.runner as runner
+    from cpod.sweep.storage import ChunkStore
+
+    def full(self, start, rows):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(ChunkStore, "save", full)
+    monkeypatch.setattr(
+        runner.ExecutorHandle, "open", lambda self: ThreadPoolExecutor(max_workers=1)
+    )
+    monkeypatch.setattr(runner.ExecutorHandle, "close", lambda self, wait=True: None)
+    config = load_config(write(tmp_path, GRID))
+    with pytest.raises(OSError, match="cannot write its chunk there: No space left"):
+        run_sweep(config, tmp_path / "o", workers=1, quiet=True)
+    assert not (tmp_path / "o" / "strides.csv").exists()
+
+    from typer.testing import CliRunner
+
+    from cpod.cli import app
+
+    monkeypatch.setattr(
+        runner, "run_sweep", lambda *a, **k: (_ for _ in ()).throw(OSError("disk gone"))
+    )
+    result = CliRunner().invoke(app, ["sweep", str(tmp_path / "config.yaml"), "--quiet"])
+    assert result.exit_code == 1
+    assert result.output.strip().splitlines() == ["cpod sweep: error: disk gone"]
+
+
+def test_force_removes_only_cpods_files(reference, tmp_path):
+    import shutil
+
+    config, out, _ = reference
+    shutil.copytree(out, tmp_path / "o")
+    (tmp_path / "o" / "table2.csv").write_text("a report of the old results")
+    (tmp_path / "o" / "table2_notes.csv").write_text("a user's notes")
+    run_sweep(config, tmp_path / "o", force=True, quiet=True)
+    assert not (tmp_path / "o" / "table2.csv").exists()
+    assert (tmp_path / "o" / "table2_notes.csv").read_text() == "a user's notes"

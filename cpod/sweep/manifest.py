@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import hashlib
 import platform
 import subprocess
 import sys
@@ -11,7 +12,7 @@ from pathlib import Path
 
 from cpod import __version__
 from cpod.sweep.config import SweepConfig
-from cpod.sweep.storage import CSV, PARQUET
+from cpod.sweep.storage import CSV, PARQUET, TABLES_VERSION
 
 PACKAGES = (
     "numpy",
@@ -37,11 +38,12 @@ def kernel_fingerprint() -> str:
 
 
 def writer_fingerprint() -> str:
-    """Fingerprint of all compiled sources, the strides.csv writer's included (the
-    files depend on it)."""
+    """Fingerprint of what the files depend on: all compiled sources, the strides.csv
+    writer's included, and the tables' layout and Parquet settings (TABLES_VERSION)."""
     from cpod.model._jit import compiled_sources_fingerprint
 
-    return compiled_sources_fingerprint(writer=True)
+    compiled = compiled_sources_fingerprint(writer=True)
+    return hashlib.sha256(f"{compiled} tables {TABLES_VERSION}".encode()).hexdigest()
 
 
 def git_commit() -> dict | None:

@@ -12,12 +12,13 @@ import signal
 import sys
 import time
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -40,16 +41,26 @@ from cpod.sweep.storage import (
     ChunkStore,
     OrderedTables,
     discard,
+    file_sha256,
     read_json,
     remove_unfinished,
     set_aside,
     write_json,
 )
 from cpod.sweep.table import ROW_LAYOUT
-from cpod.sweep.worker import ChunkFiles, failed_rows, sweep_chunk, sweep_chunk_to_files
+from cpod.sweep.worker import (
+    ChunkFiles,
+    ChunkNotSaved,
+    failed_rows,
+    sweep_chunk,
+    sweep_chunk_to_files,
+)
 
 DEFAULT_CHUNK_SIZE = 8000  # see docs/sweep.md: fewer, larger chunks cost less
-REPORT_FILES = ("table2*.csv", "table2*.md", "status_counts*.csv", "fig2.png", "fig3*.png")
+REPORT_FILES = (  # what `cpod report` writes (with --by, the -by-PARAM variants)
+    *("table2.csv", "table2.md", "status_counts.csv", "fig2.png", "fig3.png"),
+    *("table2-by-*.csv", "table2-by-*.md", "status_counts-by-*.csv", "fig3-by-*.png"),
+)
 WARM_UP_INPUTS = np.array([[0.36, 0.7, 35.0, 1.5, 0.19, 2.7859, 9.81]])
 MAX_ATTEMPTS = 3  # a chunk that fails this often is split; a single stride, given up
 IN_FLIGHT_PER_WORKER = 3
@@ -164,16 +175,18 @@ def _check_existing(
 
 
 def _outputs_as_recorded(out_dir: Path, manifest: dict) -> bool:
-    """Whether strides.parquet and strides.csv are there with the sizes the manifest
-    records (not flushed to disk by the sweep, a file a power cut cut short is not
-    a finished result)."""
+    """Whether strides.parquet and strides.csv are there with the sizes and SHA-256
+    digests the manifest records (not flushed to disk by the sweep, a file a power
+    cut damaged is not a finished result)."""
     recorded = manifest.get("outputs")
     try:
-        return isinstance(recorded, dict) and all(
-            (out_dir / name).stat().st_size == recorded[name]["bytes"] for name in (PARQUET, CSV)
-        )
+        for name in (PARQUET, CSV):
+            path, expected = out_dir / name, recorded[name]
+            if path.stat().st_size != expected["bytes"] or file_sha256(path) != expected["sha256"]:
+                return False
     except (OSError, KeyError, TypeError):
         return False
+    return True
 
 
 @contextmanager
@@ -234,11 +247,11 @@ def _run_chunks(
     handle: ExecutorHandle,
     gaps: list[tuple[int, int]],
     chunk_size: int,
-    task,
-    keep,
-    keep_failed,
-    bar,
-    while_waiting=None,
+    task: Callable[[int, int, bool], tuple],
+    keep: Callable[[Any], int],
+    keep_failed: Callable[[int, int], None],
+    bar: Any,
+    while_waiting: Callable[[], None] | None = None,
 ) -> int:
     """Run ``task(start, stop, with_csv)`` (what to submit for rows start .. stop;
     ``with_csv``: whether the worker writes the CSV lines) over the rows in ``gaps``,
@@ -270,6 +283,8 @@ def _run_chunks(
             chunk = running.pop(future)
             try:
                 result = future.result()
+            except ChunkNotSaved as error:  # the disk, not the stride: no use retrying
+                raise OSError(str(error)) from None
             except Exception as error:  # a dead worker, a lost dask worker, a crash
                 broken = broken or isinstance(error, BrokenProcessPool)
                 failures_in_a_row += 1
@@ -293,7 +308,9 @@ def _run_chunks(
     return computed
 
 
-def _retry(chunk: tuple[int, int, int], work: deque, keep_failed, bar) -> None:
+def _retry(
+    chunk: tuple[int, int, int], work: deque, keep_failed: Callable[[int, int], None], bar: Any
+) -> None:
     """A chunk failed: try it again; after MAX_ATTEMPTS split it in two, so that a
     stride that always fails ends up alone; such a stride becomes an error row."""
     start, stop, attempts = chunk

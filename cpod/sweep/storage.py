@@ -16,8 +16,8 @@ and digests) is written, and the chunks are removed.
 
 Only the plan and the manifest are flushed to disk: the rest is left to the system
 to write back, so that the disk is not kept busy beside the workers.  Whatever a
-power cut cuts short (a chunk, a finished table) is found by its size and computed
-again.
+power cut cuts short or damages is found (a chunk by its size, header and CRC-32, a
+finished table by the size and digest in the manifest) and computed again.
 """
 
 from __future__ import annotations
@@ -31,7 +31,10 @@ import os
 import re
 import shutil
 import uuid
+import zlib
+from collections.abc import Callable
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 import pyarrow as pa
@@ -53,7 +56,10 @@ PLAN = "plan.json"
 PARQUET = "strides.parquet"
 CSV = "strides.csv"
 MANIFEST = "manifest.json"
-BLOCK_ROWS = 16_384  # rows per Parquet row group and per CSV write
+BLOCK_ROWS = 16_384  # rows per Parquet row group
+# Raise when the tables' bytes change outside compiled code (the schema, Parquet's
+# settings, the row groups): finished results of another version are computed again.
+TABLES_VERSION = 2
 REPLACED = ".replaced-"  # the prefix of results that --force set aside
 _CHUNK_NAME = re.compile(r"^rows-(\d+)-(\d+)\.npy$")
 
@@ -69,7 +75,7 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def write_atomic(path: Path, write, durable: bool = True) -> None:
+def write_atomic(path: Path, write: Callable[[BinaryIO], object], durable: bool = True) -> None:
     """Call ``write(file)`` on a temporary file beside ``path`` and rename it to
     ``path``: readers see the old file or the complete new one, whenever the process
     is killed.  ``durable``: the file and the rename are also flushed to disk first,
@@ -133,19 +139,26 @@ def _npy_header(n: int) -> bytes:
     return header.getvalue()
 
 
-def write_rows(handle, rows: np.ndarray) -> None:
-    """Stored rows as an .npy file (np.load reads it; read_rows checks it)."""
+def write_rows(handle: BinaryIO, rows: np.ndarray) -> None:
+    """Stored rows as an .npy file (np.load reads it), and after the array the CRC-32
+    of its data (8 bytes), by which read_rows can tell a damaged chunk."""
     rows = np.ascontiguousarray(rows, dtype="<f8")
     handle.write(_npy_header(len(rows)))
     handle.write(rows.data)
+    handle.write(zlib.crc32(rows.data).to_bytes(8, "little"))
 
 
-def read_rows(path: Path, n: int) -> np.ndarray | None:
-    """The n stored rows in the .npy file ``path``, mapped, not read: copy-on-write,
-    so a plain writeable array (as the compiled CSV writer takes); None if it is not
-    exactly such a file (a chunk whose data a power cut lost is empty or short)."""
+def _rows_file_size(n: int) -> int:
+    return len(_npy_header(n)) + n * N_ROW * 8 + 8
+
+
+def read_rows(path: Path, n: int, verify: bool = False) -> np.ndarray | None:
+    """The n stored rows in the file ``path``, mapped, not read: copy-on-write, so a
+    plain writeable array (as the compiled CSV writer takes); None if it is not
+    exactly such a file (a chunk whose data a power cut lost is empty or short), or
+    (``verify``) its data do not have their CRC-32."""
     header = _npy_header(n)
-    size = len(header) + n * N_ROW * 8
+    size = _rows_file_size(n)
     try:
         with open(path, "rb") as handle:
             if os.fstat(handle.fileno()).st_size != size or handle.read(len(header)) != header:
@@ -153,7 +166,10 @@ def read_rows(path: Path, n: int) -> np.ndarray | None:
             view = mmap.mmap(handle.fileno(), size, access=mmap.ACCESS_COPY)
     except (OSError, ValueError):
         return None
-    return np.frombuffer(view, np.float64, n * N_ROW, len(header)).reshape(n, N_ROW)
+    rows = np.frombuffer(view, np.float64, n * N_ROW, len(header)).reshape(n, N_ROW)
+    if verify and zlib.crc32(rows.data) != int.from_bytes(view[size - 8 :], "little"):
+        return None
+    return rows
 
 
 def write_json(path: Path, data: dict) -> None:
@@ -173,6 +189,7 @@ class ChunkStore:
 
     def __init__(self, out_dir: Path) -> None:
         self.dir = out_dir / CHUNKS
+        self._checked: set[tuple] = set()  # chunk files found whole: (path, size, mtime)
 
     @property
     def plan_path(self) -> Path:
@@ -182,6 +199,14 @@ class ChunkStore:
         return read_json(self.plan_path)
 
     def start(self, plan: dict) -> None:
+        """Begin the chunks of a new sweep: cpod's files left in the folder (of a
+        sweep whose plan is gone) are removed; anything else there is refused."""
+        if self.dir.is_dir():
+            for path in self.dir.iterdir():
+                ours = _CHUNK_NAME.match(path.name) or path.name == PLAN
+                if not ours and not (path.name.startswith(".") and path.name.endswith(".tmp")):
+                    raise ValueError(f"{path} is not a file of cpod's; move it away")
+            discard(list(self.dir.iterdir()))
         self.dir.mkdir(parents=True, exist_ok=True)
         write_json(self.plan_path, plan)
 
@@ -193,23 +218,23 @@ class ChunkStore:
 
         Not flushed to disk one by one (that costs as much CPU as writing a chunk's
         CSV text): a sweep killed at any moment keeps every chunk, as the system
-        does; after a power cut, a chunk the disk had not got yet is found empty or
-        short (``ranges`` drops it) and computed again."""
+        does; after a power cut, a chunk the disk had not got whole is found short
+        or damaged (``ranges`` drops it) and computed again."""
         assert rows.ndim == 2 and rows.shape[1] == N_ROW
         path = self.path(start, start + len(rows))
         write_atomic(path, lambda handle: write_rows(handle, rows), durable=False)
         return path
 
     def load(self, start: int, stop: int) -> np.ndarray:
-        """The stored rows start .. stop (a chunk this sweep saved)."""
+        """The stored rows start .. stop (a chunk this sweep saved, or found whole)."""
         rows = read_rows(self.path(start, stop), stop - start)
         if rows is None:
             raise RuntimeError(f"{self.path(start, stop)}: not the chunk this sweep saved")
         return rows
 
     def ranges(self) -> list[tuple[int, int, Path]]:
-        """The stored chunks (start, stop, path), sorted; a file that is not a
-        complete chunk (see save) is removed."""
+        """The stored chunks (start, stop, path), sorted.  A file that is not a whole
+        chunk (its size, header and CRC-32 are checked, once) is removed."""
         found = []
         if not self.dir.is_dir():
             return found
@@ -217,8 +242,16 @@ class ChunkStore:
             match = _CHUNK_NAME.match(path.name)
             if match:
                 start, stop = int(match[1]), int(match[2])
-                size = len(_npy_header(stop - start)) + (stop - start) * N_ROW * 8
-                if stop > start and path.stat().st_size == size:
+                try:
+                    seen = path.stat()
+                except OSError:
+                    continue
+                key = (path, seen.st_size, seen.st_mtime_ns)
+                whole = key in self._checked or (
+                    stop > start and read_rows(path, stop - start, verify=True) is not None
+                )
+                if whole:
+                    self._checked.add(key)
                     found.append((start, stop, path))
                 else:
                     path.unlink(missing_ok=True)
@@ -236,7 +269,9 @@ class ChunkStore:
         return [(a, b) for a, b in gaps if b > a]
 
     def remove(self) -> None:
-        shutil.rmtree(self.dir, ignore_errors=True)
+        """Remove the folder: at once (renamed aside first, so that a run killed
+        meanwhile leaves no chunks without their plan), then its files."""
+        discard(set_aside([self.dir]))
 
 
 class TableWriter:
@@ -290,8 +325,8 @@ class TableWriter:
                 with mmap.mmap(source.fileno(), 0, access=mmap.ACCESS_READ) as view:
                     self._csv_digest.update(view)
                     copied = _copy_file_range(source.fileno(), self._csv.fileno(), size)
-                    if copied < size:  # no kernel copy here: write it ourselves
-                        _write_all(self._csv, view)
+                    if copied < size:  # no (more) kernel copy here: write the rest
+                        _write_all(self._csv, memoryview(view)[copied:])
         piece.unlink()
 
     def feed(self, rows: np.ndarray, csv: bytes | Path | None = None) -> None:
@@ -358,7 +393,7 @@ class TableWriter:
             self._csv_tmp.unlink(missing_ok=True)
 
 
-def _write_all(file, data) -> None:
+def _write_all(file: BinaryIO, data) -> None:
     """Write all of ``data`` to an unbuffered file (whose write may take part)."""
     view = memoryview(data).cast("B")
     while len(view):
@@ -367,7 +402,8 @@ def _write_all(file, data) -> None:
 
 def _copy_file_range(source: int, target: int, size: int) -> int:
     """Copy ``size`` bytes from ``source``'s start to ``target``'s position inside
-    the kernel; returns how many were copied: all, or none where it cannot."""
+    the kernel, as far as it can; returns how many were copied (the caller writes
+    the rest)."""
     copied = 0
     try:
         while copied < size:
@@ -375,10 +411,18 @@ def _copy_file_range(source: int, target: int, size: int) -> int:
             if n == 0:
                 break
             copied += n
-    except (AttributeError, OSError):
-        if copied:
-            raise
+    except (AttributeError, OSError):  # none on this system or file system, or no more
+        pass
     return copied
+
+
+def file_sha256(path: Path) -> str:
+    """The SHA-256 digest of a file, as the manifest records it."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 class _AppendedDigest:
@@ -410,8 +454,9 @@ class _AppendedDigest:
 
 class OrderedTables:
     """Feeds a TableWriter in row order from chunks that finish in any order: chunks
-    stored by an earlier run are read from disk, chunks of this run are held in
-    memory until the rows before them are written (at most the chunks in flight).
+    stored by an earlier run are read from disk, chunks of this run are held
+    (mapped from their files, or in memory as dask sent them) until the rows before
+    them are written (at most the chunks in flight).
 
     The chunks stored before are those found now; the writer starts (and takes
     those) at open(), or at the first add(): once the workers are busy."""

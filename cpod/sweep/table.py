@@ -164,7 +164,7 @@ def strides_table(rows: np.ndarray, options: StrideOptions, labels: dict | None 
     return pa.table([columns[name] for name in RESULT_COLUMNS], schema=ENCODED_SCHEMA)
 
 
-def strides_csv(rows: np.ndarray, options: StrideOptions, labels: dict | None = None):
+def strides_csv(rows: np.ndarray, options: StrideOptions, labels: dict | None = None) -> memoryview:
     """The strides.csv lines (no header) of stored rows, byte for byte what Arrow's
     CSV writer makes of strides_table(rows) (quoting style "needed"), as a buffer."""
     labels = row_labels(rows, options) if labels is None else labels

@@ -19,6 +19,10 @@ from cpod.sweep.storage import ChunkStore, unfinished_path
 from cpod.sweep.table import stored_rows, strides_csv
 
 
+class ChunkNotSaved(Exception):
+    """A worker could not write its chunk's files (the disk, not the stride)."""
+
+
 class ChunkFiles(NamedTuple):
     """A chunk's rows start .. stop as a worker left them: saved in the chunk folder
     (ChunkStore.save), and its CSV lines in an unfinished file (or None)."""
@@ -77,12 +81,17 @@ def sweep_chunk_to_files(
     sent through a pipe."""
     _, rows = simulate_chunk(start, inputs, options.as_array(), options.integrator)
     store = ChunkStore(Path(out_dir))
-    store.save(start, rows)
     csv_file = None
-    if with_csv:
-        csv_file = unfinished_path(store.dir, "csv", start, start + len(rows))
-        with open(csv_file, "wb") as handle:
-            handle.write(strides_csv(rows, options))
+    try:
+        store.save(start, rows)
+        if with_csv:
+            csv_file = unfinished_path(store.dir, "csv", start, start + len(rows))
+            with open(csv_file, "wb") as handle:
+                handle.write(strides_csv(rows, options))
+    except OSError as error:
+        reason = error.strerror or str(error)
+        message = f"{store.dir}: a worker cannot write its chunk there: {reason}"
+        raise ChunkNotSaved(message) from None
     return ChunkFiles(start, start + len(rows), None if csv_file is None else str(csv_file))
 
 
