@@ -139,43 +139,43 @@ def shortest_decimal(bits: np.uint64) -> tuple:
 
     vm_trailing_zeros = False
     vr_trailing_zeros = False
+    vp_is_exact = False  # the upper bound is itself the shortest: step inside it
+    # The three bounds are (4 m2 + d) * factor >> shift, with a 128-bit factor:
+    # 2**k / 5**q for e2 >= 0, else 5**i / 2**k.
     if e2 >= 0:
         q = max(0, (e2 * 3010299) // 10000000 - 1)  # floor(e2 log10 2) - 1
         e10 = q
-        k = POW5_INV_BITCOUNT + pow5_bits(q) - 1
-        i = -e2 + q + k
+        shift = -e2 + q + POW5_INV_BITCOUNT + pow5_bits(q) - 1
         lo = POW5_INV_SPLIT[q, 0]
         hi = POW5_INV_SPLIT[q, 1]
-        vr = mul_shift(_U4 * m2, lo, hi, i)
-        vp = mul_shift(_U4 * m2 + _U2, lo, hi, i)
-        vm = mul_shift(_U4 * m2 - _U1 - mm_shift, lo, hi, i)
         if q <= 21:
             # At most one of mp, mv and mm is a multiple of 5.
             if mv % _U5 == _U0:
                 vr_trailing_zeros = pow5_factor(mv) >= q
             elif accept_bounds:
                 vm_trailing_zeros = pow5_factor(mv - _U1 - mm_shift) >= q
-            elif pow5_factor(mv + _U2) >= q:
-                vp -= _U1
+            else:
+                vp_is_exact = pow5_factor(mv + _U2) >= q
     else:
         q = max(0, (-e2 * 6989700) // 10000000 - 1)  # floor(-e2 log10 5) - 1
         e10 = q + e2
         i = -e2 - q
-        k = pow5_bits(i) - POW5_BITCOUNT
-        j = q - k
+        shift = q - (pow5_bits(i) - POW5_BITCOUNT)
         lo = POW5_SPLIT[i, 0]
         hi = POW5_SPLIT[i, 1]
-        vr = mul_shift(_U4 * m2, lo, hi, j)
-        vp = mul_shift(_U4 * m2 + _U2, lo, hi, j)
-        vm = mul_shift(_U4 * m2 - _U1 - mm_shift, lo, hi, j)
         if q <= 1:
             vr_trailing_zeros = (~mv & _U1) >= np.uint64(q)
             if accept_bounds:
                 vm_trailing_zeros = (~(mv - _U1 - mm_shift) & _U1) >= np.uint64(q)
             else:
-                vp -= _U1
+                vp_is_exact = True
         elif q < 63:
             vr_trailing_zeros = (mv & ((_U1 << np.uint64(q - 1)) - _U1)) == _U0
+    vr = mul_shift(_U4 * m2, lo, hi, shift)
+    vp = mul_shift(_U4 * m2 + _U2, lo, hi, shift)
+    vm = mul_shift(_U4 * m2 - _U1 - mm_shift, lo, hi, shift)
+    if vp_is_exact:
+        vp -= _U1
 
     vp_length = decimal_length(vp)
     exponent = e10 + vp_length - 1
