@@ -75,12 +75,18 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+def _temporary(folder: Path | str, stem: str) -> Path:
+    """A new hidden name ``.<stem>.<pid>.<random>.tmp`` in ``folder``: never a
+    result's name, and what remove_unfinished removes if it is left behind."""
+    return Path(folder) / f".{stem}.{os.getpid()}.{uuid.uuid4().hex}.tmp"
+
+
 def write_atomic(path: Path, write: Callable[[BinaryIO], object], durable: bool = True) -> None:
     """Call ``write(file)`` on a temporary file beside ``path`` and rename it to
     ``path``: readers see the old file or the complete new one, whenever the process
     is killed.  ``durable``: the file and the rename are also flushed to disk first,
     so that a power cut cannot lose them either."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex}.tmp")
+    tmp = _temporary(path.parent, path.name)
     try:
         with open(tmp, "wb") as handle:
             write(handle)
@@ -97,8 +103,7 @@ def write_atomic(path: Path, write: Callable[[BinaryIO], object], durable: bool 
 def unfinished_path(folder: Path | str, kind: str, start: int, stop: int) -> Path:
     """A new temporary name in ``folder`` for a worker's ``kind`` (here "csv") of
     rows start .. stop: never taken for a finished chunk, removed if left behind."""
-    name = f".{kind}-{start:012d}-{stop:012d}.{os.getpid()}.{uuid.uuid4().hex}.tmp"
-    return Path(folder) / name
+    return _temporary(folder, f"{kind}-{start:012d}-{stop:012d}")
 
 
 def remove_unfinished(folder: Path, prefix: str = ".") -> None:
@@ -114,7 +119,7 @@ def set_aside(paths: list[Path]) -> list[Path]:
     moved = []
     for path in paths:
         if path.exists():
-            aside = path.with_name(f"{REPLACED}{path.name}.{uuid.uuid4().hex}.tmp")
+            aside = _temporary(path.parent, f"{REPLACED[1:]}{path.name}")
             os.replace(path, aside)
             moved.append(aside)
     return moved
@@ -289,9 +294,8 @@ class TableWriter:
         # so that each column goes to Arrow as it is, without another copy.
         self._block = np.empty((BLOCK_ROWS, N_ROW), order="F")
         self._held = 0
-        tag = f"{os.getpid()}.{uuid.uuid4().hex}.tmp"
-        self._parquet_tmp = out_dir / f".{PARQUET}.{tag}"
-        self._csv_tmp = out_dir / f".{CSV}.{tag}"
+        self._parquet_tmp = _temporary(out_dir, PARQUET)
+        self._csv_tmp = _temporary(out_dir, CSV)
         # The string columns arrive dictionary-encoded, as Parquet stores them; no
         # Arrow schema is stored, so they read back as plain strings.  Dictionary
         # encoding tried on float columns costs half the writing time for nothing;
