@@ -369,8 +369,8 @@ class TableWriter:
         The files are not flushed to disk here: that would make the disk write them
         while the workers compute (on this machine it cost about as much as all the
         rest of the output).  The system writes them back; the manifest records
-        their sizes, so that a power cut's short file is not taken for a finished
-        sweep (see runner._check_existing)."""
+        their sizes and digests, so that a file a power cut damaged is not taken
+        for a finished sweep (see runner._check_existing)."""
         if self._held:
             self._write_row_group()
         if not self.counts:  # no rows at all: still a valid, empty table
