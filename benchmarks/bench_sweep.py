@@ -240,8 +240,9 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
     import pyarrow.csv as pa_csv
 
     from cpod.sweep.runner import DEFAULT_CHUNK_SIZE, stride_options
-    from cpod.sweep.storage import CSV, ChunkStore, TableWriter, unfinished_path
+    from cpod.sweep.storage import CSV, ChunkStore, unfinished_path
     from cpod.sweep.table import SCHEMA, row_labels, strides_csv, strides_table
+    from cpod.sweep.table_files import TableWriter
     from cpod.sweep.worker import simulate_chunk
 
     config, inputs, opts = _config_inputs(config_path)

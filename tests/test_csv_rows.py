@@ -19,8 +19,9 @@ from cpod.sim.options import StrideOptions
 from cpod.sweep.csv_rows import csv_field
 from cpod.sweep.points import N_INPUT
 from cpod.sweep.shortest_float import write_float_text
-from cpod.sweep.storage import CSV, PARQUET, TableWriter
+from cpod.sweep.storage import CSV, PARQUET
 from cpod.sweep.table import N_ROW, ROW_COLUMN, SCHEMA, csv_header, strides_csv, strides_table
+from cpod.sweep.table_files import TableWriter
 from cpod.sweep.worker import failed_rows, simulate_chunk
 from tests.conftest import table2_domain_sample
 
@@ -181,9 +182,9 @@ def test_files_do_not_depend_on_how_rows_arrive(
     """Rows in any pieces, their CSV text made here, sent as bytes or left in a file
     by a worker: the same strides.csv (Arrow's bytes) and strides.parquet, whose row
     groups (here of 64 rows, each filled from several pieces) hold the rows' table."""
-    import cpod.sweep.storage as storage
+    import cpod.sweep.table_files as table_files
 
-    monkeypatch.setattr(storage, "BLOCK_ROWS", 64)
+    monkeypatch.setattr(table_files, "BLOCK_ROWS", 64)
     options = StrideOptions()
     writer = TableWriter(tmp_path, options)
     for i, part in enumerate(np.array_split(mixed_rows, pieces)):

@@ -12,7 +12,8 @@ from pathlib import Path
 
 from cpod import __version__
 from cpod.sweep.config import SweepConfig
-from cpod.sweep.storage import CSV, PARQUET, TABLES_VERSION
+from cpod.sweep.storage import CSV, PARQUET
+from cpod.sweep.table_files import TABLES_VERSION
 
 PACKAGES = (
     "numpy",

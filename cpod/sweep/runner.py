@@ -39,15 +39,14 @@ from cpod.sweep.storage import (
     PARQUET,
     REPLACED,
     ChunkStore,
-    OrderedTables,
     discard,
-    file_sha256,
     read_json,
     remove_unfinished,
     set_aside,
     write_json,
 )
 from cpod.sweep.table import ROW_LAYOUT
+from cpod.sweep.table_files import OrderedTables, file_sha256
 from cpod.sweep.worker import (
     ChunkFiles,
     ChunkNotSaved,
