@@ -32,6 +32,7 @@ import sys
 import tempfile
 import threading
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -233,7 +234,6 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
     """CPU seconds per 100,000 rows of each step the results go through, on one core,
     for the config's rows in default-size chunks: what a sweep adds to the kernel's
     own cost."""
-    import hashlib
     import io
     import pickle
 
@@ -242,7 +242,7 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
     from cpod.sweep.runner import DEFAULT_CHUNK_SIZE, stride_options
     from cpod.sweep.storage import CSV, ChunkStore, unfinished_path
     from cpod.sweep.table import SCHEMA, row_labels, strides_csv, strides_table
-    from cpod.sweep.table_files import TableWriter
+    from cpod.sweep.table_files import CsvPiece, TableWriter
     from cpod.sweep.worker import simulate_chunk
 
     config, inputs, opts = _config_inputs(config_path)
@@ -263,13 +263,15 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
         ends = [a + len(c) for a, c in zip(starts, chunks, strict=True)]
         return [unfinished_path(store.dir, "csv", a, b) for a, b in zip(starts, ends, strict=True)]
 
-    def write_csv_files(paths: list[Path]) -> list[Path]:  # as the workers write them
+    def write_csv_files(paths: list[Path]) -> list[CsvPiece]:  # as the workers write them
+        pieces = []
         for path, text in zip(paths, csv_of, strict=True):
             with open(path, "wb") as handle:
                 handle.write(text)
-        return paths
+            pieces.append(CsvPiece(path, zlib.crc32(text)))
+        return pieces
 
-    def tables(from_files: list[Path]) -> None:  # the parent's writer
+    def tables(from_files: list[CsvPiece]) -> None:  # the parent's writer
         writer = TableWriter(tmp / "costs", options)
         for a, c, piece in zip(starts, chunks, from_files, strict=True):
             writer.feed(store.load(a, a + len(c)), piece)
@@ -281,7 +283,10 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
             lambda _: [strides_csv(c, options) for c in chunks],
         ),
         "CSV text, Arrow's writer (for comparison)": (None, lambda _: arrow_csv()),
-        "CSV text written to a file (in the workers)": (csv_files, write_csv_files),
+        "CSV text written to a file, with its CRC-32 (in the workers)": (
+            csv_files,
+            write_csv_files,
+        ),
         "chunk files saved (in the workers)": (
             None,
             lambda _: [store.save(a, c) for a, c in zip(starts, chunks, strict=True)],
@@ -290,13 +295,13 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
             None,
             lambda _: [row_labels(c, options) for c in chunks],
         ),
-        "parent's writer: chunks mapped, CSV lines copied + SHA-256, Parquet": (
+        "parent's writer: chunks mapped, CSV lines copied, Parquet (+ its CRC-32)": (
             lambda: write_csv_files(csv_files()),
             tables,
         ),
-        "  of which SHA-256 of the CSV": (
+        "  of which CRC-32 of the CSV (in the workers)": (
             None,
-            lambda _: hashlib.sha256(b"".join(csv_of)).digest(),
+            lambda _: [zlib.crc32(text) for text in csv_of],
         ),
         "rows and CSV text pickled and unpickled (dask only)": (
             None,

@@ -2,9 +2,9 @@
 Arrow's CSV writer (the reference the files used to come from) and against the
 definition of shortest round-trip text."""
 
-import hashlib
 import io
 import math
+import zlib
 
 import numpy as np
 import pyarrow as pa
@@ -21,7 +21,7 @@ from cpod.sweep.points import N_INPUT
 from cpod.sweep.shortest_float import write_float_text
 from cpod.sweep.storage import CSV, PARQUET
 from cpod.sweep.table import N_ROW, ROW_COLUMN, SCHEMA, csv_header, strides_csv, strides_table
-from cpod.sweep.table_files import TableWriter
+from cpod.sweep.table_files import CsvPiece, TableWriter
 from cpod.sweep.worker import failed_rows, simulate_chunk
 from tests.conftest import table2_domain_sample
 
@@ -190,10 +190,10 @@ def test_files_do_not_depend_on_how_rows_arrive(
     for i, part in enumerate(np.array_split(mixed_rows, pieces)):
         text = None if text_from == "parent" else bytes(strides_csv(part, options))
         if text_from == "file":
-            text, piece = tmp_path / f"piece-{i}", text
-            text.write_bytes(piece)
+            (tmp_path / f"piece-{i}").write_bytes(text)
+            text = CsvPiece(tmp_path / f"piece-{i}", zlib.crc32(text))
         writer.feed(part, text)
-        assert text is None or isinstance(text, bytes) or not text.exists()
+        assert not isinstance(text, CsvPiece) or not text.path.exists()
     counts, digests = writer.finish()
     assert (tmp_path / CSV).read_bytes() == _arrow_csv(mixed_rows, options)
     assert sum(counts.values()) == len(mixed_rows)
@@ -208,7 +208,7 @@ def test_files_do_not_depend_on_how_rows_arrive(
     assert (single / PARQUET).read_bytes() == (tmp_path / PARQUET).read_bytes()
     assert digests == {
         name: {
-            "sha256": hashlib.sha256((tmp_path / name).read_bytes()).hexdigest(),
+            "crc32": f"{zlib.crc32((tmp_path / name).read_bytes()):08x}",
             "bytes": (tmp_path / name).stat().st_size,
         }
         for name in (CSV, PARQUET)
@@ -252,10 +252,10 @@ def test_csv_lines_from_files_whatever_the_kernel_copies(
     options = StrideOptions()
     writer = TableWriter(tmp_path, options)
     for i, part in enumerate(np.array_split(mixed_rows, 3)):
-        piece = tmp_path / f"piece-{i}"
-        piece.write_bytes(bytes(strides_csv(part, options)))
-        writer.feed(part, piece)
+        text = bytes(strides_csv(part, options))
+        (tmp_path / f"piece-{i}").write_bytes(text)
+        writer.feed(part, CsvPiece(tmp_path / f"piece-{i}", zlib.crc32(text)))
     _, outputs = writer.finish()
     text = (tmp_path / CSV).read_bytes()
     assert text == _arrow_csv(mixed_rows, options)
-    assert outputs[CSV]["sha256"] == hashlib.sha256(text).hexdigest()
+    assert outputs[CSV] == {"crc32": f"{zlib.crc32(text):08x}", "bytes": len(text)}

@@ -124,7 +124,7 @@ def build_manifest(
         "config_hash": config.hash,
         "n_strides": plan["n_strides"],
         "status_counts": counts,
-        "outputs": {name: outputs[name] for name in (PARQUET, CSV)},  # sha256, bytes
+        "outputs": {name: outputs[name] for name in (PARQUET, CSV)},  # crc32, bytes
         "kernel_fingerprint": plan["kernel"],
         "writer_fingerprint": writer_fingerprint(),
         **(facts if facts is not None else environment()),

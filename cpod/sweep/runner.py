@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from cpod.sim.options import StrideOptions
+from cpod.sweep.checksum import crc32_text, file_crc32
 from cpod.sweep.config import SweepConfig
 from cpod.sweep.executors import ExecutorHandle
 from cpod.sweep.manifest import (
@@ -46,7 +47,7 @@ from cpod.sweep.storage import (
     write_json,
 )
 from cpod.sweep.table import ROW_LAYOUT
-from cpod.sweep.table_files import OrderedTables, file_sha256
+from cpod.sweep.table_files import CsvPiece, OrderedTables
 from cpod.sweep.worker import (
     ChunkFiles,
     ChunkNotSaved,
@@ -174,14 +175,16 @@ def _check_existing(
 
 
 def _outputs_as_recorded(out_dir: Path, manifest: dict) -> bool:
-    """Whether strides.parquet and strides.csv are there with the sizes and SHA-256
-    digests the manifest records (not flushed to disk by the sweep, a file a power
+    """Whether strides.parquet and strides.csv are there with the sizes and CRC-32s
+    the manifest records (not flushed to disk by the sweep, a file a power
     cut damaged is not a finished result)."""
     recorded = manifest.get("outputs")
     try:
         for name in (PARQUET, CSV):
             path, expected = out_dir / name, recorded[name]
-            if path.stat().st_size != expected["bytes"] or file_sha256(path) != expected["sha256"]:
+            if path.stat().st_size != expected["bytes"]:
+                return False
+            if crc32_text(file_crc32(path)) != expected["crc32"]:
                 return False
     except (OSError, KeyError, TypeError):
         return False
@@ -380,7 +383,8 @@ def run_sweep(
     def keep(result: ChunkFiles | tuple[int, np.ndarray, bytes | None]) -> int:
         if isinstance(result, ChunkFiles):  # the worker saved the rows
             rows = store.load(result.start, result.stop)
-            tables.add(result.start, rows, None if result.csv is None else Path(result.csv))
+            csv = None if result.csv is None else CsvPiece(Path(result.csv), result.csv_crc32)
+            tables.add(result.start, rows, csv)
             return len(rows)
         start, rows, csv = result
         store.save(start, rows)  # on disk first: the table may still be lost

@@ -5,17 +5,17 @@ finished in (see cpod.sweep.storage for the chunks themselves)."""
 
 from __future__ import annotations
 
-import hashlib
-import mmap
 import os
+import zlib
 from pathlib import Path
-from typing import BinaryIO
+from typing import BinaryIO, NamedTuple
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from cpod.sim.options import StrideOptions
+from cpod.sweep.checksum import AppendedCrc, crc32_combine, crc32_text
 from cpod.sweep.storage import CSV, PARQUET, ChunkStore, temporary_path
 from cpod.sweep.table import (
     ENCODED_SCHEMA,
@@ -26,6 +26,14 @@ from cpod.sweep.table import (
     strides_csv,
     strides_table,
 )
+
+
+class CsvPiece(NamedTuple):
+    """strides.csv lines a worker left in a file, and their CRC-32."""
+
+    path: Path
+    crc32: int
+
 
 BLOCK_ROWS = 16_384  # rows per Parquet row group
 # Raise when the tables' bytes change outside compiled code (the schema, Parquet's
@@ -63,38 +71,39 @@ class TableWriter:
             write_statistics=[n for n in ENCODED_SCHEMA.names if n not in STRING_COLUMNS],
             store_schema=False,
         )
-        self._parquet_digest = _AppendedDigest(self._parquet_tmp)
+        self._parquet_crc = AppendedCrc(self._parquet_tmp)
         # unbuffered: what is written goes straight to the file, and so can a copy
         # from a file (_append_csv_file) in between
         self._csv = open(self._csv_tmp, "wb", buffering=0)  # noqa: SIM115 (see finish/abort)
-        self._csv_digest = hashlib.sha256()
+        self._csv_crc = 0
         self._write_csv(csv_header())
 
     def _write_csv(self, data) -> None:
-        self._csv_digest.update(data)
+        self._csv_crc = zlib.crc32(data, self._csv_crc)
         _write_all(self._csv, data)
 
-    def _append_csv_file(self, piece: Path) -> None:
-        """Append the CSV lines a worker wrote to ``piece``, copied by the kernel
-        (copy_file_range) where it can, and remove the piece."""
-        with open(piece, "rb") as source:
+    def _append_csv_file(self, piece: CsvPiece) -> None:
+        """Append the CSV lines a worker wrote to a file, copied by the kernel
+        (copy_file_range) where it can, and remove the file.  Its text is not read
+        here: its CRC-32 is the worker's."""
+        with open(piece.path, "rb") as source:
             size = os.fstat(source.fileno()).st_size
-            if size:
-                with mmap.mmap(source.fileno(), 0, access=mmap.ACCESS_READ) as view:
-                    self._csv_digest.update(view)
-                    copied = _copy_file_range(source.fileno(), self._csv.fileno(), size)
-                    if copied < size:  # no (more) kernel copy here: write the rest
-                        _write_all(self._csv, memoryview(view)[copied:])
-        piece.unlink()
+            copied = _copy_file_range(source.fileno(), self._csv.fileno(), size)
+            while copied < size:  # no (more) kernel copy here: write the rest
+                block = os.pread(source.fileno(), min(size - copied, 1 << 22), copied)
+                _write_all(self._csv, block)
+                copied += len(block)
+        self._csv_crc = crc32_combine(self._csv_crc, piece.crc32, size)
+        piece.path.unlink()
 
-    def feed(self, rows: np.ndarray, csv: bytes | Path | None = None) -> None:
+    def feed(self, rows: np.ndarray, csv: bytes | CsvPiece | None = None) -> None:
         """Append rows; ``csv``: their strides.csv lines, if a worker made them, as
         bytes or a file (which is then removed)."""
         if not len(rows):
             return
         if csv is None:
             self._write_csv(strides_csv(rows, self.options))
-        elif isinstance(csv, Path):
+        elif isinstance(csv, CsvPiece):
             self._append_csv_file(csv)
         else:
             self._write_csv(csv)
@@ -114,27 +123,27 @@ class TableWriter:
             self.counts[name] = self.counts.get(name, 0) + int(count)
         table = strides_table(block, self.options, labels)
         self._parquet.write_table(table, row_group_size=len(block))
-        self._parquet_digest.catch_up()  # (hashed as it grows, while workers compute)
+        self._parquet_crc.catch_up()  # (read as it grows, while the workers compute)
 
     def finish(self) -> tuple[dict[str, int], dict[str, dict]]:
         """Write what is left and put both files in place; returns the counts per
-        status and, per file, its SHA-256 digest and size ("sha256", "bytes").
+        status and, per file, its CRC-32 and size ("crc32": 8 hex digits, "bytes").
 
         The files are not flushed to disk here: that would make the disk write them
         while the workers compute (on this machine it cost about as much as all the
         rest of the output).  The system writes them back; the manifest records
-        their sizes and digests, so that a file a power cut damaged is not taken
+        their sizes and CRC-32s, so that a file a power cut damaged is not taken
         for a finished sweep (see runner._check_existing)."""
         if self._held:
             self._write_row_group()
         if not self.counts:  # no rows at all: still a valid, empty table
             self._parquet.write_table(pa.Table.from_pylist([], schema=ENCODED_SCHEMA))
         self._close()
-        digests = {PARQUET: self._parquet_digest.catch_up(), CSV: self._csv_digest.hexdigest()}
-        self._parquet_digest.close()
+        crcs = {PARQUET: self._parquet_crc.catch_up(), CSV: self._csv_crc}
+        self._parquet_crc.close()
         outputs = {}
         for name, tmp in ((PARQUET, self._parquet_tmp), (CSV, self._csv_tmp)):
-            outputs[name] = {"sha256": digests[name], "bytes": tmp.stat().st_size}
+            outputs[name] = {"crc32": crc32_text(crcs[name]), "bytes": tmp.stat().st_size}
             os.replace(tmp, self.out_dir / name)
         return {k: self.counts[k] for k in sorted(self.counts)}, outputs
 
@@ -146,7 +155,7 @@ class TableWriter:
         try:
             self._close()
         finally:
-            self._parquet_digest.close()
+            self._parquet_crc.close()
             self._parquet_tmp.unlink(missing_ok=True)
             self._csv_tmp.unlink(missing_ok=True)
 
@@ -174,42 +183,6 @@ def _copy_file_range(source: int, target: int, size: int) -> int:
     return copied
 
 
-def file_sha256(path: Path) -> str:
-    """The SHA-256 digest of a file, as the manifest records it."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-class _AppendedDigest:
-    """SHA-256 of a file that another writer only appends to (Parquet's): catch_up()
-    hashes what was appended since and returns the digest so far."""
-
-    def __init__(self, path: Path) -> None:
-        self._fd = os.open(path, os.O_RDONLY)
-        self._done = 0
-        self._digest = hashlib.sha256()
-
-    def catch_up(self) -> str:
-        size = os.fstat(self._fd).st_size
-        if size > self._done:
-            with (
-                mmap.mmap(self._fd, size, access=mmap.ACCESS_READ) as view,
-                memoryview(view) as whole,
-                whole[self._done :] as appended,
-            ):
-                self._digest.update(appended)
-            self._done = size
-        return self._digest.hexdigest()
-
-    def close(self) -> None:
-        if self._fd >= 0:
-            os.close(self._fd)
-            self._fd = -1
-
-
 class OrderedTables:
     """Feeds a TableWriter in row order from chunks that finish in any order: chunks
     stored by an earlier run are read from disk, chunks of this run are held
@@ -222,7 +195,7 @@ class OrderedTables:
     def __init__(self, store: ChunkStore, n: int, out_dir: Path, options: StrideOptions) -> None:
         self.n = n
         self.next_row = 0
-        self._waiting: dict[int, tuple[np.ndarray, bytes | Path | None]] = {}
+        self._waiting: dict[int, tuple[np.ndarray, bytes | CsvPiece | None]] = {}
         self._store = store
         self._on_disk = {start: stop for start, stop, _ in store.ranges()}
         self._out_dir, self._options = out_dir, options
@@ -233,7 +206,7 @@ class OrderedTables:
             self.writer = TableWriter(self._out_dir, self._options)
             self._advance()
 
-    def add(self, start: int, rows: np.ndarray, csv: bytes | Path | None = None) -> None:
+    def add(self, start: int, rows: np.ndarray, csv: bytes | CsvPiece | None = None) -> None:
         self._waiting[start] = (rows, csv)
         if self.writer is None:
             self.open()

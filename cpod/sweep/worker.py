@@ -8,6 +8,7 @@ returns their names (ChunkFiles); a remote (dask) worker returns them."""
 
 from __future__ import annotations
 
+import zlib
 from pathlib import Path
 from typing import NamedTuple
 
@@ -25,11 +26,13 @@ class ChunkNotSaved(Exception):
 
 class ChunkFiles(NamedTuple):
     """A chunk's rows start .. stop as a worker left them: saved in the chunk folder
-    (ChunkStore.save), and its CSV lines in an unfinished file (or None)."""
+    (ChunkStore.save), and its CSV lines in an unfinished file (or None), with their
+    CRC-32 (computed here, while the text is at hand, so the parent need not read it)."""
 
     start: int
     stop: int
     csv: str | None
+    csv_crc32: int = 0
 
 
 def simulate_chunk(
@@ -81,18 +84,20 @@ def sweep_chunk_to_files(
     sent through a pipe."""
     _, rows = simulate_chunk(start, inputs, options.as_array(), options.integrator)
     store = ChunkStore(Path(out_dir))
-    csv_file = None
+    csv_file, crc = None, 0
     try:
         store.save(start, rows)
         if with_csv:
             csv_file = unfinished_path(store.dir, "csv", start, start + len(rows))
+            text = strides_csv(rows, options)
+            crc = zlib.crc32(text)
             with open(csv_file, "wb") as handle:
-                handle.write(strides_csv(rows, options))
+                handle.write(text)
     except OSError as error:
         reason = error.strerror or str(error)
         message = f"{store.dir}: a worker cannot write its chunk there: {reason}"
         raise ChunkNotSaved(message) from None
-    return ChunkFiles(start, start + len(rows), None if csv_file is None else str(csv_file))
+    return ChunkFiles(start, start + len(rows), None if csv_file is None else str(csv_file), crc)
 
 
 def failed_rows(inputs: np.ndarray) -> np.ndarray:
