@@ -13,7 +13,6 @@ what makes the combination possible in about log2(n) products.
 
 from __future__ import annotations
 
-import mmap
 import os
 import zlib
 from pathlib import Path
@@ -85,15 +84,9 @@ class AppendedCrc:
         self._crc = 0
 
     def catch_up(self) -> int:
-        size = os.fstat(self._fd).st_size
-        if size > self._done:
-            with (
-                mmap.mmap(self._fd, size, access=mmap.ACCESS_READ) as view,
-                memoryview(view) as whole,
-                whole[self._done :] as appended,
-            ):
-                self._crc = zlib.crc32(appended, self._crc)
-            self._done = size
+        while block := os.pread(self._fd, 1 << 22, self._done):
+            self._crc = zlib.crc32(block, self._crc)
+            self._done += len(block)
         return self._crc
 
     def close(self) -> None:
