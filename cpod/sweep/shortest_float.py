@@ -226,11 +226,12 @@ def shortest_decimal(bits: np.uint64) -> tuple:
 
 @compiled
 def decimal_length(v: np.uint64) -> int:
-    """Number of decimal digits of v >= 1 (at most 17 here)."""
-    for n in range(1, 20):
-        if v < _POW10[n]:
-            return n
-    return 20
+    """Number of decimal digits of v >= 1 (at most 17 here): counted from the top,
+    since most floats' bounds have 17."""
+    for n in range(19, 0, -1):
+        if v >= _POW10[n]:
+            return n + 1
+    return 1
 
 
 @compiled
@@ -268,19 +269,20 @@ def write_float_text(bits: np.uint64, buf: np.ndarray, pos: int) -> int:
             for k in range(n, whole):
                 buf[pos + k] = 48
             return pos + whole
-        fraction = _POW10[n - whole]
-        put_digits(digits // fraction, whole, buf, pos)
+        # The digits one place on, then the whole part moved back before the point
+        # (rather than dividing by a power of 10 that is known only here).
+        put_digits(digits, n, buf, pos + 1)
+        for k in range(whole):
+            buf[pos + k] = buf[pos + k + 1]
         buf[pos + whole] = 46
-        put_digits(digits % fraction, n - whole, buf, pos + whole + 1)
         return pos + n + 1
     if n == 1:
         buf[pos] = _U48 + digits
         pos += 1
     else:
-        rest = _POW10[n - 1]
-        buf[pos] = _U48 + digits // rest
+        put_digits(digits, n, buf, pos + 1)
+        buf[pos] = buf[pos + 1]
         buf[pos + 1] = 46
-        put_digits(digits % rest, n - 1, buf, pos + 2)
         pos += n + 1
     buf[pos] = 101  # 'e'
     buf[pos + 1] = 43 if exponent >= 0 else 45
