@@ -140,6 +140,31 @@ def test_same_bytes_whatever_the_workers_and_chunks(reference, tmp_path, workers
         assert (tmp_path / "o" / name).read_bytes() == (out / name).read_bytes()
 
 
+@pytest.mark.parametrize("workers", [1, 2, 7])
+@pytest.mark.parametrize("gaps", [[(0, 100_000)], [(0, 37), (500, 20_001), (30_000, 30_002)]])
+def test_chunks_cover_the_rows_in_order_and_shrink_only_at_the_end(gaps, workers):
+    """Guided self-scheduling: each chunk at most 1/workers of the rows left (and
+    at most the chunk size, at least 1/64 of it but where a gap ends), so there are
+    few chunks: the full ones and about workers x log2(64) smaller ones."""
+    from cpod.sweep.runner import _chunks
+
+    size = 8000
+    chunks = list(_chunks(gaps, size, workers))
+    starts_and_stops = [(a, b) for a, b, _ in chunks]
+    covered = [row for a, b in starts_and_stops for row in (a, b)]
+    assert covered == sorted(covered) and all(tries == 0 for *_, tries in chunks)
+    assert sum(b - a for a, b in starts_and_stops) == sum(b - a for a, b in gaps)
+    assert {a for a, _ in starts_and_stops} >= {a for a, _ in gaps}
+    ends = {b for _, b in gaps}
+    left = sum(b - a for a, b in gaps)
+    for a, b in starts_and_stops:
+        assert b - a <= min(size, max(size // 64, -(-left // workers)))
+        assert b - a >= size // 64 or b in ends
+        left -= b - a
+    total = sum(b - a for a, b in gaps)
+    assert len(chunks) <= total // size + len(gaps) + workers * 6 + 1
+
+
 def test_dask_local_cluster_gives_the_same_bytes(reference, tmp_path):
     config, out, _ = reference
     report = run_sweep(
@@ -279,7 +304,8 @@ def slow_reference(tmp_path_factory):
 
 
 def slow_sweep_command(tmp_path: Path, out: Path) -> list[str]:
-    """`cpod sweep` of the SLOW config into ``out``: two workers, 94 chunks."""
+    """`cpod sweep` of the SLOW config into ``out``: two workers, 99 chunks (of 40
+    strides, the last ones fewer)."""
     config = write(tmp_path, SLOW)
     return [sys.executable, "-m", "cpod", "sweep", str(config), "--out", str(out),
             "--workers", "2", "--chunk-size", "40", "--quiet"]  # fmt: skip

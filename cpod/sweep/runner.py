@@ -211,18 +211,19 @@ def _sigterm_as_interrupt() -> Iterator[None]:
 
 def _chunks(gaps: list[tuple[int, int]], size: int, workers: int) -> deque:
     """The chunks (start, stop, attempts) covering ``gaps``, in row order, at most
-    ``size`` rows each, and each at most 1/(2 workers) of the rows left (down to
-    size/64): toward the end they shrink, so that the workers run out of work
-    together instead of one finishing a full chunk while the others wait (and with
-    more workers than a sweep has chunks, all are small).  The results do not depend
-    on where chunks begin."""
+    ``size`` rows each, and each at most 1/workers of the rows left (down to size/64):
+    toward the end they shrink (guided self-scheduling: while one worker runs a
+    chunk, the rows after it keep the others busy as long), so that the workers run
+    out of work together instead of one finishing a full chunk while the others
+    wait, and with few chunks of fixed cost each (with more workers than a sweep has
+    chunks, all are small).  The results do not depend on where chunks begin."""
     work = deque()
     left = sum(stop - start for start, stop in gaps)
     smallest = max(1, size // 64)
     for start, stop in gaps:
         a = start
         while a < stop:
-            take = min(size, max(smallest, -(-left // (2 * workers))), stop - a)
+            take = min(size, max(smallest, -(-left // workers)), stop - a)
             work.append((a, a + take, 0))
             a += take
             left -= take
