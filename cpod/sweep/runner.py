@@ -261,7 +261,7 @@ def _run_chunks(
     in chunks, and ``keep(result)`` each (it returns the rows kept); returns strides
     computed.  A chunk that fails every time is split down to single strides, which
     go to ``keep_failed(start, stop)``.  ``while_waiting()`` is called once, when the
-    first chunks are running."""
+    first chunk is done (the workers are all computing by then)."""
     executor = handle.open()  # (on a dask scheduler, this learns how many workers)
     work = _chunks(gaps, chunk_size, handle.workers)
     csv_in_workers = not handle.parent_has_a_core
@@ -278,10 +278,13 @@ def _run_chunks(
         except BrokenProcessPool:  # a worker died since the last wait
             work.appendleft(chunk)
             broken = True
+        finished = wait(list(running), return_when=FIRST_COMPLETED)[0] if running else ()
         if while_waiting is not None:
+            # Only now: until the workers have their first chunks, this thread's work
+            # (Python, holding the interpreter lock) would hold up the pool's threads
+            # that hand the chunks over.
             while_waiting()
             while_waiting = None
-        finished = wait(list(running), return_when=FIRST_COMPLETED)[0] if running else ()
         for future in finished:
             chunk = running.pop(future)
             try:
@@ -402,46 +405,49 @@ def run_sweep(
 
     closed = handle.close
     try:
-        if gaps:
-            # Load (or compile) the kernel and the CSV writer here first, on a stride
-            # of no consequence: workers then find them in the cache, and forked
-            # workers inherit them.
-            sweep_chunk(0, WARM_UP_INPUTS, replace(options, integrator="fast"))
-            done_before = n - sum(stop - start for start, stop in gaps)
-            with _sigterm_as_interrupt(), _progress(n, done_before, quiet) as bar:
-                try:
-                    computed = _run_chunks(
-                        handle, gaps, chunk_size, task, keep, keep_failed, bar, while_waiting
-                    )
-                except KeyboardInterrupt as stop:
-                    handle.close(wait=False)
-                    saved = n - sum(b - a for a, b in store.missing(n))
-                    signum = signal.SIGTERM if isinstance(stop, _Terminated) else signal.SIGINT
-                    raise SweepInterrupted(saved, n, out_dir, int(signum)) from None
-                except BaseException:
-                    handle.close(wait=False)
-                    raise
-            closed = handle.close_soon()  # the workers exit while the files are finished
-        counts, outputs = tables.finish()
-    except BaseException:
-        tables.abort()
-        raise
+        try:
+            if gaps:
+                # Load (or compile) the kernel and the CSV writer here first, on a
+                # stride of no consequence: workers then find them in the cache, and
+                # forked workers inherit them.
+                sweep_chunk(0, WARM_UP_INPUTS, replace(options, integrator="fast"))
+                done_before = n - sum(stop - start for start, stop in gaps)
+                with _sigterm_as_interrupt(), _progress(n, done_before, quiet) as bar:
+                    try:
+                        computed = _run_chunks(
+                            handle, gaps, chunk_size, task, keep, keep_failed, bar, while_waiting
+                        )
+                    except KeyboardInterrupt as stop:
+                        handle.close(wait=False)
+                        saved = n - sum(b - a for a, b in store.missing(n))
+                        signum = signal.SIGTERM if isinstance(stop, _Terminated) else signal.SIGINT
+                        raise SweepInterrupted(saved, n, out_dir, int(signum)) from None
+                    except BaseException:
+                        handle.close(wait=False)
+                        raise
+                # The workers have nothing more to write: they exit while the files
+                # are finished, the manifest written and the chunks removed.
+                closed = handle.close_soon()
+            counts, outputs = tables.finish()
+        except BaseException:
+            tables.abort()
+            raise
+        write_json(
+            out_dir / MANIFEST,
+            build_manifest(
+                config,
+                plan,
+                counts,
+                outputs,
+                executor=handle.describe(),
+                chunk_size=chunk_size,
+                wall_time=time.perf_counter() - started,
+                facts=facts or None,
+            ),
+        )
+        store.remove()
     finally:
         closed()
         discard(replaced)
     wall = time.perf_counter() - started
-    write_json(
-        out_dir / MANIFEST,
-        build_manifest(
-            config,
-            plan,
-            counts,
-            outputs,
-            executor=handle.describe(),
-            chunk_size=chunk_size,
-            wall_time=wall,
-            facts=facts or None,
-        ),
-    )
-    store.remove()
     return SweepReport(out_dir, n, computed, counts, wall, False)
