@@ -140,6 +140,49 @@ def test_same_bytes_whatever_the_workers_and_chunks(reference, tmp_path, workers
         assert (tmp_path / "o" / name).read_bytes() == (out / name).read_bytes()
 
 
+@pytest.mark.parametrize("other_thread", [False, True])
+def test_forked_or_spawned_workers_give_the_same_bytes(
+    reference, tmp_path, monkeypatch, other_thread
+):
+    """Forked workers inherit the inputs and are sent only which rows to run; beside
+    another thread a fork is not safe, so the pool is spawned and sent the inputs."""
+    import threading
+
+    from cpod.sweep import executors
+
+    forked = []
+    real_open = executors.ExecutorHandle.open
+
+    def open_and_note(self):
+        executor = real_open(self)
+        forked.append(self.forked)
+        return executor
+
+    monkeypatch.setattr(executors.ExecutorHandle, "open", open_and_note)
+    config, out, _ = reference
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    if other_thread:
+        other.start()
+    try:
+        run_sweep(config, tmp_path / "o", workers=2, chunk_size=37, quiet=True)
+    finally:
+        stop.set()
+        if other_thread:
+            other.join()
+    assert forked == [not other_thread]
+    for name in ("strides.csv", "strides.parquet"):
+        assert (tmp_path / "o" / name).read_bytes() == (out / name).read_bytes()
+
+
+def test_a_worker_without_the_inputs_says_so():
+    from cpod.sim.options import StrideOptions
+    from cpod.sweep.worker import sweep_inherited_chunk
+
+    with pytest.raises(RuntimeError, match="not forked from a sweep"):
+        sweep_inherited_chunk(0, 1, StrideOptions(), True, "unused")
+
+
 @pytest.mark.parametrize("workers", [1, 2, 7])
 @pytest.mark.parametrize("gaps", [[(0, 100_000)], [(0, 37), (500, 20_001), (30_000, 30_002)]])
 def test_chunks_cover_the_rows_in_order_and_shrink_only_at_the_end(gaps, workers):

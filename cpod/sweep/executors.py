@@ -28,27 +28,13 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def _widen_pipes(pool: ProcessPoolExecutor) -> None:
-    """Let the pool's pipes hold a whole chunk's task (up to 1 MiB, Linux's limit for
-    any user; a chunk's inputs are 450 kB per 8000 strides): the next chunk then
-    waits in the pipe, whole, for a worker to take it, rather than a 64 kB piece of
-    it.  (The results come back as file names.)  Where that is not possible,
-    nothing changes."""
-    try:
-        import fcntl
-
-        for queue in (pool._result_queue, pool._call_queue):  # (private, so guarded)
-            fcntl.fcntl(queue._reader.fileno(), fcntl.F_SETPIPE_SZ, 1 << 20)
-    except (ImportError, AttributeError, OSError):
-        pass
-
-
 class ExecutorHandle:
     """Opens an executor, can replace a broken one, and closes what it opened."""
 
     def __init__(self, kind: str, workers: int, address: str | None = None) -> None:
         self.kind, self.workers, self.address = kind, workers, address
         self.executor: Executor | None = None
+        self.forked = False  # a process pool forked from this process (see open)
         self._client: Any = None
         self._cluster: Any = None
 
@@ -57,12 +43,12 @@ class ExecutorHandle:
             # fork shares the already loaded kernel with the workers at no cost; it is
             # only safe while this process runs no other thread.
             method = "fork" if threading.active_count() == 1 and os.name == "posix" else "spawn"
+            self.forked = method == "fork"
             self.executor = ProcessPoolExecutor(
                 max_workers=self.workers,
                 mp_context=multiprocessing.get_context(method),
                 initializer=worker_setup,
             )
-            _widen_pipes(self.executor)
         else:
             from distributed import Client, LocalCluster
 

@@ -52,8 +52,10 @@ from cpod.sweep.worker import (
     ChunkFiles,
     ChunkNotSaved,
     failed_rows,
+    inherited_inputs,
     sweep_chunk,
     sweep_chunk_to_files,
+    sweep_inherited_chunk,
 )
 
 DEFAULT_CHUNK_SIZE = 8000  # see docs/sweep.md: fewer, larger chunks cost less
@@ -381,6 +383,8 @@ def run_sweep(
     def task(start: int, stop: int, with_csv: bool) -> tuple:
         if on_this_disk:
             folder = str(out_dir)
+            if handle.forked:  # (the workers have the inputs: see inherited_inputs)
+                return (sweep_inherited_chunk, start, stop, options, with_csv, folder)
             return (sweep_chunk_to_files, start, inputs[start:stop], options, with_csv, folder)
         return (sweep_chunk, start, inputs[start:stop], options, with_csv)
 
@@ -412,7 +416,11 @@ def run_sweep(
                 # forked workers inherit them.
                 sweep_chunk(0, WARM_UP_INPUTS, replace(options, integrator="fast"))
                 done_before = n - sum(stop - start for start, stop in gaps)
-                with _sigterm_as_interrupt(), _progress(n, done_before, quiet) as bar:
+                with (
+                    _sigterm_as_interrupt(),
+                    inherited_inputs(inputs),
+                    _progress(n, done_before, quiet) as bar,
+                ):
                     try:
                         computed = _run_chunks(
                             handle, gaps, chunk_size, task, keep, keep_failed, bar, while_waiting

@@ -4,11 +4,15 @@ lines: where the workers take every core, they encode the CSV text in parallel, 
 that the parent, which only writes it, does not become the bottleneck.
 
 A worker on the parent's machine writes both to files in the chunk folder and
-returns their names (ChunkFiles); a remote (dask) worker returns them."""
+returns their names (ChunkFiles); a remote (dask) worker returns them.  A worker
+forked from the parent already has the sweep's inputs: it is sent only which rows
+to run (sweep_inherited_chunk)."""
 
 from __future__ import annotations
 
 import zlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import NamedTuple
 
@@ -98,6 +102,33 @@ def sweep_chunk_to_files(
         message = f"{store.dir}: a worker cannot write its chunk there: {reason}"
         raise ChunkNotSaved(message) from None
     return ChunkFiles(start, start + len(rows), None if csv_file is None else str(csv_file), crc)
+
+
+# The sweep's inputs, as workers forked from the parent inherit them (inherited_inputs):
+# their chunks are then named by their rows, and no inputs go through a pipe.
+_INHERITED_INPUTS: list[np.ndarray] = []
+
+
+@contextmanager
+def inherited_inputs(inputs: np.ndarray) -> Iterator[None]:
+    """In the parent, while it forks workers: they inherit ``inputs`` (without a
+    copy: the pages are shared until written) for sweep_inherited_chunk."""
+    _INHERITED_INPUTS.append(inputs)
+    try:
+        yield
+    finally:
+        _INHERITED_INPUTS.pop()
+
+
+def sweep_inherited_chunk(
+    start: int, stop: int, options: StrideOptions, with_csv: bool, out_dir: str
+) -> ChunkFiles:
+    """sweep_chunk_to_files for rows start .. stop of the inputs that this worker
+    inherited from its parent (forked inside inherited_inputs)."""
+    if not _INHERITED_INPUTS:
+        raise RuntimeError("this worker was not forked from a sweep holding its inputs")
+    inputs = _INHERITED_INPUTS[-1]
+    return sweep_chunk_to_files(start, inputs[start:stop], options, with_csv, out_dir)
 
 
 def failed_rows(inputs: np.ndarray) -> np.ndarray:
