@@ -558,3 +558,32 @@ def test_force_removes_only_cpods_files(reference, tmp_path):
     run_sweep(config, tmp_path / "o", force=True, quiet=True)
     assert not (tmp_path / "o" / "table2.csv").exists()
     assert (tmp_path / "o" / "table2_notes.csv").read_text() == "a user's notes"
+
+
+def test_git_commit_of_the_package_and_its_changes(tmp_path):
+    """The manifest's commit is the checkout's, and any change under the package
+    (not only in the sweep's folder) marks its sources modified."""
+    from cpod.sweep.manifest import git_commit
+
+    def git(*args: str) -> str:
+        return subprocess.run(
+            ["git", "-C", str(tmp_path), *args], capture_output=True, text=True, check=True
+        ).stdout.strip()
+
+    package = tmp_path / "pkg"
+    (package / "sub").mkdir(parents=True)
+    (package / "sub" / "a.py").write_text("x = 1\n")
+    git("init", "-q")
+    assert git_commit(package) is None  # no commit yet
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "first")
+    head = git("rev-parse", "HEAD")
+    assert git_commit(package) == {"commit": head, "cpod_sources_modified": False}
+    (package / "sub" / "a.py").write_text("x = 2\n")
+    assert git_commit(package) == {"commit": head, "cpod_sources_modified": True}
+    git("checkout", "-q", "--", ".")
+    (tmp_path / "outside.txt").write_text("not the package\n")
+    assert git_commit(package)["cpod_sources_modified"] is False
+    (package / "new.py").write_text("")
+    assert git_commit(package)["cpod_sources_modified"] is True
+    assert git_commit(tmp_path / "nowhere") is None

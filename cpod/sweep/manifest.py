@@ -47,27 +47,27 @@ def writer_fingerprint() -> str:
     return hashlib.sha256(f"{compiled} tables {TABLES_VERSION}".encode()).hexdigest()
 
 
-def git_commit() -> dict | None:
-    """The commit of the cpod source tree, if it is a git checkout."""
-    here = Path(__file__).resolve().parent
+CPOD_PACKAGE = Path(__file__).resolve().parents[1]
+
+
+def git_commit(package: Path = CPOD_PACKAGE) -> dict | None:
+    """The commit of the cpod source tree (``package``), if it is in a git checkout,
+    and whether any of its files differ from that commit (one git call)."""
     try:
-        commit = subprocess.run(
-            ["git", "-C", str(here), "rev-parse", "HEAD"],
+        status = subprocess.run(
+            ["git", "-C", str(package), "status", "--porcelain=v2", "--branch", "--", "."],
             capture_output=True,
             text=True,
             timeout=10,
             check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(here), "status", "--porcelain", "--", "."],
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=True,
-        ).stdout
+        ).stdout.splitlines()
     except (OSError, subprocess.SubprocessError):
         return None
-    return {"commit": commit, "cpod_sources_modified": bool(dirty.strip())}
+    heads = [line.split()[2] for line in status if line.startswith("# branch.oid ")]
+    if not heads or heads[0] == "(initial)":  # a repository without a commit yet
+        return None
+    modified = any(line and not line.startswith("#") for line in status)
+    return {"commit": heads[0], "cpod_sources_modified": modified}
 
 
 def _versions() -> dict[str, str]:
