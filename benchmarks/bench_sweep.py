@@ -10,7 +10,10 @@
    W processes at once; run_sweep on them in this process with 1 and W workers
    (chunks, executor, chunk files, result tables, manifest: the machinery), against
    the bare kernel on as many cores; wall and CPU seconds; then the `cpod sweep`
-   command end to end.  The runs are interleaved --repeat times, best of each.
+   command end to end.  The sweep's runs alternate with the bare kernel's, --repeat
+   times: best against best, and each sweep against the mean of the bare runs just
+   before and after it ("paired": a slow spell of the shared machine cancels), whose
+   median and quartiles are printed.
 3. `cpod sweep` on a grid of --big strides: wall time and the peak memory of the
    whole process tree (the sum of the processes' proportional set sizes, sampled
    every 20 ms from /proc), and the largest single process.
@@ -33,7 +36,9 @@ import tempfile
 import threading
 import time
 import zlib
+from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import yaml
@@ -160,74 +165,96 @@ def bare_kernel_run(inputs: np.ndarray, opts: np.ndarray, processes: int) -> tup
     return max(end for end, _ in ends) - t0, sum(cpu for _, cpu in ends)
 
 
-def sweep_run(config, out: Path, workers: int) -> tuple[float, float]:
+def sweep_run(config, out: Path, workers: int, chunk_size: int | None = None) -> tuple:
     """(wall s, CPU s of this process and its workers) of run_sweep in this process:
     the machinery, no interpreter start-up."""
-    from cpod.sweep.runner import run_sweep
+    from cpod.sweep.runner import DEFAULT_CHUNK_SIZE, run_sweep
 
+    size = DEFAULT_CHUNK_SIZE if chunk_size is None else chunk_size
     t0, c0 = time.perf_counter(), time.process_time()
     children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    run_sweep(config, out, workers=workers, force=True, quiet=True)
+    run_sweep(config, out, workers=workers, chunk_size=size, force=True, quiet=True)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = time.process_time() - c0
     cpu += (children.ru_utime - children0.ru_utime) + (children.ru_stime - children0.ru_stime)
     return time.perf_counter() - t0, cpu
 
 
+class Interleaved(NamedTuple):
+    """Runs of the bare kernel and of variants of the sweep, interleaved."""
+
+    bare: list[tuple[float, float]]  # (wall s, CPU s), repeat + 1 runs
+    runs: dict  # variant -> [(wall s, CPU s)], repeat runs each
+
+    def best(self, key=None) -> tuple[float, float]:
+        """The least wall time and the least CPU time of the bare kernel (or ``key``)."""
+        runs = self.bare if key is None else self.runs[key]
+        return min(w for w, _ in runs), min(c for _, c in runs)
+
+    def paired(self, key, what: int = 0) -> list[float]:
+        """Each run of ``key`` over the mean of the bare kernel runs just before and
+        just after it: wall time (``what`` 0) or CPU time (1).  A slow spell of the
+        shared machine that spans the three runs cancels, and so does a drift."""
+        bare = self.bare
+        return [
+            run[what] / (0.5 * (bare[i][what] + bare[i + 1][what]))
+            for i, run in enumerate(self.runs[key])
+        ]
+
+
+def interleave(bare: Callable, variants: dict, repeat: int) -> Interleaved:
+    """bare(), then each variant, ``repeat`` times, and bare() once more: B V.. B V.. B."""
+    found = Interleaved([bare()], {key: [] for key in variants})
+    for _ in range(repeat):
+        for key, run in variants.items():
+            found.runs[key].append(run())
+        found.bare.append(bare())
+    return found
+
+
+def overhead_line(found: Interleaved, key, label: str) -> str:
+    """Best against best, and the paired runs' median and quartiles, in %."""
+    (bare_wall, bare_cpu), (wall, cpu) = found.best(), found.best(key)
+    q1, median, q3 = statistics.quantiles(found.paired(key), n=4)
+    cpu_median = statistics.median(found.paired(key, 1))
+    return (
+        f"  {label}: best {wall:.2f} s against {bare_wall:.2f} s "
+        f"({100 * (wall / bare_wall - 1):+.1f} %), "
+        f"{cpu:.2f} CPU s against {bare_cpu:.2f} ({100 * (cpu / bare_cpu - 1):+.1f} %); "
+        f"paired runs ({len(found.runs[key])}): median {100 * (median - 1):+.1f} % "
+        f"(quartiles {100 * (q1 - 1):+.1f}, {100 * (q3 - 1):+.1f}), "
+        f"CPU {100 * (cpu_median - 1):+.1f} %"
+    )
+
+
 def compare(config_path: Path, out: Path, workers: int, repeat: int) -> dict:
-    """Bare kernel and run_sweep, on 1 and ``workers`` cores, interleaved ``repeat``
-    times (so that a slow spell of the shared machine hits all alike); the best wall
-    time and the least CPU time of each, and the median over the repetitions of
-    run_sweep's wall time over the bare kernel's just before it ("paired")."""
+    """Bare kernel and run_sweep on 1 and ``workers`` cores, each interleaved with
+    the bare kernel on as many cores ``repeat`` times (so that a slow spell of the
+    shared machine hits both alike)."""
     config, inputs, opts = _config_inputs(config_path)
     _bare_kernel(inputs[:2], opts)
-    counts = sorted({1, workers})
-    best: dict = {}
-    ratios: dict = {w: [] for w in counts}
-    for _ in range(repeat):
-        for w in counts:
-            walls = {}
-            for what, run in (
-                ("bare", lambda w=w: bare_kernel_run(inputs, opts, w)),
-                ("sweep", lambda w=w: sweep_run(config, out / f"w{w}", w)),
-            ):
-                wall, cpu = run()
-                walls[what] = wall
-                old = best.get((what, w), (math.inf, math.inf))
-                best[(what, w)] = (min(old[0], wall), min(old[1], cpu))
-            ratios[w].append(walls["sweep"] / walls["bare"])
-    paired = {w: statistics.median(r) for w, r in ratios.items()}
-    return {"n": len(inputs), "counts": counts, "best": best, "paired": paired}
+    found = {}
+    for w in sorted({1, workers}):
+        sweep_run(config, out / f"w{w}", w)  # (the first run in a fresh folder)
+        found[w] = interleave(
+            lambda w=w: bare_kernel_run(inputs, opts, w),
+            {"sweep": lambda w=w: sweep_run(config, out / f"w{w}", w)},
+            repeat,
+        )
+    return {"n": len(inputs), "found": found}
 
 
 def chunk_sizes(config_path: Path, out: Path, workers: int, sizes: list[int], repeat: int):
     """run_sweep with ``workers`` workers and each chunk size, interleaved with the
-    bare kernel on as many cores ``repeat`` times; (best wall s, best CPU s) of each
-    ("bare" and each size)."""
-    from cpod.sweep.runner import run_sweep
-
+    bare kernel on as many cores ``repeat`` times."""
     config, inputs, opts = _config_inputs(config_path)
     _bare_kernel(inputs[:2], opts)
-    found: dict = {"bare": []} | {size: [] for size in sizes}
-    for _ in range(repeat):
-        for size in sizes:
-            found["bare"].append(bare_kernel_run(inputs, opts, workers))
-            t0, c0 = time.perf_counter(), time.process_time()
-            children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            run_sweep(config, out, workers=workers, chunk_size=size, force=True, quiet=True)
-            children = resource.getrusage(resource.RUSAGE_CHILDREN)
-            cpu = time.process_time() - c0 + (children.ru_utime - children0.ru_utime)
-            cpu += children.ru_stime - children0.ru_stime
-            found[size].append((time.perf_counter() - t0, cpu))
-    bare = found["bare"]
-    best = {k: (min(w for w, _ in v), min(c for _, c in v)) for k, v in found.items()}
-    paired = {  # each sweep over the bare kernel run just before it
-        size: statistics.median(
-            found[size][i][0] / bare[i * len(sizes) + j][0] for i in range(repeat)
-        )
-        for j, size in enumerate(sizes)
-    }
-    return best, paired
+    sweep_run(config, out, workers)
+    return interleave(
+        lambda: bare_kernel_run(inputs, opts, workers),
+        {size: lambda size=size: sweep_run(config, out, workers, size) for size in sizes},
+        repeat,
+    )
 
 
 def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
@@ -287,6 +314,7 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
             csv_files,
             write_csv_files,
         ),
+        "  of which its CRC-32": (None, lambda _: [zlib.crc32(text) for text in csv_of]),
         "chunk files saved (in the workers)": (
             None,
             lambda _: [store.save(a, c) for a, c in zip(starts, chunks, strict=True)],
@@ -298,10 +326,6 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
         "parent's writer: chunks mapped, CSV lines copied, Parquet (+ its CRC-32)": (
             lambda: write_csv_files(csv_files()),
             tables,
-        ),
-        "  of which CRC-32 of the CSV (in the workers)": (
-            None,
-            lambda _: [zlib.crc32(text) for text in csv_of],
         ),
         "rows and CSV text pickled and unpickled (dask only)": (
             None,
@@ -362,16 +386,13 @@ def main() -> None:
         sizes = [int(size) for size in args.chunk_sizes.split(",")]
         with tempfile.TemporaryDirectory() as tmp:
             config = sample_config(Path(tmp) / "s.yaml", args.n, (2.0, 2.6))
-            best, paired = chunk_sizes(config, Path(tmp) / "o", args.workers, sizes, args.repeat)
-        print(f"{args.n:,} random strides, all simulated, {args.workers} workers:")
-        wall, cpu = best.pop("bare")
-        print(f"  bare kernel on {args.workers} cores: {wall:.2f} s, {cpu:.2f} CPU s (best)")
-        for size, (w, c) in best.items():
-            print(
-                f"  chunks of {size}: best {w:.2f} s ({100 * (w / wall - 1):+.1f} %), "
-                f"{c:.2f} CPU s ({100 * (c / cpu - 1):+.1f} %); paired runs, median of "
-                f"{args.repeat}: {100 * (paired[size] - 1):+.1f} %"
-            )
+            found = chunk_sizes(config, Path(tmp) / "o", args.workers, sizes, args.repeat)
+        print(
+            f"{args.n:,} random strides, all simulated, {args.workers} workers, against the "
+            f"bare kernel on {args.workers} cores:"
+        )
+        for size in sizes:
+            print(overhead_line(found, size, f"chunks of {size}"))
         return
 
     params = Params()
@@ -398,30 +419,14 @@ def main() -> None:
             config = sample_config(tmp / f"s{height[0]}.yaml", args.n, height)
             found = compare(config, tmp, args.workers, args.repeat)
             costs = output_costs(config, tmp, args.repeat)
-            n, best = found["n"], found["best"]
-            t1 = best[("bare", 1)][0]
+            n = found["n"]
+            t1 = found["found"][1].best()[0]
             print(f"{n:,} random strides, {label}:")
             print(f"  bare kernel, 1 core: {t1:.2f} s = {n / t1:,.0f} strides/s")
-            for w in found["counts"]:
-                bare, (wall, cpu) = best[("bare", w)], best[("sweep", w)]
-                print(
-                    f"  run_sweep, {w} worker(s): {wall:.2f} s = {n / wall:,.0f} strides/s; "
-                    f"overhead against the bare kernel on {w} core(s) ({bare[0]:.2f} s): "
-                    f"{100 * (wall / bare[0] - 1):+.1f} %"
-                    + (
-                        f", against 1 core's time / {w}: {100 * (wall * w / t1 - 1):+.1f} %"
-                        if w > 1
-                        else ""
-                    )  # fmt: skip
-                )
-                print(
-                    f"    paired runs (run_sweep / the bare kernel run just before it), "
-                    f"median of {args.repeat}: {100 * (found['paired'][w] - 1):+.1f} %"
-                )
-                print(
-                    f"    CPU seconds of all processes: bare kernel {bare[1]:.2f}, "
-                    f"run_sweep {cpu:.2f} ({100 * (cpu / bare[1] - 1):+.1f} %)"
-                )
+            print("  run_sweep against the bare kernel on as many cores:")
+            for w, runs in found["found"].items():
+                wall = runs.best("sweep")[0]
+                print(overhead_line(runs, "sweep", f"{w} worker(s), {n / wall:,.0f} strides/s"))
             print("  CPU seconds per 100,000 rows, one core, of each step the results take:")
             for step, seconds in costs.items():
                 print(f"    {step}: {seconds:.3f}")
@@ -431,6 +436,8 @@ def main() -> None:
                 f"and imports: {wall:.2f} s = {n / wall:,.0f} strides/s "
                 f"({n / wall / scipy_rate:.0f}x the scipy path on one core)"
             )
+        if args.big < 1:
+            return
         side = round(args.big ** (1 / 3))
         grid = tmp / "big.yaml"
         grid.write_text(
