@@ -166,18 +166,21 @@ def bare_kernel_run(inputs: np.ndarray, opts: np.ndarray, processes: int) -> tup
 
 
 def sweep_run(config, out: Path, workers: int, chunk_size: int | None = None) -> tuple:
-    """(wall s, CPU s of this process and its workers) of run_sweep in this process:
-    the machinery, no interpreter start-up."""
+    """(wall s until it returns, CPU s of this process and its workers, once they
+    have exited) of run_sweep in this process: the machinery, no interpreter start-up."""
+    from cpod.sweep.executors import wait_for_closing_pools
     from cpod.sweep.runner import DEFAULT_CHUNK_SIZE, run_sweep
 
     size = DEFAULT_CHUNK_SIZE if chunk_size is None else chunk_size
     t0, c0 = time.perf_counter(), time.process_time()
     children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     run_sweep(config, out, workers=workers, chunk_size=size, force=True, quiet=True)
+    wall = time.perf_counter() - t0
+    wait_for_closing_pools()  # (the workers' CPU time counts once they are reaped)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = time.process_time() - c0
     cpu += (children.ru_utime - children0.ru_utime) + (children.ru_stime - children0.ru_stime)
-    return time.perf_counter() - t0, cpu
+    return wall, cpu
 
 
 class Interleaved(NamedTuple):

@@ -175,6 +175,38 @@ def test_forked_or_spawned_workers_give_the_same_bytes(
         assert (tmp_path / "o" / name).read_bytes() == (out / name).read_bytes()
 
 
+def test_the_pool_closes_in_the_background_and_the_next_one_forks(reference, tmp_path, monkeypatch):
+    """run_sweep returns while its workers exit; the next sweep's pool waits for that
+    (a fork beside the closing thread would not be safe) and forks again."""
+    import multiprocessing
+    import threading
+
+    from cpod.sweep import executors
+
+    forked = []
+    real_open = executors.ExecutorHandle.open
+
+    def open_and_note(self):
+        executor = real_open(self)
+        forked.append(self.forked)
+        return executor
+
+    monkeypatch.setattr(executors.ExecutorHandle, "open", open_and_note)
+    config, out, _ = reference
+    executors.wait_for_closing_pools()  # (an earlier test's)
+    threads = threading.active_count()
+    for i in range(2):  # the second right after the first
+        run_sweep(config, tmp_path / f"o{i}", workers=2, chunk_size=37, quiet=True)
+    assert forked == [True, True]
+    executors.wait_for_closing_pools()
+    assert threading.active_count() == threads
+    assert multiprocessing.active_children() == []
+    for i in range(2):
+        assert (tmp_path / f"o{i}" / "strides.csv").read_bytes() == (
+            out / "strides.csv"
+        ).read_bytes()
+
+
 def test_a_worker_without_the_inputs_says_so():
     from cpod.sim.options import StrideOptions
     from cpod.sweep.worker import sweep_inherited_chunk
@@ -318,8 +350,8 @@ def test_results_of_another_build_are_recomputed_and_its_chunks_refused(
 
 def test_results_cut_short_or_damaged_are_computed_again(reference, tmp_path):
     """The finished files are not flushed to disk by the sweep: one a power cut left
-    short or damaged (its size or digest is not the manifest's) is not taken for
-    finished results."""
+    short or damaged (its size or digest is not the manifest's), or whose manifest
+    is lost, is not taken for finished results."""
     import shutil
 
     config, out, _ = reference
@@ -336,6 +368,15 @@ def test_results_cut_short_or_damaged_are_computed_again(reference, tmp_path):
             again = run_sweep(config, folder, quiet=True)
             assert not again.up_to_date and again.computed == again.n_strides
             assert (folder / name).read_bytes() == whole
+    text = (out / "manifest.json").read_bytes()
+    for i, damaged in enumerate((b"", text[: len(text) // 2], bytes(len(text)))):
+        folder = tmp_path / f"manifest-{i}"
+        shutil.copytree(out, folder)
+        (folder / "manifest.json").write_bytes(damaged)  # a manifest a power cut lost
+        again = run_sweep(config, folder, quiet=True)
+        assert not again.up_to_date and again.computed == again.n_strides
+        for name in ("strides.csv", "strides.parquet"):
+            assert (folder / name).read_bytes() == (out / name).read_bytes()
 
 
 @pytest.fixture(scope="module")

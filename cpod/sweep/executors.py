@@ -17,6 +17,19 @@ from cpod.sweep.worker import worker_setup
 EXECUTORS = ("process", "dask")
 
 
+# Threads closing process pools in the background (ExecutorHandle.close_soon): the
+# next pool opened waits for them, since a fork beside other threads is not safe, and
+# so does the interpreter at exit (they are not daemons).
+_CLOSING: list[threading.Thread] = []
+
+
+def wait_for_closing_pools() -> None:
+    """Until the process pools closing in the background are closed (their workers
+    exited and reaped)."""
+    while _CLOSING:
+        _CLOSING.pop().join()
+
+
 class ExecutorUnavailable(Exception):
     """The executor cannot be started or reached (one line for the user)."""
 
@@ -40,6 +53,7 @@ class ExecutorHandle:
 
     def open(self) -> Executor:
         if self.kind == "process":
+            wait_for_closing_pools()
             # fork shares the already loaded kernel with the workers at no cost; it is
             # only safe while this process runs no other thread.
             method = "fork" if threading.active_count() == 1 and os.name == "posix" else "spawn"
@@ -119,10 +133,14 @@ class ExecutorHandle:
         self.executor = None
 
     def close_soon(self) -> Callable[[], None]:
-        """Start closing (a process pool's workers exit meanwhile, in a thread);
-        returns the function that waits until it is closed."""
+        """Start closing, once no result is awaited any more; returns what finishes
+        the close.  A process pool closes in the background: its workers exit and
+        its threads end while this process goes on (the next pool opened waits for
+        that, see _CLOSING).  dask's client is closed by the returned function, in
+        this thread."""
         if self.kind != "process":
-            return self.close  # (dask's client stays in this thread)
-        closing = threading.Thread(target=self.close)
+            return self.close
+        closing = threading.Thread(target=self.close, name="cpod-pool-closing")
+        _CLOSING.append(closing)
         closing.start()
-        return closing.join
+        return lambda: None

@@ -93,10 +93,11 @@ def _version_of(dist) -> str:
 
 
 def environment() -> dict:
-    """What ran the sweep: cpod, the kernel's sources, git, Python, packages, host.
-    (The sweep asks while its workers compute: it takes a few tens of ms.)"""
+    """What ran the sweep: cpod, the tables writer's fingerprint, git, Python,
+    packages, host.  (The sweep asks while its workers compute: it takes a few ms.)"""
     return {
         "cpod_version": __version__,
+        "writer_fingerprint": writer_fingerprint(),
         "git": git_commit(),
         "python": sys.version.split()[0],
         "packages": _versions(),
@@ -126,7 +127,6 @@ def build_manifest(
         "status_counts": counts,
         "outputs": {name: outputs[name] for name in (PARQUET, CSV)},  # crc32, bytes
         "kernel_fingerprint": plan["kernel"],
-        "writer_fingerprint": writer_fingerprint(),
         **(facts if facts is not None else environment()),
         "executor": executor,
         "chunk_size": chunk_size,

@@ -433,9 +433,6 @@ def run_sweep(
                     except BaseException:
                         handle.close(wait=False)
                         raise
-                # The workers have nothing more to write: they exit while the files
-                # are finished, the manifest written and the chunks removed.
-                closed = handle.close_soon()
             counts, outputs = tables.finish()
         except BaseException:
             tables.abort()
@@ -452,8 +449,15 @@ def run_sweep(
                 wall_time=time.perf_counter() - started,
                 facts=facts or None,
             ),
+            # (not flushed to disk, like the tables it describes: should a power cut
+            # lose it, the next run computes the sweep again, see _check_existing)
+            durable=False,
         )
         store.remove()
+        # Only now: closing the pool while the files are finished would hold up this
+        # thread (the pool's threads take the interpreter lock).  The workers, idle
+        # since their last chunk, may still be exiting when this returns.
+        closed = handle.close_soon()
     finally:
         closed()
         discard(replaced)

@@ -12,10 +12,10 @@ Meanwhile the rows are streamed, in row order, into temporary ``strides.parquet`
 renamed into place, ``manifest.json`` (with their sizes and digests) is written, and
 the chunks are removed.
 
-Only the plan and the manifest are flushed to disk: the rest is left to the system
-to write back, so that the disk is not kept busy beside the workers.  Whatever a
-power cut cuts short or damages is found (a chunk by its size, header and CRC-32, a
-finished table by the size and digest in the manifest) and computed again.
+Only the plan is flushed to disk: the rest is left to the system to write back, so
+that the disk is not kept busy beside the workers.  Whatever a power cut cuts short
+or damages is found (a chunk by its size, header and CRC-32, a finished table by the
+size and CRC-32 in the manifest, a manifest by not being one) and computed again.
 """
 
 from __future__ import annotations
@@ -161,9 +161,9 @@ def read_rows(path: Path, n: int, verify: bool = False) -> np.ndarray | None:
     return rows
 
 
-def write_json(path: Path, data: dict) -> None:
+def write_json(path: Path, data: dict, durable: bool = True) -> None:
     text = json.dumps(data, indent=2, sort_keys=True) + "\n"
-    write_atomic(path, lambda f: f.write(text.encode()))
+    write_atomic(path, lambda f: f.write(text.encode()), durable)
 
 
 def read_json(path: Path) -> dict | None:
