@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import re
 import sys
+import warnings
 from pathlib import Path
 from typing import Annotated
 
@@ -142,7 +143,12 @@ def sweep(
 ) -> None:
     """Run (or resume) a config-driven sweep of strides into strides.parquet/.csv."""
     from cpod.sweep.config import ConfigError, load_config
-    from cpod.sweep.executors import EXECUTORS, ExecutorUnavailable, default_workers
+    from cpod.sweep.executors import (
+        EXECUTORS,
+        ExecutorUnavailable,
+        ExecutorWarning,
+        default_workers,
+    )
     from cpod.sweep.runner import (
         SweepInterrupted,
         SweepRefused,
@@ -165,17 +171,20 @@ def sweep(
     if chunk_size < 1:
         raise InputError(command, f"--chunk-size must be >= 1, got {chunk_size}")
     try:
-        loaded = load_config(config)
-        report = run_sweep(
-            loaded,
-            out,
-            workers=workers or default_workers(),
-            executor=executor,
-            address=address,
-            chunk_size=chunk_size,
-            force=force,
-            quiet=quiet,
-        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", ExecutorWarning)
+            warnings.showwarning = _warning_line(command)
+            loaded = load_config(config)
+            report = run_sweep(
+                loaded,
+                out,
+                workers=workers or default_workers(),
+                executor=executor,
+                address=address,
+                chunk_size=chunk_size,
+                force=force,
+                quiet=quiet,
+            )
     except (ConfigError, SweepRefused, SweepSetupError, ExecutorUnavailable) as error:
         raise InputError(command, str(error)) from None
     except SweepWorkersFailing as error:
@@ -225,6 +234,15 @@ def report(
             raise InputError(command, str(error)) from None
         typer.echo(made.markdown)
         typer.echo("wrote " + ", ".join(str(p) for p in made.files) + "\n")
+
+
+def _warning_line(command: str):
+    """warnings.showwarning for a command: the warning's text alone, one line."""
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        typer.echo(f"{command}: warning: {message}", err=True)
+
+    return show
 
 
 def _fail(command: str, message: str) -> None:

@@ -271,6 +271,35 @@ def test_dask_on_an_existing_scheduler(reference, tmp_path):
     assert manifest["executor"].endswith(", 2 threads")
 
 
+def test_a_scheduler_without_workers_is_said_and_the_sweep_starts_when_one_joins(
+    reference, tmp_path
+):
+    """dask waits without a word for workers to join a scheduler; cpod says so, in
+    one line, and the sweep runs once a worker is there."""
+    from distributed import LocalCluster
+
+    config, out, _ = reference
+    with LocalCluster(n_workers=0, threads_per_worker=1, dashboard_address=None) as cluster:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "cpod", "sweep", str(config.source), "--out",
+             str(tmp_path / "o"), "--executor", "dask", "--address",
+             cluster.scheduler_address, "--quiet"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        try:
+            line = proc.stderr.readline()
+            assert line == (
+                f"cpod sweep: warning: --address {cluster.scheduler_address}: the scheduler "
+                "has no workers yet; the sweep starts when some join\n"
+            )
+            cluster.scale(1)
+            _, rest = proc.communicate(timeout=120)
+        finally:
+            proc.kill()
+    assert proc.returncode == 0, rest
+    assert (tmp_path / "o" / "strides.csv").read_bytes() == (out / "strides.csv").read_bytes()
+
+
 def test_rerun_is_up_to_date_and_another_config_is_refused(reference, tmp_path):
     config_path = write(tmp_path, GRID)
     first = cli(config_path, "--out", tmp_path / "o", "--quiet")

@@ -8,6 +8,7 @@ import logging
 import multiprocessing
 import os
 import threading
+import warnings
 from collections.abc import Callable
 from concurrent.futures import Executor, ProcessPoolExecutor
 from typing import Any
@@ -32,6 +33,10 @@ def wait_for_closing_pools() -> None:
 
 class ExecutorUnavailable(Exception):
     """The executor cannot be started or reached (one line for the user)."""
+
+
+class ExecutorWarning(UserWarning):
+    """Something the user should know about the executor (one line for the user)."""
 
 
 def default_workers() -> int:
@@ -76,7 +81,15 @@ class ExecutorHandle:
                     ) from None
                 # Keep every thread of the cluster busy, not just --workers of them
                 # (which still counts for a cluster that is starting up).
-                self.workers = max(self.workers, sum(self._client.nthreads().values()))
+                threads = sum(self._client.nthreads().values())
+                if not threads:  # (dask itself waits without a word)
+                    warnings.warn(
+                        f"--address {self.address}: the scheduler has no workers yet; "
+                        "the sweep starts when some join",
+                        ExecutorWarning,
+                        stacklevel=2,
+                    )
+                self.workers = max(self.workers, threads)
             else:
                 self._cluster = LocalCluster(
                     n_workers=self.workers,
