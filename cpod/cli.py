@@ -148,6 +148,7 @@ def sweep(
         ExecutorUnavailable,
         ExecutorWarning,
         default_workers,
+        wait_for_closing_pools,
     )
     from cpod.sweep.runner import (
         SweepInterrupted,
@@ -198,6 +199,9 @@ def sweep(
         typer.echo(f"{command}: error: {where}{error.strerror or error}", err=True)
         raise SystemExit(1) from None
     typer.echo(report.summary())
+    # The pool closes in the background; wait here, where Ctrl-C is still one line,
+    # rather than in the interpreter's exit.
+    wait_for_closing_pools()
 
 
 @app.command()

@@ -65,3 +65,33 @@ def test_file_crc_and_a_file_followed_as_it_grows(tmp_path):
     assert file_crc32(path) == zlib.crc32(written)
     assert crc32_text(zlib.crc32(written)) == f"{zlib.crc32(written):08x}"
     assert crc32_text(5) == "00000005"
+
+
+def _zlib_combine():
+    """zlib's own crc32_combine64, from the C library, where it can be loaded."""
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("z") or "libz.so.1"
+    try:
+        combine = ctypes.CDLL(name).crc32_combine64
+    except (OSError, AttributeError):
+        pytest.skip("zlib's C library is not loadable here")
+    combine.restype = ctypes.c_ulong
+    combine.argtypes = [ctypes.c_ulong, ctypes.c_ulong, ctypes.c_int64]
+    return combine
+
+
+def test_combination_agrees_with_zlibs_own_for_any_length_up_to_2_to_the_63():
+    combine = _zlib_combine()
+    rng = random.Random(2)
+    lengths = [0, 1, 2, 3, 2**31, 2**32, 2**61, 2**62 + 5, 2**63 - 1]
+    lengths += [rng.getrandbits(rng.randrange(1, 64)) for _ in range(500)]
+    for length in lengths:
+        a, b = rng.getrandbits(32), rng.getrandbits(32)
+        assert crc32_combine(a, b, length) == combine(a, b, length), length
+
+
+def test_a_negative_length_is_refused():
+    with pytest.raises(ValueError, match="negative"):
+        crc32_combine(1, 2, -1)

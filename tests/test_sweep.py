@@ -433,12 +433,13 @@ def test_resume_after_sigkill_gives_the_same_files(slow_reference, tmp_path):
     _wait_for_chunks(out, proc, at_least=5)
     os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its workers, at once
     proc.wait()
-    kept = len(_chunk_files(out))
-    assert 5 <= kept < 94 and not (out / "strides.csv").exists()
+    kept = _chunk_files(out)
+    assert 5 <= len(kept) < 99 and not (out / "strides.csv").exists()
+    kept_rows = sum(int(b) - int(a) for a, b in (p.stem.split("-")[1:] for p in kept))
     resumed = subprocess.run(args, capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stderr
     computed = int(resumed.stdout.split("; ")[1].split()[0])
-    assert computed <= 3750 - 40 * kept  # only what was missing
+    assert computed == 3750 - kept_rows  # only what was missing
     for name in ("strides.csv", "strides.parquet"):
         assert (out / name).read_bytes() == (slow_reference / name).read_bytes()
     # the killed run's temporary files (its half-written tables) are gone
@@ -656,4 +657,8 @@ def test_git_commit_of_the_package_and_its_changes(tmp_path):
     assert git_commit(package)["cpod_sources_modified"] is False
     (package / "new.py").write_text("")
     assert git_commit(package)["cpod_sources_modified"] is True
+    (package / "new.py").unlink()
+    git("config", "core.quotePath", "false")  # file names printed as they are:
+    os.close(os.open(os.fsencode(package) + b"/\xff.py", os.O_CREAT | os.O_WRONLY))
+    assert git_commit(package) == {"commit": head, "cpod_sources_modified": True}
     assert git_commit(tmp_path / "nowhere") is None

@@ -35,9 +35,10 @@ def _multiply_mod_p(a: int, b: int) -> int:
 
 
 def _powers_of_x() -> list[int]:
-    """x^(2^k) modulo the polynomial, k = 0 .. 63."""
+    """x^(2^k) modulo the polynomial, k = 0 .. 31: they repeat with period 32, since
+    x^(2^32) = x modulo CRC-32's polynomial, so k & 31 indexes them (as in zlib)."""
     powers = [_ONE >> 1]  # x^1
-    for _ in range(63):
+    for _ in range(31):
         powers.append(_multiply_mod_p(powers[-1], powers[-1]))
     return powers
 
@@ -49,12 +50,14 @@ def crc32_combine(crc_first: int, crc_second: int, length_second: int) -> int:
     """The CRC-32 of two byte strings one after the other, from the CRC-32 of each
     and the second's length: zlib.crc32(a + b) == crc32_combine(zlib.crc32(a),
     zlib.crc32(b), len(b))."""
+    if length_second < 0:
+        raise ValueError(f"a length cannot be negative, got {length_second}")
     shift = _ONE  # x^(8 * length_second), built from its binary digits
     k = 3  # (8 = 2^3)
     n = length_second
     while n:
         if n & 1:
-            shift = _multiply_mod_p(_X_TO_2_TO_THE[k], shift)
+            shift = _multiply_mod_p(_X_TO_2_TO_THE[k & 31], shift)
         n >>= 1
         k += 1
     return _multiply_mod_p(shift, crc_first) ^ crc_second

@@ -55,13 +55,16 @@ def git_commit(package: Path = CPOD_PACKAGE) -> dict | None:
     and whether any of its files differ from that commit (one git call)."""
     try:
         status = subprocess.run(
-            ["git", "-C", str(package), "status", "--porcelain=v2", "--branch", "--", "."],
+            # (--no-optional-locks: never take the index lock from under the user's git)
+            ["git", "--no-optional-locks", "-C", str(package), "status", "--porcelain=v2",
+             "--branch", "--", "."],
             capture_output=True,
             text=True,
+            errors="surrogateescape",  # (a file name need not be UTF-8)
             timeout=10,
             check=True,
-        ).stdout.splitlines()
-    except (OSError, subprocess.SubprocessError):
+        ).stdout.splitlines()  # fmt: skip
+    except (OSError, ValueError, subprocess.SubprocessError):
         return None
     heads = [line.split()[2] for line in status if line.startswith("# branch.oid ")]
     if not heads or heads[0] == "(initial)":  # a repository without a commit yet

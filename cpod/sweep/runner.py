@@ -345,7 +345,11 @@ def run_sweep(
 ) -> SweepReport:
     """Run (or resume) the sweep of ``config`` into ``out_dir`` (results/<name>), with
     ``workers`` worker processes (on a dask scheduler at ``address``: at least as
-    many as it has threads) and chunks of at most ``chunk_size`` strides."""
+    many as it has threads) and chunks of at most ``chunk_size`` strides.
+
+    It returns once the results are complete; a process pool's idle workers may
+    still be exiting then (cpod.sweep.executors.wait_for_closing_pools waits for
+    them: call it before forking this process yourself)."""
     if chunk_size < 1 or workers < 1:
         raise ValueError(f"chunk_size and workers must be >= 1, got {chunk_size}, {workers}")
     started = time.perf_counter()

@@ -71,10 +71,17 @@ class TableWriter:
             write_statistics=[n for n in ENCODED_SCHEMA.names if n not in STRING_COLUMNS],
             store_schema=False,
         )
-        self._parquet_crc = AppendedCrc(self._parquet_tmp)
-        # unbuffered: what is written goes straight to the file, and so can a copy
-        # from a file (_append_csv_file) in between
-        self._csv = open(self._csv_tmp, "wb", buffering=0)  # noqa: SIM115 (see finish/abort)
+        try:
+            self._parquet_crc = AppendedCrc(self._parquet_tmp)
+            # unbuffered: what is written goes straight to the file, and so can a copy
+            # from a file (_append_csv_file) in between
+            self._csv = open(self._csv_tmp, "wb", buffering=0)  # noqa: SIM115 (finish/abort)
+        except BaseException:  # (abort() is not called on a writer that never was)
+            self._parquet.close()
+            if hasattr(self, "_parquet_crc"):
+                self._parquet_crc.close()
+            self._parquet_tmp.unlink(missing_ok=True)
+            raise
         self._csv_crc = 0
         self._write_csv(csv_header())
 
@@ -91,6 +98,8 @@ class TableWriter:
             copied = _copy_file_range(source.fileno(), self._csv.fileno(), size)
             while copied < size:  # no (more) kernel copy here: write the rest
                 block = os.pread(source.fileno(), min(size - copied, 1 << 22), copied)
+                if not block:
+                    raise OSError(f"{piece.path}: shorter than it was ({copied} of {size} bytes)")
                 _write_all(self._csv, block)
                 copied += len(block)
         self._csv_crc = crc32_combine(self._csv_crc, piece.crc32, size)
