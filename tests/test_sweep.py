@@ -507,6 +507,39 @@ def test_a_killed_worker_is_replaced_and_its_chunk_retried(big_reference, tmp_pa
     assert not any(_alive(pid) for pid in workers)
 
 
+def _dies_once(start, stop, options, with_csv, out_dir):
+    """sweep_inherited_chunk, but the worker that first takes row 0 dies on it."""
+    from cpod.sweep.worker import sweep_inherited_chunk
+
+    marker = Path(out_dir) / "died-once"
+    if start == 0 and not marker.exists():
+        marker.touch()
+        os._exit(1)
+    return sweep_inherited_chunk(start, stop, options, with_csv, out_dir)
+
+
+def test_the_pool_replacing_a_dead_workers_is_forked_too(reference, tmp_path, monkeypatch):
+    from cpod.sweep import executors, runner
+
+    forked = []
+    real_open = executors.ExecutorHandle.open
+
+    def open_and_note(self):
+        executor = real_open(self)
+        forked.append(self.forked)
+        return executor
+
+    monkeypatch.setattr(executors.ExecutorHandle, "open", open_and_note)
+    monkeypatch.setattr(runner, "sweep_inherited_chunk", _dies_once)
+    config, out, _ = reference
+    executors.wait_for_closing_pools()
+    run_sweep(config, tmp_path / "o", workers=2, chunk_size=37, quiet=True)
+    assert (tmp_path / "o" / "died-once").exists()
+    assert forked == [True, True]
+    for name in ("strides.csv", "strides.parquet"):
+        assert (tmp_path / "o" / name).read_bytes() == (out / name).read_bytes()
+
+
 def test_sigterm_to_the_process_group_stops_everything(big_reference, tmp_path):
     # as systemd, docker stop, Slurm or `timeout` do it
     out = tmp_path / "o"

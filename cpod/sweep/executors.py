@@ -112,6 +112,9 @@ class ExecutorHandle:
         """A fresh process pool after a worker died (dask reschedules by itself)."""
         if self.kind == "process":
             self._shutdown_pool(wait=False)
+            # Its workers are killed: wait for its threads to end, so that the new
+            # pool can be forked (the kernel and inputs inherited) rather than spawned.
+            self.executor.shutdown(wait=True)
             return self.open()
         return self.executor  # type: ignore[return-value]
 
