@@ -507,35 +507,44 @@ def test_a_killed_worker_is_replaced_and_its_chunk_retried(big_reference, tmp_pa
     assert not any(_alive(pid) for pid in workers)
 
 
-def _dies_once(start, stop, options, with_csv, out_dir):
-    """sweep_inherited_chunk, but the worker that first takes row 0 dies on it."""
-    from cpod.sweep.worker import sweep_inherited_chunk
+DIES_ONCE = """
+import json, os, sys
+from pathlib import Path
+from cpod.sweep import executors, runner
+from cpod.sweep.config import load_config
+from cpod.sweep.worker import sweep_inherited_chunk
 
+def dies_once(start, stop, options, with_csv, out_dir):  # the first worker on row 0 dies
     marker = Path(out_dir) / "died-once"
     if start == 0 and not marker.exists():
         marker.touch()
         os._exit(1)
     return sweep_inherited_chunk(start, stop, options, with_csv, out_dir)
 
+forked, real_open = [], executors.ExecutorHandle.open
+def open_and_note(self):
+    executor = real_open(self)
+    forked.append(self.forked)
+    return executor
 
-def test_the_pool_replacing_a_dead_workers_is_forked_too(reference, tmp_path, monkeypatch):
-    from cpod.sweep import executors, runner
+executors.ExecutorHandle.open = open_and_note
+runner.sweep_inherited_chunk = dies_once
+out = Path(sys.argv[2])
+runner.run_sweep(load_config(Path(sys.argv[1])), out, workers=2, chunk_size=37, quiet=True)
+print(json.dumps({"forked": forked, "died": (out / "died-once").exists()}))
+"""
 
-    forked = []
-    real_open = executors.ExecutorHandle.open
 
-    def open_and_note(self):
-        executor = real_open(self)
-        forked.append(self.forked)
-        return executor
-
-    monkeypatch.setattr(executors.ExecutorHandle, "open", open_and_note)
-    monkeypatch.setattr(runner, "sweep_inherited_chunk", _dies_once)
+def test_the_pool_replacing_a_dead_workers_is_forked_too(reference, tmp_path):
+    """(In a fresh process: threads other tests left would make any pool spawn.)"""
     config, out, _ = reference
-    executors.wait_for_closing_pools()
-    run_sweep(config, tmp_path / "o", workers=2, chunk_size=37, quiet=True)
-    assert (tmp_path / "o" / "died-once").exists()
-    assert forked == [True, True]
+    script = write(tmp_path, DIES_ONCE, "dies_once.py")
+    done = subprocess.run(
+        [sys.executable, str(script), config.source, str(tmp_path / "o")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout) == {"forked": [True, True], "died": True}
     for name in ("strides.csv", "strides.parquet"):
         assert (tmp_path / "o" / name).read_bytes() == (out / name).read_bytes()
 
