@@ -160,6 +160,9 @@ def test_forked_or_spawned_workers_give_the_same_bytes(
 
     monkeypatch.setattr(executors.ExecutorHandle, "open", open_and_note)
     config, out, _ = reference
+    executors.wait_for_closing_pools()  # (an earlier test's)
+    # (this runs before the dask tests, whose thread pool lives on in this process)
+    assert threading.active_count() == 1, f"threads left running: {threading.enumerate()}"
     stop = threading.Event()
     other = threading.Thread(target=stop.wait)
     if other_thread:
@@ -195,6 +198,7 @@ def test_the_pool_closes_in_the_background_and_the_next_one_forks(reference, tmp
     config, out, _ = reference
     executors.wait_for_closing_pools()  # (an earlier test's)
     threads = threading.active_count()
+    assert threads == 1, f"threads left running: {threading.enumerate()}"  # (see above)
     for i in range(2):  # the second right after the first
         run_sweep(config, tmp_path / f"o{i}", workers=2, chunk_size=37, quiet=True)
     assert forked == [True, True]
