@@ -216,14 +216,19 @@ def interleave(bare: Callable, variants: dict, repeat: int) -> Interleaved:
 
 
 def overhead_line(found: Interleaved, key, label: str) -> str:
-    """Best against best, and the paired runs' median and quartiles, in %."""
+    """Best against best, median against median, and the paired runs' median and
+    quartiles, in %."""
     (bare_wall, bare_cpu), (wall, cpu) = found.best(), found.best(key)
+    bare_median = statistics.median(w for w, _ in found.bare)
+    median_wall = statistics.median(w for w, _ in found.runs[key])
     q1, median, q3 = statistics.quantiles(found.paired(key), n=4)
     cpu_median = statistics.median(found.paired(key, 1))
     return (
         f"  {label}: best {wall:.2f} s against {bare_wall:.2f} s "
         f"({100 * (wall / bare_wall - 1):+.1f} %), "
         f"{cpu:.2f} CPU s against {bare_cpu:.2f} ({100 * (cpu / bare_cpu - 1):+.1f} %); "
+        f"medians {median_wall:.2f} s against {bare_median:.2f} s "
+        f"({100 * (median_wall / bare_median - 1):+.1f} %); "
         f"paired runs ({len(found.runs[key])}): median {100 * (median - 1):+.1f} % "
         f"(quartiles {100 * (q1 - 1):+.1f}, {100 * (q3 - 1):+.1f}), "
         f"CPU {100 * (cpu_median - 1):+.1f} %"

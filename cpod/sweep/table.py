@@ -96,8 +96,17 @@ ENCODED_SCHEMA = pa.schema(
 
 def _floats(values: np.ndarray) -> pa.Array:
     """A float column; NaN (a value the stride did not reach) is stored as null, an
-    empty field in the CSV."""
-    return pa.array(np.ascontiguousarray(values), from_pandas=True)
+    empty field in the CSV.  The values are not copied (they stay under the nulls,
+    which no reader sees), and the validity bitmap is numpy's: several times quicker
+    than Arrow's own conversion, which looks at each value in turn."""
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    missing = np.isnan(values)
+    n_missing = int(np.count_nonzero(missing))
+    if not n_missing:
+        return pa.Array.from_buffers(pa.float64(), len(values), [None, pa.py_buffer(values)])
+    valid = np.packbits(~missing, bitorder="little")
+    buffers = [pa.py_buffer(valid), pa.py_buffer(values)]
+    return pa.Array.from_buffers(pa.float64(), len(values), buffers, null_count=n_missing)
 
 
 def _label_keys(keys: np.ndarray, label) -> tuple[np.ndarray, list[str]]:
