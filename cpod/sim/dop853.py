@@ -3,7 +3,7 @@
 The same method, step-size control and dense output as scipy.integrate's DOP853
 (Hairer, Norsett & Wanner, Solving ODEs I, II.10), written as plain loops over a
 preallocated workspace so that a stance runs with no Python objects and no
-allocation per step.  The Butcher tableau is scipy's (read once at import).  Like
+allocation per step.  The Butcher tableau is scipy's (cpod.sim._dop853_tableau).  Like
 scipy.integrate, it keeps solver (``attempt_step``), dense output
 (``dense_coefficients``/``dense_state``) and events (cpod.sim.events) apart.
 """
@@ -13,20 +13,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate._ivp import dop853_coefficients as _tableau
 
 from cpod.model._jit import compiled
+from cpod.sim import _dop853_tableau as _tableau
 from cpod.sim.stance import stance_derivatives, stance_rhs
 
 N_STAGES = _tableau.N_STAGES  # 12
 N_STAGES_EXTENDED = _tableau.N_STAGES_EXTENDED  # 16
 N_DENSE = _tableau.INTERPOLATOR_POWER  # 7
-A = np.ascontiguousarray(_tableau.A)
-B = np.ascontiguousarray(_tableau.B)
-C = np.ascontiguousarray(_tableau.C)
-E3 = np.ascontiguousarray(_tableau.E3)
-E5 = np.ascontiguousarray(_tableau.E5)
-D = np.ascontiguousarray(_tableau.D)
+A, B, C, D = _tableau.A, _tableau.B, _tableau.C, _tableau.D
+E3, E5 = _tableau.E3, _tableau.E5
 
 SAFETY = 0.9
 MIN_FACTOR = 0.2

@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from cpod.params import ParameterError, Params
 from cpod.sim import codes
 from cpod.sim.options import StrideOptions, check_initial_condition, params_array
 from cpod.sim.trajectory import TRAJECTORY_DT, assemble_trajectory
+
+if TYPE_CHECKING:  # (pandas is imported only to build a trajectory: it is slow to load)
+    import pandas as pd
 
 
 @dataclass(frozen=True)

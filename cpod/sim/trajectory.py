@@ -5,9 +5,9 @@ and force on every row."""
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from cpod.model._jit import compiled
 from cpod.model.dynamics import (
@@ -18,6 +18,9 @@ from cpod.model.dynamics import (
 )
 from cpod.model.geometry import PI, rolling_contact_x, toe_stance_leg_angle, virtual_leg_angle
 from cpod.sim import codes
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 TRAJECTORY_DT = 1.0e-3
 PHASE_NAMES = {codes.FLIGHT: "flight", codes.ROLLING: "rolling", codes.TOE: "toe"}
@@ -51,6 +54,8 @@ def _flight(t: np.ndarray, t0: float, x0: float, y0: float, vx: float, vy0: floa
 
 
 def _flight_rows(t, t0, state, g, leg_angle, r0) -> pd.DataFrame:
+    import pandas as pd  # (here: a sweep imports this module, and never needs pandas)
+
     x, y, vx, vy = _flight(t, t0, *state, g)
     return pd.DataFrame(
         {
@@ -78,6 +83,8 @@ def assemble_trajectory(
     dt: float,
 ) -> pd.DataFrame:
     """The stride's table (COLUMNS; leg_angle in degrees, SI otherwise)."""
+    import pandas as pd
+
     r0, EI, g = float(p[1]), float(p[2]), float(p[3])
     t_td = float(row[codes.T_TOUCHDOWN])
     t_fall = t_td if math.isfinite(t_td) else math.sqrt(2.0 * height / g)
