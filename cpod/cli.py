@@ -150,13 +150,8 @@ def sweep(
         default_workers,
         wait_for_closing_pools,
     )
-    from cpod.sweep.runner import (
-        SweepInterrupted,
-        SweepRefused,
-        SweepSetupError,
-        SweepWorkersFailing,
-        run_sweep,
-    )
+    from cpod.sweep.runner import SweepInterrupted, SweepRefused, SweepSetupError, run_sweep
+    from cpod.sweep.schedule import SweepWorkersFailing
 
     command = "cpod sweep"
     if executor not in EXECUTORS:

@@ -225,10 +225,10 @@ def test_chunks_cover_the_rows_in_order_and_shrink_only_at_the_end(gaps, workers
     """Guided self-scheduling: each chunk at most 1/workers of the rows left (and
     at most the chunk size, at least 1/64 of it but where a gap ends), so there are
     few chunks: the full ones and about workers x log2(64) smaller ones."""
-    from cpod.sweep.runner import _chunks
+    from cpod.sweep.schedule import chunks_of
 
     size = 8000
-    chunks = list(_chunks(gaps, size, workers))
+    chunks = list(chunks_of(gaps, size, workers))
     starts_and_stops = [(a, b) for a, b, _ in chunks]
     covered = [row for a, b in starts_and_stops for row in (a, b)]
     assert covered == sorted(covered) and all(tries == 0 for *_, tries in chunks)

@@ -1,8 +1,9 @@
 """run_sweep: a config's strides, in chunks, on an executor, into results files.
 
-The loop is written once against concurrent.futures (submit / wait), so the process
-pool and dask.distributed share it.  At most a few chunks per worker are in flight:
-memory stays bounded and an interrupt loses at most the chunks then running.
+It checks what the output folder already holds (results of this config, partial
+results to resume, or another config's, which are refused), runs the missing chunks
+(cpod.sweep.schedule) while the tables are written in row order
+(cpod.sweep.table_files), then writes the manifest.
 """
 
 from __future__ import annotations
@@ -11,14 +12,10 @@ import datetime as dt
 import signal
 import sys
 import time
-from collections import deque
-from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, wait
-from concurrent.futures.process import BrokenProcessPool
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -33,6 +30,7 @@ from cpod.sweep.manifest import (
     writer_fingerprint,
 )
 from cpod.sweep.points import count_strides, expand_inputs
+from cpod.sweep.schedule import run_chunks
 from cpod.sweep.storage import (
     CHUNKS,
     CSV,
@@ -50,7 +48,6 @@ from cpod.sweep.table import ROW_LAYOUT
 from cpod.sweep.table_files import CsvPiece, OrderedTables
 from cpod.sweep.worker import (
     ChunkFiles,
-    ChunkNotSaved,
     failed_rows,
     inherited_inputs,
     sweep_chunk,
@@ -64,16 +61,10 @@ REPORT_FILES = (  # what `cpod report` writes (with --by, the -by-PARAM variants
     *("table2-by-*.csv", "table2-by-*.md", "status_counts-by-*.csv", "fig3-by-*.png"),
 )
 WARM_UP_INPUTS = np.array([[0.36, 0.7, 35.0, 1.5, 0.19, 2.7859, 9.81]])
-MAX_ATTEMPTS = 3  # a chunk that fails this often is split; a single stride, given up
-IN_FLIGHT_PER_WORKER = 3
 
 
 class SweepRefused(Exception):
     """Existing results belong to another config (or build): left untouched."""
-
-
-class SweepWorkersFailing(RuntimeError):
-    """Workers fail on everything: a broken installation, not a bad stride."""
 
 
 class SweepSetupError(Exception):
@@ -211,27 +202,6 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def _chunks(gaps: list[tuple[int, int]], size: int, workers: int) -> deque:
-    """The chunks (start, stop, attempts) covering ``gaps``, in row order, at most
-    ``size`` rows each, and each at most 1/workers of the rows left (down to size/64):
-    toward the end they shrink (guided self-scheduling: while one worker runs a
-    chunk, the rows after it keep the others busy as long), so that the workers run
-    out of work together instead of one finishing a full chunk while the others
-    wait, and with few chunks of fixed cost each (with more workers than a sweep has
-    chunks, all are small).  The results do not depend on where chunks begin."""
-    work = deque()
-    left = sum(stop - start for start, stop in gaps)
-    smallest = max(1, size // 64)
-    for start, stop in gaps:
-        a = start
-        while a < stop:
-            take = min(size, max(smallest, -(-left // workers)), stop - a)
-            work.append((a, a + take, 0))
-            a += take
-            left -= take
-    return work
-
-
 def _progress(total: int, initial: int, quiet: bool):
     from tqdm import tqdm
 
@@ -246,90 +216,6 @@ def _progress(total: int, initial: int, quiet: bool):
         file=sys.stderr,
         disable=True if quiet else (None if sys.stderr.isatty() else True),
     )
-
-
-def _run_chunks(
-    handle: ExecutorHandle,
-    gaps: list[tuple[int, int]],
-    chunk_size: int,
-    task: Callable[[int, int, bool], tuple],
-    keep: Callable[[Any], int],
-    keep_failed: Callable[[int, int], None],
-    bar: Any,
-    while_waiting: Callable[[], None] | None = None,
-) -> int:
-    """Run ``task(start, stop, with_csv)`` (what to submit for rows start .. stop;
-    ``with_csv``: whether the worker writes the CSV lines) over the rows in ``gaps``,
-    in chunks, and ``keep(result)`` each (it returns the rows kept); returns strides
-    computed.  A chunk that fails every time is split down to single strides, which
-    go to ``keep_failed(start, stop)``.  ``while_waiting()`` is called once, when the
-    first chunk is done (the workers are all computing by then)."""
-    executor = handle.open()  # (on a dask scheduler, this learns how many workers)
-    work = _chunks(gaps, chunk_size, handle.workers)
-    csv_in_workers = not handle.parent_has_a_core
-    window = max(2, IN_FLIGHT_PER_WORKER * handle.workers)
-    running: dict = {}
-    computed = 0
-    failures_in_a_row = 0
-    while work or running:
-        broken = False
-        try:
-            while work and len(running) < window:
-                chunk = work.popleft()
-                running[executor.submit(*task(chunk[0], chunk[1], csv_in_workers))] = chunk
-        except BrokenProcessPool:  # a worker died since the last wait
-            work.appendleft(chunk)
-            broken = True
-        finished = wait(list(running), return_when=FIRST_COMPLETED)[0] if running else ()
-        if while_waiting is not None:
-            # Only now: until the workers have their first chunks, this thread's work
-            # (Python, holding the interpreter lock) would hold up the pool's threads
-            # that hand the chunks over.
-            while_waiting()
-            while_waiting = None
-        for future in finished:
-            chunk = running.pop(future)
-            try:
-                result = future.result()
-            except ChunkNotSaved as error:  # the disk, not the stride: no use retrying
-                raise OSError(str(error)) from None
-            except Exception as error:  # a dead worker, a lost dask worker, a crash
-                broken = broken or isinstance(error, BrokenProcessPool)
-                failures_in_a_row += 1
-                if failures_in_a_row > 4 * window + 10:
-                    raise SweepWorkersFailing(
-                        f"the workers failed {failures_in_a_row} times in a row; last: "
-                        f"{type(error).__name__}: {error}"
-                    ) from error
-                _retry(chunk, work, keep_failed, bar)
-                continue
-            failures_in_a_row = 0
-            kept = keep(result)
-            computed += kept
-            bar.update(kept)
-        if broken:  # every chunk still running on the dead pool is lost too
-            for future, chunk in running.items():
-                future.cancel()
-                work.appendleft(chunk)
-            running.clear()
-            executor = handle.reopen()
-    return computed
-
-
-def _retry(
-    chunk: tuple[int, int, int], work: deque, keep_failed: Callable[[int, int], None], bar: Any
-) -> None:
-    """A chunk failed: try it again; after MAX_ATTEMPTS split it in two, so that a
-    stride that always fails ends up alone; such a stride becomes an error row."""
-    start, stop, attempts = chunk
-    if attempts + 1 < MAX_ATTEMPTS:
-        work.appendleft((start, stop, attempts + 1))
-    elif stop - start > 1:
-        middle = (start + stop) // 2
-        work.extendleft([(middle, stop, 0), (start, middle, 0)])
-    else:
-        keep_failed(start, stop)
-        bar.update(1)
 
 
 def run_sweep(
@@ -426,7 +312,7 @@ def run_sweep(
                     _progress(n, done_before, quiet) as bar,
                 ):
                     try:
-                        computed = _run_chunks(
+                        computed = run_chunks(
                             handle, gaps, chunk_size, task, keep, keep_failed, bar, while_waiting
                         )
                     except KeyboardInterrupt as stop:
