@@ -518,11 +518,14 @@ from cpod.sweep import executors, runner
 from cpod.sweep.config import load_config
 from cpod.sweep.worker import sweep_inherited_chunk
 
-def dies_once(start, stop, options, with_csv, out_dir):  # the first worker on row 0 dies
-    marker = Path(out_dir) / "died-once"
-    if start == 0 and not marker.exists():
-        marker.touch()
-        os._exit(1)
+def dies_once(start, stop, options, with_csv, out_dir):  # a worker dies mid-sweep, once
+    if start >= 370:
+        try:  # (created by one worker only, even if two get here at once)
+            os.close(os.open(Path(out_dir) / "died-once", os.O_CREAT | os.O_EXCL))
+        except FileExistsError:
+            pass
+        else:
+            os._exit(1)
     return sweep_inherited_chunk(start, stop, options, with_csv, out_dir)
 
 forked, real_open = [], executors.ExecutorHandle.open

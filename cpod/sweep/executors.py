@@ -111,10 +111,9 @@ class ExecutorHandle:
     def reopen(self) -> Executor:
         """A fresh process pool after a worker died (dask reschedules by itself)."""
         if self.kind == "process":
-            self._shutdown_pool(wait=False)
-            # Its workers are killed: wait for its threads to end, so that the new
+            # Its workers are killed, then its threads waited for, so that the new
             # pool can be forked (the kernel and inputs inherited) rather than spawned.
-            self.executor.shutdown(wait=True)
+            self._shutdown_pool(kill=True, wait=True)
             return self.open()
         return self.executor  # type: ignore[return-value]
 
@@ -125,12 +124,14 @@ class ExecutorHandle:
             return f"dask scheduler at {self.address}, {self.workers} threads"
         return f"dask LocalCluster, {self.workers} workers"
 
-    def _shutdown_pool(self, wait: bool) -> None:
+    def _shutdown_pool(self, kill: bool, wait: bool) -> None:
+        """Shut the process pool down, ``kill``ing its workers first (on an interrupt,
+        or a pool broken by a dead worker: a survivor may be blocked writing a result
+        nobody will read), and ``wait`` for its threads and workers to end.  (Only the
+        first shutdown of a pool can wait: it then forgets its threads.)"""
         pool = self.executor
         if isinstance(pool, ProcessPoolExecutor):
-            if not wait:
-                # On an interrupt, or a pool broken by a dead worker: kill what is left
-                # (a survivor may be blocked writing a result nobody will read).
+            if kill:
                 for process in list((getattr(pool, "_processes", None) or {}).values()):
                     process.kill()
             pool.shutdown(wait=wait, cancel_futures=True)
@@ -139,7 +140,7 @@ class ExecutorHandle:
         """Close what was opened (again: nothing); without ``wait``, a process pool's
         workers are killed rather than waited for."""
         if self.kind == "process":
-            self._shutdown_pool(wait)
+            self._shutdown_pool(kill=not wait, wait=wait)
         else:
             client, cluster, self._client, self._cluster = self._client, self._cluster, None, None
             if client is not None:
