@@ -31,6 +31,12 @@ def wait_for_closing_pools() -> None:
         _CLOSING.pop().join()
 
 
+# At exit, before concurrent.futures wakes its pools' threads (registered when it was
+# imported, above; these run last registered first): one still closing would race it.
+if hasattr(threading, "_register_atexit"):  # (private, so guarded)
+    threading._register_atexit(wait_for_closing_pools)
+
+
 class ExecutorUnavailable(Exception):
     """The executor cannot be started or reached (one line for the user)."""
 
@@ -111,9 +117,9 @@ class ExecutorHandle:
     def reopen(self) -> Executor:
         """A fresh process pool after a worker died (dask reschedules by itself)."""
         if self.kind == "process":
-            # Its workers are killed, then its threads waited for, so that the new
-            # pool can be forked (the kernel and inputs inherited) rather than spawned.
-            self._shutdown_pool(kill=True, wait=True)
+            # (its threads are waited for, so that the new pool can be forked, the
+            # kernel and inputs inherited, rather than spawned)
+            self._shutdown_pool(kill=True)
             return self.open()
         return self.executor  # type: ignore[return-value]
 
@@ -124,23 +130,25 @@ class ExecutorHandle:
             return f"dask scheduler at {self.address}, {self.workers} threads"
         return f"dask LocalCluster, {self.workers} workers"
 
-    def _shutdown_pool(self, kill: bool, wait: bool) -> None:
+    def _shutdown_pool(self, kill: bool) -> None:
         """Shut the process pool down, ``kill``ing its workers first (on an interrupt,
         or a pool broken by a dead worker: a survivor may be blocked writing a result
-        nobody will read), and ``wait`` for its threads and workers to end.  (Only the
-        first shutdown of a pool can wait: it then forgets its threads.)"""
+        nobody will read), and wait for its threads and workers to end: a pool whose
+        threads outlive it makes the next fork unsafe, and races the interpreter's
+        exit (which then prints a traceback; gh-84176).  Killed workers end at once.
+        (A pool can wait at its first shutdown only: it then forgets its threads.)"""
         pool = self.executor
         if isinstance(pool, ProcessPoolExecutor):
             if kill:
                 for process in list((getattr(pool, "_processes", None) or {}).values()):
                     process.kill()
-            pool.shutdown(wait=wait, cancel_futures=True)
+            pool.shutdown(wait=True, cancel_futures=True)
 
     def close(self, wait: bool = True) -> None:
         """Close what was opened (again: nothing); without ``wait``, a process pool's
-        workers are killed rather than waited for."""
+        workers are killed rather than let finish what they run."""
         if self.kind == "process":
-            self._shutdown_pool(kill=not wait, wait=wait)
+            self._shutdown_pool(kill=not wait)
         else:
             client, cluster, self._client, self._cluster = self._client, self._cluster, None, None
             if client is not None:
