@@ -140,17 +140,16 @@ def test_same_bytes_whatever_the_workers_and_chunks(reference, tmp_path, workers
         assert (tmp_path / "o" / name).read_bytes() == (out / name).read_bytes()
 
 
-@pytest.mark.parametrize("other_thread", [False, True])
-def test_forked_or_spawned_workers_give_the_same_bytes(
-    reference, tmp_path, monkeypatch, other_thread
-):
-    """Forked workers inherit the inputs and are sent only which rows to run; beside
-    another thread a fork is not safe, so the pool is spawned and sent the inputs."""
+@pytest.fixture
+def pools_forked(monkeypatch) -> list[bool]:
+    """Whether each process pool the test opens is forked (True) or spawned; starting
+    with this process's main thread alone, which the in-process fork tests need
+    (they run before the dask tests, whose thread pool lives on in this process)."""
     import threading
 
     from cpod.sweep import executors
 
-    forked = []
+    forked: list[bool] = []
     real_open = executors.ExecutorHandle.open
 
     def open_and_note(self):
@@ -159,10 +158,20 @@ def test_forked_or_spawned_workers_give_the_same_bytes(
         return executor
 
     monkeypatch.setattr(executors.ExecutorHandle, "open", open_and_note)
-    config, out, _ = reference
     executors.wait_for_closing_pools()  # (an earlier test's)
-    # (this runs before the dask tests, whose thread pool lives on in this process)
     assert threading.active_count() == 1, f"threads left running: {threading.enumerate()}"
+    return forked
+
+
+@pytest.mark.parametrize("other_thread", [False, True])
+def test_forked_or_spawned_workers_give_the_same_bytes(
+    reference, tmp_path, pools_forked, other_thread
+):
+    """Forked workers inherit the inputs and are sent only which rows to run; beside
+    another thread a fork is not safe, so the pool is spawned and sent the inputs."""
+    import threading
+
+    config, out, _ = reference
     stop = threading.Event()
     other = threading.Thread(target=stop.wait)
     if other_thread:
@@ -173,12 +182,14 @@ def test_forked_or_spawned_workers_give_the_same_bytes(
         stop.set()
         if other_thread:
             other.join()
-    assert forked == [not other_thread]
+    assert pools_forked == [not other_thread]
     for name in ("strides.csv", "strides.parquet"):
         assert (tmp_path / "o" / name).read_bytes() == (out / name).read_bytes()
 
 
-def test_the_pool_closes_in_the_background_and_the_next_one_forks(reference, tmp_path, monkeypatch):
+def test_the_pool_closes_in_the_background_and_the_next_one_forks(
+    reference, tmp_path, pools_forked
+):
     """run_sweep returns while its workers exit; the next sweep's pool waits for that
     (a fork beside the closing thread would not be safe) and forks again."""
     import multiprocessing
@@ -186,24 +197,12 @@ def test_the_pool_closes_in_the_background_and_the_next_one_forks(reference, tmp
 
     from cpod.sweep import executors
 
-    forked = []
-    real_open = executors.ExecutorHandle.open
-
-    def open_and_note(self):
-        executor = real_open(self)
-        forked.append(self.forked)
-        return executor
-
-    monkeypatch.setattr(executors.ExecutorHandle, "open", open_and_note)
     config, out, _ = reference
-    executors.wait_for_closing_pools()  # (an earlier test's)
-    threads = threading.active_count()
-    assert threads == 1, f"threads left running: {threading.enumerate()}"  # (see above)
     for i in range(2):  # the second right after the first
         run_sweep(config, tmp_path / f"o{i}", workers=2, chunk_size=37, quiet=True)
-    assert forked == [True, True]
+    assert pools_forked == [True, True]
     executors.wait_for_closing_pools()
-    assert threading.active_count() == threads
+    assert threading.active_count() == 1
     assert multiprocessing.active_children() == []
     for i in range(2):
         assert (tmp_path / f"o{i}" / "strides.csv").read_bytes() == (
