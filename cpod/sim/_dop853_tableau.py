@@ -1,7 +1,7 @@
 """The Dormand-Prince 8(5,3) tableau and its dense-output coefficients: the values
 of scipy.integrate's DOP853 (scipy.integrate._ivp.dop853_coefficients, scipy 1.17.1),
 written out so that the kernel needs neither scipy's private module nor scipy's
-import time.  tests/test_integrator.py checks them against scipy's, bit for bit.
+import time.  tests/test_dop853.py checks them against scipy's, bit for bit.
 
 A (a lower-triangular matrix) and D are given as their nonzero entries.
 """
