@@ -45,7 +45,7 @@ from cpod.sweep.storage import (
     write_json,
 )
 from cpod.sweep.table import ROW_LAYOUT
-from cpod.sweep.table_files import CsvPiece, OrderedTables
+from cpod.sweep.table_files import OrderedTables
 from cpod.sweep.worker import (
     ChunkFiles,
     failed_rows,
@@ -281,8 +281,7 @@ def run_sweep(
     def keep(result: ChunkFiles | tuple[int, np.ndarray, bytes | None]) -> int:
         if isinstance(result, ChunkFiles):  # the worker saved the rows
             rows = store.load(result.start, result.stop)
-            csv = None if result.csv is None else CsvPiece(Path(result.csv), result.csv_crc32)
-            tables.add(result.start, rows, csv)
+            tables.add(result.start, rows, result.csv)
             return len(rows)
         start, rows, csv = result
         store.save(start, rows)  # on disk first: the table may still be lost

@@ -22,6 +22,7 @@ from cpod.sim import codes
 from cpod.sim.options import StrideOptions
 from cpod.sweep.storage import ChunkStore, unfinished_path
 from cpod.sweep.table import stored_rows, strides_csv
+from cpod.sweep.table_files import CsvPiece
 
 
 class ChunkNotSaved(Exception):
@@ -30,13 +31,13 @@ class ChunkNotSaved(Exception):
 
 class ChunkFiles(NamedTuple):
     """A chunk's rows start .. stop as a worker left them: saved in the chunk folder
-    (ChunkStore.save), and its CSV lines in an unfinished file (or None), with their
-    CRC-32 (computed here, while the text is at hand, so the parent need not read it)."""
+    (ChunkStore.save), and its CSV lines in an unfinished file with their CRC-32
+    (computed here, while the text is at hand, so the parent need not read it), or
+    None."""
 
     start: int
     stop: int
-    csv: str | None
-    csv_crc32: int = 0
+    csv: CsvPiece | None
 
 
 def simulate_chunk(
@@ -88,20 +89,20 @@ def sweep_chunk_to_files(
     sent through a pipe."""
     _, rows = simulate_chunk(start, inputs, options.as_array(), options.integrator)
     store = ChunkStore(Path(out_dir))
-    csv_file, crc = None, 0
+    csv = None
     try:
         store.save(start, rows)
         if with_csv:
-            csv_file = unfinished_path(store.dir, "csv", start, start + len(rows))
             text = strides_csv(rows, options)
-            crc = zlib.crc32(text)
-            with open(csv_file, "wb") as handle:
+            path = unfinished_path(store.dir, "csv", start, start + len(rows))
+            csv = CsvPiece(path, zlib.crc32(text))
+            with open(path, "wb") as handle:
                 handle.write(text)
     except OSError as error:
         reason = error.strerror or str(error)
         message = f"{store.dir}: a worker cannot write its chunk there: {reason}"
         raise ChunkNotSaved(message) from None
-    return ChunkFiles(start, start + len(rows), None if csv_file is None else str(csv_file), crc)
+    return ChunkFiles(start, start + len(rows), csv)
 
 
 # The sweep's inputs, as workers forked from the parent inherit them (inherited_inputs):
