@@ -15,6 +15,7 @@ import pytest
 
 from cpod import simulate_stride
 from cpod.sweep.config import load_config
+from cpod.sweep.points import count_strides
 from cpod.sweep.runner import run_sweep
 from cpod.sweep.table import RESULT_COLUMNS, ROW_LAYOUT
 
@@ -464,6 +465,35 @@ def test_sigterm_stops_cleanly_and_a_rerun_finishes(slow_reference, tmp_path):
     assert "interrupted" in err and "Traceback" not in err
     assert subprocess.run(args, capture_output=True).returncode == 0
     assert (out / "strides.csv").read_bytes() == (slow_reference / "strides.csv").read_bytes()
+
+
+def test_a_sigterm_just_after_the_last_chunk_is_a_clean_stop_too(reference, tmp_path, monkeypatch):
+    """The SIGTERM handler is put back once the progress bar is closed: a SIGTERM that
+    comes in between (every chunk done, the tables not yet written) stops the sweep as
+    one during it does (exit 143 from the command, not 130), and a rerun finishes."""
+    from contextlib import contextmanager
+
+    from cpod.sweep import runner
+
+    config, ref_out, _ = reference
+    real_progress = runner._progress
+
+    @contextmanager
+    def progress_then_sigterm(*args):
+        with real_progress(*args) as bar:
+            yield bar
+        os.kill(os.getpid(), signal.SIGTERM)  # (the handler raises here, at once)
+
+    monkeypatch.setattr(runner, "_progress", progress_then_sigterm)
+    out = tmp_path / "o"
+    with pytest.raises(runner.SweepInterrupted) as stopped:
+        run_sweep(config, out, workers=1, chunk_size=1000, quiet=True)
+    assert stopped.value.signum == signal.SIGTERM
+    assert stopped.value.done == stopped.value.total == count_strides(config)
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    monkeypatch.setattr(runner, "_progress", real_progress)
+    run_sweep(config, out, workers=1, chunk_size=1000, quiet=True)
+    assert (out / "strides.csv").read_bytes() == (ref_out / "strides.csv").read_bytes()
 
 
 def _children(pid: int) -> list[int]:

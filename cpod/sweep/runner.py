@@ -305,23 +305,25 @@ def run_sweep(
                 # forked workers inherit them.
                 sweep_chunk(0, WARM_UP_INPUTS, replace(options, integrator="fast"))
                 done_before = n - sum(stop - start for start, stop in gaps)
-                with (
-                    _sigterm_as_interrupt(),
-                    inherited_inputs(inputs),
-                    _progress(n, done_before, quiet) as bar,
-                ):
-                    try:
+                # (the handler is put back inside this try: a SIGTERM just after the
+                # last chunk is a clean stop too, not an interrupt escaping it)
+                try:
+                    with (
+                        _sigterm_as_interrupt(),
+                        inherited_inputs(inputs),
+                        _progress(n, done_before, quiet) as bar,
+                    ):
                         computed = run_chunks(
                             handle, gaps, chunk_size, task, keep, keep_failed, bar, while_waiting
                         )
-                    except KeyboardInterrupt as stop:
-                        handle.close(wait=False)
-                        saved = n - sum(b - a for a, b in store.missing(n))
-                        signum = signal.SIGTERM if isinstance(stop, _Terminated) else signal.SIGINT
-                        raise SweepInterrupted(saved, n, out_dir, int(signum)) from None
-                    except BaseException:
-                        handle.close(wait=False)
-                        raise
+                except KeyboardInterrupt as stop:
+                    handle.close(wait=False)
+                    saved = n - sum(b - a for a, b in store.missing(n))
+                    signum = signal.SIGTERM if isinstance(stop, _Terminated) else signal.SIGINT
+                    raise SweepInterrupted(saved, n, out_dir, int(signum)) from None
+                except BaseException:
+                    handle.close(wait=False)
+                    raise
             counts, outputs = tables.finish()
         except BaseException:
             tables.abort()
