@@ -13,7 +13,12 @@
    command end to end.  The sweep's runs alternate with the bare kernel's, --repeat
    times: best against best, and each sweep against the mean of the bare runs just
    before and after it ("paired": a slow spell of the shared machine cancels), whose
-   median and quartiles are printed.
+   median (with a bootstrap 95 % interval) and quartiles are printed.  And within
+   each sweep run, the in-run accounting: the workers' time (wall time x workers)
+   against the CPU time its strides took in the kernel, measured in the workers
+   around the kernel's call (the manifest's kernel_cpu_last_run_s): a machine that
+   runs slower for a while slows both alike, so this scatters far less than any
+   comparison between runs.  (benchmarks/sweep_parts.py splits it by output.)
 3. `cpod sweep` on a grid of --big strides: wall time and the peak memory of the
    whole process tree (the sum of the processes' proportional set sizes, sampled
    every 20 ms from /proc), and the largest single process.
@@ -167,32 +172,34 @@ def bare_kernel_run(inputs: np.ndarray, opts: np.ndarray, processes: int) -> tup
 
 def sweep_run(config, out: Path, workers: int, chunk_size: int | None = None) -> tuple:
     """(wall s until it returns, CPU s of this process and its workers, once they
-    have exited) of run_sweep in this process: the machinery, no interpreter start-up."""
+    have exited, the strides' CPU s in the kernel) of run_sweep in this process: the
+    machinery, no interpreter start-up."""
     from cpod.sweep.executors import wait_for_closing_pools
     from cpod.sweep.runner import DEFAULT_CHUNK_SIZE, run_sweep
 
     size = DEFAULT_CHUNK_SIZE if chunk_size is None else chunk_size
     t0, c0 = time.perf_counter(), time.process_time()
     children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    run_sweep(config, out, workers=workers, chunk_size=size, force=True, quiet=True)
+    report = run_sweep(config, out, workers=workers, chunk_size=size, force=True, quiet=True)
     wall = time.perf_counter() - t0
     wait_for_closing_pools()  # (the workers' CPU time counts once they are reaped)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = time.process_time() - c0
     cpu += (children.ru_utime - children0.ru_utime) + (children.ru_stime - children0.ru_stime)
-    return wall, cpu
+    return wall, cpu, report.kernel_cpu
 
 
 class Interleaved(NamedTuple):
     """Runs of the bare kernel and of variants of the sweep, interleaved."""
 
     bare: list[tuple[float, float]]  # (wall s, CPU s), repeat + 1 runs
-    runs: dict  # variant -> [(wall s, CPU s)], repeat runs each
+    runs: dict  # variant -> [(wall s, CPU s, kernel CPU s)], repeat runs each
+    workers: int
 
     def best(self, key=None) -> tuple[float, float]:
         """The least wall time and the least CPU time of the bare kernel (or ``key``)."""
         runs = self.bare if key is None else self.runs[key]
-        return min(w for w, _ in runs), min(c for _, c in runs)
+        return min(run[0] for run in runs), min(run[1] for run in runs)
 
     def paired(self, key, what: int = 0) -> list[float]:
         """Each run of ``key`` over the mean of the bare kernel runs just before and
@@ -204,10 +211,25 @@ class Interleaved(NamedTuple):
             for i, run in enumerate(self.runs[key])
         ]
 
+    def in_run(self, key) -> list[float]:
+        """Each run of ``key``: the workers' time (wall time x workers) over the CPU
+        time its strides took in the kernel, measured in the same run: a machine
+        that runs slower for a while slows both alike."""
+        return [run[0] * self.workers / run[2] for run in self.runs[key]]
 
-def interleave(bare: Callable, variants: dict, repeat: int) -> Interleaved:
+    def kernel_in_sweep(self, key) -> list[float]:
+        """Each run of ``key``: its strides' CPU time in the kernel over the bare
+        kernel's (paired as in ``paired``): whether the sweep slows the kernel
+        itself, which in_run would not show."""
+        bare = self.bare
+        return [
+            run[2] / (0.5 * (bare[i][1] + bare[i + 1][1])) for i, run in enumerate(self.runs[key])
+        ]
+
+
+def interleave(bare: Callable, variants: dict, repeat: int, workers: int) -> Interleaved:
     """bare(), then each variant, ``repeat`` times, and bare() once more: B V.. B V.. B."""
-    found = Interleaved([bare()], {key: [] for key in variants})
+    found = Interleaved([bare()], {key: [] for key in variants}, workers)
     for _ in range(repeat):
         for key, run in variants.items():
             found.runs[key].append(run())
@@ -215,23 +237,51 @@ def interleave(bare: Callable, variants: dict, repeat: int) -> Interleaved:
     return found
 
 
+def median_interval(ratios: list[float], level: float = 0.95) -> tuple[float, float]:
+    """A bootstrap confidence interval of the median of ``ratios`` (percentile
+    method, a fixed seed: the same runs give the same interval)."""
+    rng = np.random.default_rng(0)
+    values = np.asarray(ratios)
+    medians = np.median(rng.choice(values, (4000, len(values))), axis=1)
+    tail = 100 * (1 - level) / 2
+    low, high = np.percentile(medians, [tail, 100 - tail])
+    return float(low), float(high)
+
+
+def _percent(ratio: float) -> str:
+    return f"{100 * (ratio - 1):+.1f}"
+
+
 def overhead_line(found: Interleaved, key, label: str) -> str:
-    """Best against best, median against median, and the paired runs' median and
-    quartiles, in %."""
+    """Two lines, in %: against the bare kernel's runs, best against best, median
+    against median, and the paired runs' median (with its 95 % interval) and
+    quartiles; then the in-run accounting, and the kernel's own CPU time against the
+    bare kernel's."""
     (bare_wall, bare_cpu), (wall, cpu) = found.best(), found.best(key)
-    bare_median = statistics.median(w for w, _ in found.bare)
-    median_wall = statistics.median(w for w, _ in found.runs[key])
-    q1, median, q3 = statistics.quantiles(found.paired(key), n=4)
+    bare_median = statistics.median(run[0] for run in found.bare)
+    median_wall = statistics.median(run[0] for run in found.runs[key])
+    paired = found.paired(key)
+    q1, median, q3 = statistics.quantiles(paired, n=4)
+    low, high = median_interval(paired)
     cpu_median = statistics.median(found.paired(key, 1))
+    in_run = found.in_run(key)
+    r1, r_median, r3 = statistics.quantiles(in_run, n=4)
+    r_low, r_high = median_interval(in_run)
+    kernel = statistics.median(found.kernel_in_sweep(key))
     return (
         f"  {label}: best {wall:.2f} s against {bare_wall:.2f} s "
-        f"({100 * (wall / bare_wall - 1):+.1f} %), "
-        f"{cpu:.2f} CPU s against {bare_cpu:.2f} ({100 * (cpu / bare_cpu - 1):+.1f} %); "
+        f"({_percent(wall / bare_wall)} %), "
+        f"{cpu:.2f} CPU s against {bare_cpu:.2f} ({_percent(cpu / bare_cpu)} %); "
         f"medians {median_wall:.2f} s against {bare_median:.2f} s "
-        f"({100 * (median_wall / bare_median - 1):+.1f} %); "
-        f"paired runs ({len(found.runs[key])}): median {100 * (median - 1):+.1f} % "
-        f"(quartiles {100 * (q1 - 1):+.1f}, {100 * (q3 - 1):+.1f}), "
-        f"CPU {100 * (cpu_median - 1):+.1f} %"
+        f"({_percent(median_wall / bare_median)} %); "
+        f"paired runs ({len(paired)}): median {_percent(median)} % "
+        f"(95 % interval {_percent(low)} to {_percent(high)}; "
+        f"quartiles {_percent(q1)}, {_percent(q3)}), CPU {_percent(cpu_median)} %\n"
+        f"    in each run, wall time x {found.workers} worker(s) against the strides' CPU "
+        f"time in the kernel: median {_percent(r_median)} % (95 % interval "
+        f"{_percent(r_low)} to {_percent(r_high)}; quartiles {_percent(r1)}, "
+        f"{_percent(r3)}); that kernel time against the bare kernel's CPU time: "
+        f"{_percent(kernel)} %"
     )
 
 
@@ -248,6 +298,7 @@ def compare(config_path: Path, out: Path, workers: int, repeat: int) -> dict:
             lambda w=w: bare_kernel_run(inputs, opts, w),
             {"sweep": lambda w=w: sweep_run(config, out / f"w{w}", w)},
             repeat,
+            w,
         )
     return {"n": len(inputs), "found": found}
 
@@ -262,6 +313,7 @@ def chunk_sizes(config_path: Path, out: Path, workers: int, sizes: list[int], re
         lambda: bare_kernel_run(inputs, opts, workers),
         {size: lambda size=size: sweep_run(config, out, workers, size) for size in sizes},
         repeat,
+        workers,
     )
 
 
@@ -281,7 +333,7 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
     from cpod.sweep.worker import simulate_chunk
 
     config, inputs, opts = _config_inputs(config_path)
-    _, rows = simulate_chunk(0, inputs, opts, "fast")
+    rows = simulate_chunk(0, inputs, opts, "fast").rows
     options = stride_options(config)
     size = DEFAULT_CHUNK_SIZE
     starts = range(0, len(rows), size)

@@ -145,7 +145,7 @@ def mixed_rows() -> np.ndarray:
         rng.choice([2.7859, 1e-3], len(ics)), np.full(len(ics), 9.81),
     ])  # fmt: skip
     inputs = np.column_stack([ics, params])
-    _, rows = simulate_chunk(0, inputs, StrideOptions().as_array(), "fast")
+    rows = simulate_chunk(0, inputs, StrideOptions().as_array(), "fast").rows
     rows = np.concatenate([rows, failed_rows(inputs[:3])])
     rows[-1, ROW_COLUMN[codes.ERR_CODE]] = codes.ERR_STEP_TOO_SMALL
     rows[-1, ROW_COLUMN[codes.ERR_TIME]] = 0.0123

@@ -131,6 +131,10 @@ def test_manifest(reference):
         assert key in manifest
     assert {"numpy", "numba", "pandas", "pyarrow"} <= set(manifest["packages"])
     assert not (out / "chunks").exists()  # chunks are removed once the tables are written
+    # The strides' own CPU time in the kernel: some, and no more than the run's wall
+    # time on its one worker.
+    assert 0 < manifest["kernel_cpu_last_run_s"] <= manifest["wall_time_last_run_s"]
+    assert report.kernel_cpu == pytest.approx(manifest["kernel_cpu_last_run_s"], abs=1e-3)
 
 
 @pytest.mark.parametrize("workers, chunk_size", [(2, 1), (2, 37), (1, 5000)])
@@ -254,6 +258,7 @@ def test_dask_local_cluster_gives_the_same_bytes(reference, tmp_path):
         assert (tmp_path / "o" / name).read_bytes() == (out / name).read_bytes()
     manifest = json.loads((tmp_path / "o" / "manifest.json").read_text())
     assert manifest["executor"] == "dask LocalCluster, 2 workers"
+    assert 0 < report.kernel_cpu <= 2 * report.wall_time  # (sent back by dask's workers)
 
 
 def test_dask_on_an_existing_scheduler(reference, tmp_path):

@@ -118,6 +118,7 @@ def build_manifest(
     executor: str,
     chunk_size: int,
     wall_time: float,
+    kernel_cpu: float = 0.0,
     facts: dict | None = None,
 ) -> dict:
     """manifest.json's content; ``facts`` from environment(), if already asked."""
@@ -136,4 +137,8 @@ def build_manifest(
         "started": plan.get("started"),
         "finished": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "wall_time_last_run_s": round(wall_time, 3),
+        # (the CPU time of the strides computed in that run, in the stride kernel
+        # alone, summed over the workers: against wall time x workers, what the sweep
+        # itself cost)
+        "kernel_cpu_last_run_s": round(kernel_cpu, 3),
     }

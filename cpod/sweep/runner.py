@@ -9,6 +9,7 @@ results to resume, or another config's, which are refused), runs the missing chu
 from __future__ import annotations
 
 import datetime as dt
+import math
 import signal
 import sys
 import time
@@ -94,6 +95,9 @@ class SweepReport:
     status_counts: dict[str, int]
     wall_time: float
     up_to_date: bool
+    # CPU seconds the strides computed now took in the stride kernel, summed over
+    # the workers (worker.SimulatedChunk): their own cost, without the sweep's
+    kernel_cpu: float = 0.0
 
     def summary(self) -> str:
         counts = ", ".join(f"{k} {v}" for k, v in self.status_counts.items())
@@ -266,6 +270,7 @@ def run_sweep(
     tables = OrderedTables(store, n, out_dir, options)
 
     facts: dict = {}
+    kernel_cpu: list[float] = []  # per chunk kept (see worker.SimulatedChunk)
     # Workers on this machine write their chunks to files themselves (ChunkFiles);
     # dask's may be elsewhere: they send them back.
     on_this_disk = executor == "process"
@@ -278,18 +283,20 @@ def run_sweep(
             return (sweep_chunk_to_files, start, inputs[start:stop], options, with_csv, folder)
         return (sweep_chunk, start, inputs[start:stop], options, with_csv)
 
-    def keep(result: ChunkFiles | tuple[int, np.ndarray, bytes | None]) -> int:
+    def keep(result: ChunkFiles | tuple[int, np.ndarray, bytes | None, float]) -> int:
         if isinstance(result, ChunkFiles):  # the worker saved the rows
             rows = store.load(result.start, result.stop)
             tables.add(result.start, rows, result.csv)
+            kernel_cpu.append(result.kernel_cpu)
             return len(rows)
-        start, rows, csv = result
+        start, rows, csv, cpu = result
         store.save(start, rows)  # on disk first: the table may still be lost
         tables.add(start, rows, csv)
+        kernel_cpu.append(cpu)
         return len(rows)
 
     def keep_failed(start: int, stop: int) -> None:
-        keep((start, failed_rows(inputs[start:stop]), None))
+        keep((start, failed_rows(inputs[start:stop]), None, 0.0))
 
     def while_waiting() -> None:  # (the workers compute meanwhile)
         tables.open()  # (a resumed sweep's stored chunks go to the files now)
@@ -338,6 +345,7 @@ def run_sweep(
                 executor=handle.describe(),
                 chunk_size=chunk_size,
                 wall_time=time.perf_counter() - started,
+                kernel_cpu=math.fsum(kernel_cpu),
                 facts=facts or None,
             ),
             # (not flushed to disk, like the tables it describes: should a power cut
@@ -353,4 +361,4 @@ def run_sweep(
         closed()
         discard(replaced)
     wall = time.perf_counter() - started
-    return SweepReport(out_dir, n, computed, counts, wall, False)
+    return SweepReport(out_dir, n, computed, counts, wall, False, math.fsum(kernel_cpu))

@@ -10,6 +10,7 @@ to run (sweep_inherited_chunk)."""
 
 from __future__ import annotations
 
+import time
 import zlib
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -38,46 +39,53 @@ class ChunkFiles(NamedTuple):
     start: int
     stop: int
     csv: CsvPiece | None
+    kernel_cpu: float  # (see SimulatedChunk)
+
+
+class SimulatedChunk(NamedTuple):
+    """A chunk's stored rows (table.stored_rows), from row ``start`` of the sweep, and
+    the CPU seconds its strides took in the stride kernel: this thread's time in the
+    kernel's call alone, the strides' own cost, which the sweep's overhead is
+    measured against (manifest.json, benchmarks/bench_sweep.py)."""
+
+    start: int
+    rows: np.ndarray
+    kernel_cpu: float
 
 
 def simulate_chunk(
     start: int, inputs: np.ndarray, opts: np.ndarray, integrator: str
-) -> tuple[int, np.ndarray]:
+) -> SimulatedChunk:
     """Simulate rows ``inputs`` (height, speed, angle, mass, r0, EI, g) of a sweep that
-    begin at row ``start``.  Returns (start, their stored rows: table.stored_rows)."""
+    begin at row ``start``."""
     n = len(inputs)
     # (fresh, writeable copies go to the compiled code: a read-only view would be
     # another type to it, and another compilation)
     out = np.empty((n, codes.N_OUT))
+    ics = np.ascontiguousarray(inputs[:, :3])
+    params = np.ascontiguousarray(inputs[:, 3:7])
+    cpu = time.thread_time()
     if integrator == "scipy":
         from cpod.sim.scipy_path import run_stride_scipy
 
         for i in range(n):
-            run_stride_scipy(
-                inputs[i, 0],
-                inputs[i, 1],
-                inputs[i, 2],
-                0.0,
-                np.array(inputs[i, 3:7]),
-                opts,
-                out[i],
-            )
+            h, v, a = ics[i]
+            run_stride_scipy(h, v, a, 0.0, np.array(params[i]), opts, out[i])
     else:
         from cpod.sim.kernel import run_strides
 
-        run_strides(
-            np.ascontiguousarray(inputs[:, :3]), np.ascontiguousarray(inputs[:, 3:7]), opts, out
-        )
-    return start, stored_rows(inputs, out)
+        run_strides(ics, params, opts, out)
+    cpu = time.thread_time() - cpu
+    return SimulatedChunk(start, stored_rows(inputs, out), cpu)
 
 
 def sweep_chunk(
     start: int, inputs: np.ndarray, options: StrideOptions, with_csv: bool = True
-) -> tuple[int, np.ndarray, bytes | None]:
-    """A sweep's task: simulate_chunk, and (``with_csv``) the chunk's strides.csv
-    lines, else None."""
-    _, rows = simulate_chunk(start, inputs, options.as_array(), options.integrator)
-    return start, rows, bytes(strides_csv(rows, options)) if with_csv else None
+) -> tuple[int, np.ndarray, bytes | None, float]:
+    """A sweep's task: simulate_chunk's (start, rows), (``with_csv``) the chunk's
+    strides.csv lines, else None, and its kernel_cpu."""
+    start, rows, cpu = simulate_chunk(start, inputs, options.as_array(), options.integrator)
+    return start, rows, bytes(strides_csv(rows, options)) if with_csv else None, cpu
 
 
 def sweep_chunk_to_files(
@@ -87,7 +95,7 @@ def sweep_chunk_to_files(
     the chunk folder of ``out_dir`` itself, and writes the CSV lines to a file there
     (for the parent to copy into strides.csv), so that nothing big is pickled or
     sent through a pipe."""
-    _, rows = simulate_chunk(start, inputs, options.as_array(), options.integrator)
+    _, rows, cpu = simulate_chunk(start, inputs, options.as_array(), options.integrator)
     store = ChunkStore(Path(out_dir))
     csv = None
     try:
@@ -102,7 +110,7 @@ def sweep_chunk_to_files(
         reason = error.strerror or str(error)
         message = f"{store.dir}: a worker cannot write its chunk there: {reason}"
         raise ChunkNotSaved(message) from None
-    return ChunkFiles(start, start + len(rows), csv)
+    return ChunkFiles(start, start + len(rows), csv, cpu)
 
 
 # The sweep's inputs, as workers forked from the parent inherit them (inherited_inputs):
