@@ -64,16 +64,17 @@ def simulate_chunk(
     out = np.empty((n, codes.N_OUT))
     ics = np.ascontiguousarray(inputs[:, :3])
     params = np.ascontiguousarray(inputs[:, 3:7])
-    cpu = time.thread_time()
     if integrator == "scipy":
         from cpod.sim.scipy_path import run_stride_scipy
 
+        cpu = time.thread_time()
         for i in range(n):
             h, v, a = ics[i]
             run_stride_scipy(h, v, a, 0.0, np.array(params[i]), opts, out[i])
     else:
         from cpod.sim.kernel import run_strides
 
+        cpu = time.thread_time()
         run_strides(ics, params, opts, out)
     cpu = time.thread_time() - cpu
     return SimulatedChunk(start, stored_rows(inputs, out), cpu)
