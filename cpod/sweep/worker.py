@@ -64,20 +64,35 @@ def simulate_chunk(
     out = np.empty((n, codes.N_OUT))
     ics = np.ascontiguousarray(inputs[:, :3])
     params = np.ascontiguousarray(inputs[:, 3:7])
+    if n and integrator not in _LOADED:
+        # Once per process, untimed: the compiled code loads (or compiles) at its
+        # first call, which is not the strides' cost.  (A worker forked from the
+        # parent inherits what the parent loaded.)
+        _simulate(ics[:1], params[:1], opts, integrator, np.empty((1, codes.N_OUT)))
+        _LOADED.add(integrator)
+    cpu = time.thread_time()
+    _simulate(ics, params, opts, integrator, out)
+    cpu = time.thread_time() - cpu
+    return SimulatedChunk(start, stored_rows(inputs, out), cpu)
+
+
+_LOADED: set[str] = set()  # the integrators this process has called (simulate_chunk)
+
+
+def _simulate(
+    ics: np.ndarray, params: np.ndarray, opts: np.ndarray, integrator: str, out: np.ndarray
+) -> None:
+    """The kernel's outputs of these strides into ``out``."""
     if integrator == "scipy":
         from cpod.sim.scipy_path import run_stride_scipy
 
-        cpu = time.thread_time()
-        for i in range(n):
+        for i in range(len(ics)):
             h, v, a = ics[i]
             run_stride_scipy(h, v, a, 0.0, np.array(params[i]), opts, out[i])
     else:
         from cpod.sim.kernel import run_strides
 
-        cpu = time.thread_time()
         run_strides(ics, params, opts, out)
-    cpu = time.thread_time() - cpu
-    return SimulatedChunk(start, stored_rows(inputs, out), cpu)
 
 
 def sweep_chunk(
