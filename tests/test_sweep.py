@@ -137,6 +137,60 @@ def test_manifest(reference):
     assert report.kernel_cpu == pytest.approx(manifest["kernel_cpu_last_run_s"], abs=1e-3)
 
 
+def test_the_parent_imports_nothing_while_the_workers_compute():
+    """Everything the parent needs is imported before the workers start: an import
+    then (pyarrow importing pandas to look for pandas objects) cost a third of a
+    second of CPU beside the busy workers, and swallowed a SIGTERM that came during
+    it, so that the sweep ran on to the end."""
+    script = textwrap.dedent(
+        """
+        import sys, tempfile
+        from pathlib import Path
+        from cpod.sweep import runner
+        from cpod.sweep.config import load_config
+        real, before = runner.run_chunks, []
+        def noted(*args):
+            before.append(set(sys.modules))
+            return real(*args)
+        runner.run_chunks = noted
+        folder = Path(tempfile.mkdtemp())
+        (folder / "demo.yaml").write_text(sys.argv[1])
+        config = load_config(folder / "demo.yaml")
+        runner.run_sweep(config, folder / "out", workers=2, chunk_size=100, quiet=True)
+        print(" ".join(sorted(set(sys.modules) - before[0])))
+        """
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script, textwrap.dedent(GRID)], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    imported = done.stdout.split()
+    assert all(name.startswith("multiprocessing.") for name in imported), imported
+
+
+def test_the_kernel_cpu_time_is_the_strides_not_loading_the_kernel():
+    """In a fresh process (a spawned or dask worker) the compiled kernel loads at its
+    first call, which takes a good part of a second: that is not counted as the
+    strides' time, only their own few milliseconds are."""
+    script = textwrap.dedent(
+        """
+        import time
+        import numpy as np
+        from cpod.sim.options import StrideOptions
+        from cpod.sweep.worker import simulate_chunk
+        inputs = np.array([[0.4, 0.5, 20.0, 1.5, 0.19, 2.7859, 9.81]] * 3)
+        start = time.process_time()
+        chunk = simulate_chunk(0, inputs, StrideOptions().as_array(), "fast")
+        print(chunk.kernel_cpu, time.process_time() - start)
+        """
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    kernel_cpu, whole_call = map(float, done.stdout.split())
+    assert whole_call > 0.05  # (loading the kernel: here, untimed)
+    assert 0 < kernel_cpu < 0.01
+
+
 @pytest.mark.parametrize("workers, chunk_size", [(2, 1), (2, 37), (1, 5000)])
 def test_same_bytes_whatever_the_workers_and_chunks(reference, tmp_path, workers, chunk_size):
     config, out, _ = reference

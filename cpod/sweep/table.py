@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.csv as pa_csv
 
 from cpod.sim import codes
 from cpod.sim.options import StrideOptions
@@ -109,6 +108,32 @@ def _floats(values: np.ndarray) -> pa.Array:
     return pa.Array.from_buffers(pa.float64(), len(values), buffers, null_count=n_missing)
 
 
+# Arrow arrays made from their buffers, as _floats: pa.array() would import pandas
+# (to look for pandas objects), a third of a second of CPU in the parent while the
+# workers compute, and an import that swallows an interrupt (a SIGTERM then lost).
+
+
+def _flags(values: np.ndarray) -> pa.Array:
+    """A boolean column."""
+    bits = np.packbits(np.asarray(values, dtype=bool), bitorder="little")
+    return pa.Array.from_buffers(pa.bool_(), len(values), [None, pa.py_buffer(bits)])
+
+
+def _indices(index: np.ndarray) -> pa.Array:
+    """Dictionary indices (int32)."""
+    index = np.ascontiguousarray(index, dtype=np.int32)
+    return pa.Array.from_buffers(pa.int32(), len(index), [None, pa.py_buffer(index)])
+
+
+def _strings(texts: list[str]) -> pa.Array:
+    """A string column."""
+    encoded = [text.encode() for text in texts]
+    offsets = np.zeros(len(encoded) + 1, np.int32)
+    np.cumsum([len(text) for text in encoded], out=offsets[1:])
+    buffers = [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))]
+    return pa.Array.from_buffers(pa.string(), len(encoded), buffers)
+
+
 def _label_keys(keys: np.ndarray, label) -> tuple[np.ndarray, list[str]]:
     """(index of each row's label, the distinct labels, in key order) from integer
     keys, calling ``label`` once per distinct key."""
@@ -163,11 +188,9 @@ def strides_table(rows: np.ndarray, options: StrideOptions, labels: dict | None 
     columns: dict[str, pa.Array] = {
         name: _floats(rows[:, j]) for j, name in enumerate(INPUT_COLUMNS)
     }
-    columns["toe_to_rolling"] = pa.array(np.full(len(rows), options.toe_to_rolling))
+    columns["toe_to_rolling"] = _flags(np.full(len(rows), options.toe_to_rolling))
     for name, (index, names) in labels.items():
-        columns[name] = pa.DictionaryArray.from_arrays(
-            pa.array(index), pa.array(names, type=pa.string())
-        )
+        columns[name] = pa.DictionaryArray.from_arrays(_indices(index), _strings(names))
     for name, column in _FLOAT_OUTPUTS.items():
         columns[name] = _floats(rows[:, ROW_COLUMN[column]])
     return pa.table([columns[name] for name in RESULT_COLUMNS], schema=ENCODED_SCHEMA)
@@ -194,10 +217,8 @@ def strides_csv(rows: np.ndarray, options: StrideOptions, labels: dict | None = 
 
 
 def csv_header() -> bytes:
-    """The header line of strides.csv, as Arrow writes it."""
-    sink = pa.BufferOutputStream()
-    pa_csv.write_csv(pa.Table.from_pylist([], schema=SCHEMA), sink)
-    return sink.getvalue().to_pybytes()
+    """The header line of strides.csv, as Arrow writes it (the names quoted)."""
+    return b",".join(csv_field(name) for name in RESULT_COLUMNS) + b"\n"
 
 
 def _row_of(rows: np.ndarray, status: np.ndarray, k: int) -> np.ndarray:

@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import BinaryIO, NamedTuple
 
 import numpy as np
-import pyarrow as pa
 import pyarrow.parquet as pq
 
 from cpod.sim.options import StrideOptions
@@ -146,7 +145,7 @@ class TableWriter:
         if self._held:
             self._write_row_group()
         if not self.counts:  # no rows at all: still a valid, empty table
-            self._parquet.write_table(pa.Table.from_pylist([], schema=ENCODED_SCHEMA))
+            self._parquet.write_table(ENCODED_SCHEMA.empty_table())
         self._close()
         crcs = {PARQUET: self._parquet_crc.catch_up(), CSV: self._csv_crc}
         self._parquet_crc.close()
