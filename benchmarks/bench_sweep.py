@@ -239,7 +239,8 @@ def interleave(bare: Callable, variants: dict, repeat: int, workers: int) -> Int
 
 def median_interval(ratios: list[float], level: float = 0.95) -> tuple[float, float]:
     """A bootstrap confidence interval of the median of ``ratios`` (percentile
-    method, a fixed seed: the same runs give the same interval)."""
+    method, a fixed seed: the same runs give the same interval).  Of a handful of
+    runs it is little more than their range."""
     rng = np.random.default_rng(0)
     values = np.asarray(ratios)
     medians = np.median(rng.choice(values, (4000, len(values))), axis=1)
@@ -442,6 +443,8 @@ def main() -> None:
         help="only compare these chunk sizes (comma-separated) on the all-simulated strides",
     )
     args = parser.parse_args()
+    if args.repeat < 2:
+        parser.error("--repeat must be at least 2 (for the quartiles)")
     if args.chunk_sizes:
         sizes = [int(size) for size in args.chunk_sizes.split(",")]
         with tempfile.TemporaryDirectory() as tmp:

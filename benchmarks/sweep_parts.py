@@ -8,8 +8,9 @@ lines), with the Parquet row groups left out (nothing encoded), and with both, t
 variants taking turns --repeat times.  For each, the in-run accounting of
 bench_sweep.py: the workers' time (wall time x workers) against the CPU time the
 strides took in the kernel in that same run, which a slow spell of the shared
-machine changes far less than a comparison between runs.  The files these runs
-leave, in a temporary folder, are not results.
+machine changes far less than a comparison between runs.  The workers are forked
+from this process (no other thread runs here), so they inherit what is left out.
+The files these runs leave, in a temporary folder, are not results.
 """
 
 from __future__ import annotations
@@ -40,22 +41,27 @@ def left_out(parts: tuple[str, ...]) -> Iterator[None]:
     meanwhile inherit that)."""
     from cpod.sweep import table_files, worker
 
-    real_csv, real_row_group = worker.strides_csv, table_files.TableWriter._write_row_group
+    real_row_group = table_files.TableWriter._write_row_group
+    # (the CSV text is encoded by the workers, or by the parent when it has a core
+    # to itself: both are left out)
+    real_csv = {module: module.strides_csv for module in (worker, table_files)}
 
     def no_lines(rows, options, labels=None) -> bytes:
         return b""
 
-    def no_row_group(self) -> None:
+    def no_row_group(self) -> None:  # (nor status counts: the manifest has none)
         self._held = 0
 
     try:
         if "csv" in parts:
-            worker.strides_csv = no_lines
+            for module in real_csv:
+                module.strides_csv = no_lines
         if "parquet" in parts:
             table_files.TableWriter._write_row_group = no_row_group
         yield
     finally:
-        worker.strides_csv = real_csv
+        for module, real in real_csv.items():
+            module.strides_csv = real
         table_files.TableWriter._write_row_group = real_row_group
 
 
@@ -65,6 +71,8 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 2)
     parser.add_argument("--repeat", type=int, default=8)
     args = parser.parse_args()
+    if args.repeat < 2:
+        parser.error("--repeat must be at least 2 (for the quartiles)")
     found: dict[str, list[float]] = {name: [] for name in VARIANTS}
     with tempfile.TemporaryDirectory() as tmp:
         config = sample_config(Path(tmp) / "s.yaml", args.n, (2.0, 2.6))
