@@ -201,13 +201,15 @@ class Interleaved(NamedTuple):
         runs = self.bare if key is None else self.runs[key]
         return min(run[0] for run in runs), min(run[1] for run in runs)
 
-    def paired(self, key, what: int = 0) -> list[float]:
+    def paired(self, key, what: int = 0, against: int | None = None) -> list[float]:
         """Each run of ``key`` over the mean of the bare kernel runs just before and
-        just after it: wall time (``what`` 0) or CPU time (1).  A slow spell of the
-        shared machine that spans the three runs cancels, and so does a drift."""
-        bare = self.bare
+        just after it: wall time (``what`` 0), CPU time (1) or kernel CPU time (2),
+        against the bare runs' wall (0) or CPU time (1; ``against`` defaults to
+        ``what``).  A slow spell of the shared machine that spans the three runs
+        cancels, and so does a drift."""
+        bare, against = self.bare, what if against is None else against
         return [
-            run[what] / (0.5 * (bare[i][what] + bare[i + 1][what]))
+            run[what] / (0.5 * (bare[i][against] + bare[i + 1][against]))
             for i, run in enumerate(self.runs[key])
         ]
 
@@ -216,15 +218,6 @@ class Interleaved(NamedTuple):
         time its strides took in the kernel, measured in the same run: a machine
         that runs slower for a while slows both alike."""
         return [run[0] * self.workers / run[2] for run in self.runs[key]]
-
-    def kernel_in_sweep(self, key) -> list[float]:
-        """Each run of ``key``: its strides' CPU time in the kernel over the bare
-        kernel's (paired as in ``paired``): whether the sweep slows the kernel
-        itself, which in_run would not show."""
-        bare = self.bare
-        return [
-            run[2] / (0.5 * (bare[i][1] + bare[i + 1][1])) for i, run in enumerate(self.runs[key])
-        ]
 
 
 def interleave(bare: Callable, variants: dict, repeat: int, workers: int) -> Interleaved:
@@ -268,7 +261,8 @@ def overhead_line(found: Interleaved, key, label: str) -> str:
     in_run = found.in_run(key)
     r1, r_median, r3 = statistics.quantiles(in_run, n=4)
     r_low, r_high = median_interval(in_run)
-    kernel = statistics.median(found.kernel_in_sweep(key))
+    # (whether the sweep slows the kernel itself, which in_run would not show)
+    kernel = statistics.median(found.paired(key, 2, against=1))
     return (
         f"  {label}: best {wall:.2f} s against {bare_wall:.2f} s "
         f"({_percent(wall / bare_wall)} %), "

@@ -25,7 +25,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_sweep import _config_inputs, median_interval, sample_config, sweep_run  # noqa: E402
+from bench_sweep import _percent, median_interval, sample_config, sweep_run  # noqa: E402
 
 VARIANTS = {
     "the sweep as it is": (),
@@ -71,12 +71,13 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 2)
     parser.add_argument("--repeat", type=int, default=8)
     args = parser.parse_args()
+    from cpod.sweep.config import load_config
+
     if args.repeat < 2:
         parser.error("--repeat must be at least 2 (for the quartiles)")
     found: dict[str, list[float]] = {name: [] for name in VARIANTS}
     with tempfile.TemporaryDirectory() as tmp:
-        config = sample_config(Path(tmp) / "s.yaml", args.n, (2.0, 2.6))
-        config, _, _ = _config_inputs(config)
+        config = load_config(sample_config(Path(tmp) / "s.yaml", args.n, (2.0, 2.6)))
         out = Path(tmp) / "o"
         sweep_run(config, out, args.workers)  # (the kernel loaded, the folder made)
         for _ in range(args.repeat):
@@ -95,9 +96,9 @@ def main() -> None:
         low, high = median_interval(ratios)
         left = f"; the part left out: {100 * (full - median):.1f} points" if VARIANTS[name] else ""
         print(
-            f"  {name}: median {100 * (median - 1):+.1f} % (95 % interval "
-            f"{100 * (low - 1):+.1f} to {100 * (high - 1):+.1f}; quartiles "
-            f"{100 * (q1 - 1):+.1f}, {100 * (q3 - 1):+.1f}; least {100 * (min(ratios) - 1):+.1f})"
+            f"  {name}: median {_percent(median)} % (95 % interval {_percent(low)} to "
+            f"{_percent(high)}; quartiles {_percent(q1)}, {_percent(q3)}; least "
+            f"{_percent(min(ratios))})"
             f"{left}"
         )
 
