@@ -332,6 +332,7 @@ def run_sweep(
                     handle.close(wait=False)
                     raise
             counts, outputs = tables.finish()
+            kernel_seconds = math.fsum(kernel_cpu)
         except BaseException:
             tables.abort()
             raise
@@ -345,7 +346,7 @@ def run_sweep(
                 executor=handle.describe(),
                 chunk_size=chunk_size,
                 wall_time=time.perf_counter() - started,
-                kernel_cpu=math.fsum(kernel_cpu),
+                kernel_cpu=kernel_seconds,
                 facts=facts or None,
             ),
             # (not flushed to disk, like the tables it describes: should a power cut
@@ -361,4 +362,4 @@ def run_sweep(
         closed()
         discard(replaced)
     wall = time.perf_counter() - started
-    return SweepReport(out_dir, n, computed, counts, wall, False, math.fsum(kernel_cpu))
+    return SweepReport(out_dir, n, computed, counts, wall, False, kernel_seconds)
