@@ -7,8 +7,9 @@
 2. For n random strides (a sample config), in two domains (one where every stride is
    simulated, and the Table 2 domain itself): the bare kernel on exactly the config's
    strides (cpod.sim.kernel.run_strides, kernel loaded), on one core and split over
-   W processes at once; run_sweep on them in this process with 1 and W workers
-   (chunks, executor, chunk files, result tables, manifest: the machinery), against
+   W processes at once; run_sweep on them in this process with 1 and W workers,
+   threads (the default) and processes (chunks, executor, chunk files, result
+   tables, manifest: the machinery), each run into a new folder, against
    the bare kernel on as many cores; wall and CPU seconds; then the `cpod sweep`
    command end to end.  The sweep's runs alternate with the bare kernel's, --repeat
    times: best against best, and each sweep against the mean of the bare runs just
@@ -34,6 +35,7 @@ import multiprocessing
 import os
 import platform
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -170,30 +172,51 @@ def bare_kernel_run(inputs: np.ndarray, opts: np.ndarray, processes: int) -> tup
     return max(end for end, _ in ends) - t0, sum(cpu for _, cpu in ends)
 
 
-def sweep_run(config, out: Path, workers: int, chunk_size: int | None = None) -> tuple:
+def sweep_run(
+    config, out: Path, workers: int, chunk_size: int | None = None, executor: str = "thread"
+) -> tuple:
     """(wall s until it returns, CPU s of this process and its workers, once they
-    have exited, the strides' CPU s in the kernel) of run_sweep in this process: the
-    machinery, no interpreter start-up."""
+    have exited, the strides' CPU s in the kernel, the CPU s the hypervisor took
+    from this machine's cores meanwhile, its steal time, as a share of the workers'
+    cores) of run_sweep in this process: the machinery, no interpreter start-up.
+    Into ``out`` as a new folder, removed afterwards (untimed: a sweep's cost is
+    not removing the last run's results)."""
     from cpod.sweep.executors import wait_for_closing_pools
     from cpod.sweep.runner import DEFAULT_CHUNK_SIZE, run_sweep
 
     size = DEFAULT_CHUNK_SIZE if chunk_size is None else chunk_size
+    shutil.rmtree(out, ignore_errors=True)
+    stolen = steal_seconds()
     t0, c0 = time.perf_counter(), time.process_time()
     children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    report = run_sweep(config, out, workers=workers, chunk_size=size, force=True, quiet=True)
+    report = run_sweep(config, out, workers=workers, executor=executor, chunk_size=size, quiet=True)
     wall = time.perf_counter() - t0
+    stolen = (steal_seconds() - stolen) * min(1.0, workers / (os.cpu_count() or 1))
     wait_for_closing_pools()  # (the workers' CPU time counts once they are reaped)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = time.process_time() - c0
     cpu += (children.ru_utime - children0.ru_utime) + (children.ru_stime - children0.ru_stime)
-    return wall, cpu, report.kernel_cpu
+    shutil.rmtree(out)
+    return wall, cpu, report.kernel_cpu, stolen
+
+
+def steal_seconds() -> float:
+    """The time the hypervisor has run something else on this virtual machine's
+    cores, summed over them, since it booted (/proc/stat: in 1/100 s, so to 10 ms);
+    0 where there is no such count."""
+    try:
+        with open("/proc/stat") as stat:
+            fields = stat.readline().split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
 
 
 class Interleaved(NamedTuple):
     """Runs of the bare kernel and of variants of the sweep, interleaved."""
 
     bare: list[tuple[float, float]]  # (wall s, CPU s), repeat + 1 runs
-    runs: dict  # variant -> [(wall s, CPU s, kernel CPU s)], repeat runs each
+    runs: dict  # variant -> [(wall s, CPU s, kernel CPU s, steal s)], repeat runs each
     workers: int
 
     def best(self, key=None) -> tuple[float, float]:
@@ -213,11 +236,16 @@ class Interleaved(NamedTuple):
             for i, run in enumerate(self.runs[key])
         ]
 
-    def in_run(self, key) -> list[float]:
+    def in_run(self, key, without_steal: bool = False) -> list[float]:
         """Each run of ``key``: the workers' time (wall time x workers) over the CPU
         time its strides took in the kernel, measured in the same run: a machine
-        that runs slower for a while slows both alike."""
-        return [run[0] * self.workers / run[2] for run in self.runs[key]]
+        that runs slower for a while slows both alike.  ``without_steal``: less the
+        time the hypervisor took the workers' cores away, which no thread's CPU
+        time counts (on a shared virtual machine, several per cent in some runs)."""
+        return [
+            (run[0] * self.workers - (run[3] if without_steal else 0.0)) / run[2]
+            for run in self.runs[key]
+        ]
 
 
 def interleave(bare: Callable, variants: dict, repeat: int, workers: int) -> Interleaved:
@@ -261,6 +289,8 @@ def overhead_line(found: Interleaved, key, label: str) -> str:
     in_run = found.in_run(key)
     r1, r_median, r3 = statistics.quantiles(in_run, n=4)
     r_low, r_high = median_interval(in_run)
+    unstolen = found.in_run(key, without_steal=True)
+    u_low, u_high = median_interval(unstolen)
     # (whether the sweep slows the kernel itself, which in_run would not show)
     kernel = statistics.median(found.paired(key, 2, against=1))
     return (
@@ -275,38 +305,49 @@ def overhead_line(found: Interleaved, key, label: str) -> str:
         f"    in each run, wall time x {found.workers} worker(s) against the strides' CPU "
         f"time in the kernel: median {_percent(r_median)} % (95 % interval "
         f"{_percent(r_low)} to {_percent(r_high)}; quartiles {_percent(r1)}, "
-        f"{_percent(r3)}); that kernel time against the bare kernel's CPU time: "
+        f"{_percent(r3)}); less the hypervisor's steal time: median "
+        f"{_percent(statistics.median(unstolen))} % (95 % interval {_percent(u_low)} to "
+        f"{_percent(u_high)}); that kernel time against the bare kernel's CPU time: "
         f"{_percent(kernel)} %"
     )
 
 
+EXECUTORS = ("thread", "process")  # on this machine; dask's costs are its own
+
+
 def compare(config_path: Path, out: Path, workers: int, repeat: int) -> dict:
-    """Bare kernel and run_sweep on 1 and ``workers`` cores, each interleaved with
-    the bare kernel on as many cores ``repeat`` times (so that a slow spell of the
-    shared machine hits both alike)."""
+    """Bare kernel and run_sweep on 1 and ``workers`` cores, on worker threads (the
+    default) and processes, each interleaved with the bare kernel on as many cores
+    ``repeat`` times (so that a slow spell of the shared machine hits both alike)."""
     config, inputs, opts = _config_inputs(config_path)
     _bare_kernel(inputs[:2], opts)
     found = {}
     for w in sorted({1, workers}):
-        sweep_run(config, out / f"w{w}", w)  # (the first run in a fresh folder)
+        for executor in EXECUTORS:
+            sweep_run(config, out / "sweep", w, executor=executor)  # (all loaded)
         found[w] = interleave(
             lambda w=w: bare_kernel_run(inputs, opts, w),
-            {"sweep": lambda w=w: sweep_run(config, out / f"w{w}", w)},
+            {
+                e: lambda w=w, e=e: sweep_run(config, out / "sweep", w, executor=e)
+                for e in EXECUTORS
+            },
             repeat,
             w,
         )
     return {"n": len(inputs), "found": found}
 
 
-def chunk_sizes(config_path: Path, out: Path, workers: int, sizes: list[int], repeat: int):
+def chunk_sizes(
+    config_path: Path, out: Path, workers: int, sizes: list[int], repeat: int, executor: str
+):
     """run_sweep with ``workers`` workers and each chunk size, interleaved with the
     bare kernel on as many cores ``repeat`` times."""
     config, inputs, opts = _config_inputs(config_path)
     _bare_kernel(inputs[:2], opts)
-    sweep_run(config, out, workers)
+    sweep_run(config, out, workers, executor=executor)
     return interleave(
         lambda: bare_kernel_run(inputs, opts, workers),
-        {size: lambda size=size: sweep_run(config, out, workers, size) for size in sizes},
+        {size: lambda size=size: sweep_run(config, out, workers, size, executor) for size in sizes},
         repeat,
         workers,
     )
@@ -324,7 +365,7 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
     from cpod.sweep.runner import DEFAULT_CHUNK_SIZE, stride_options
     from cpod.sweep.storage import CSV, ChunkStore, unfinished_path
     from cpod.sweep.table import SCHEMA, row_labels, strides_csv, strides_table
-    from cpod.sweep.table_files import CsvPiece, TableWriter
+    from cpod.sweep.table_files import CsvPiece, CsvText, TableWriter
     from cpod.sweep.worker import simulate_chunk
 
     config, inputs, opts = _config_inputs(config_path)
@@ -359,13 +400,19 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
             writer.feed(store.load(a, a + len(c)), piece)
         writer.finish()
 
+    def tables_from_threads(texts: list[CsvText]) -> None:
+        writer = TableWriter(tmp / "costs", options)
+        for c, text in zip(chunks, texts, strict=True):
+            writer.feed(c, text)
+        writer.finish()
+
     steps = {
         "CSV text, cpod's writer (in the workers)": (
             None,
             lambda _: [strides_csv(c, options) for c in chunks],
         ),
         "CSV text, Arrow's writer (for comparison)": (None, lambda _: arrow_csv()),
-        "CSV text written to a file, with its CRC-32 (in the workers)": (
+        "CSV text written to a file, with its CRC-32 (in worker processes)": (
             csv_files,
             write_csv_files,
         ),
@@ -378,7 +425,11 @@ def output_costs(config_path: Path, tmp: Path, repeat: int) -> dict[str, float]:
             None,
             lambda _: [row_labels(c, options) for c in chunks],
         ),
-        "parent's writer: chunks mapped, CSV lines copied, Parquet (+ its CRC-32)": (
+        "parent's writer, from worker threads: CSV lines written, Parquet (+ its CRC-32)": (
+            lambda: [CsvText(text, zlib.crc32(text)) for text in csv_of],
+            tables_from_threads,
+        ),
+        "parent's writer, from worker processes: chunks mapped, CSV lines copied, Parquet": (
             lambda: write_csv_files(csv_files()),
             tables,
         ),
@@ -436,6 +487,9 @@ def main() -> None:
         "--chunk-sizes",
         help="only compare these chunk sizes (comma-separated) on the all-simulated strides",
     )
+    parser.add_argument(
+        "--executor", choices=EXECUTORS, default="thread", help="with --chunk-sizes"
+    )
     args = parser.parse_args()
     if args.repeat < 2:
         parser.error("--repeat must be at least 2 (for the quartiles)")
@@ -443,10 +497,12 @@ def main() -> None:
         sizes = [int(size) for size in args.chunk_sizes.split(",")]
         with tempfile.TemporaryDirectory() as tmp:
             config = sample_config(Path(tmp) / "s.yaml", args.n, (2.0, 2.6))
-            found = chunk_sizes(config, Path(tmp) / "o", args.workers, sizes, args.repeat)
+            found = chunk_sizes(
+                config, Path(tmp) / "o", args.workers, sizes, args.repeat, args.executor
+            )
         print(
-            f"{args.n:,} random strides, all simulated, {args.workers} workers, against the "
-            f"bare kernel on {args.workers} cores:"
+            f"{args.n:,} random strides, all simulated, {args.workers} worker "
+            f"{args.executor}s, against the bare kernel on {args.workers} cores:"
         )
         for size in sizes:
             print(overhead_line(found, size, f"chunks of {size}"))
@@ -482,8 +538,10 @@ def main() -> None:
             print(f"  bare kernel, 1 core: {t1:.2f} s = {n / t1:,.0f} strides/s")
             print("  run_sweep against the bare kernel on as many cores:")
             for w, runs in found["found"].items():
-                wall = runs.best("sweep")[0]
-                print(overhead_line(runs, "sweep", f"{w} worker(s), {n / wall:,.0f} strides/s"))
+                for executor in EXECUTORS:
+                    wall = runs.best(executor)[0]
+                    label = f"{w} worker {executor}(s), {n / wall:,.0f} strides/s"
+                    print(overhead_line(runs, executor, label))
             print("  CPU seconds per 100,000 rows, one core, of each step the results take:")
             for step, seconds in costs.items():
                 print(f"    {step}: {seconds:.3f}")

@@ -6,10 +6,11 @@ An ablation, for measurement only: run_sweep on the all-simulated random strides
 bench_sweep.py, as it is, with the strides.csv text left out (the workers encode no
 lines), with the Parquet row groups left out (nothing encoded), and with both, the
 variants taking turns --repeat times.  For each, the in-run accounting of
-bench_sweep.py: the workers' time (wall time x workers) against the CPU time the
-strides took in the kernel in that same run, which a slow spell of the shared
-machine changes far less than a comparison between runs.  The workers are forked
-from this process (no other thread runs here), so they inherit what is left out.
+bench_sweep.py: the workers' time (wall time x workers, less the hypervisor's steal
+time) against the CPU time the strides took in the kernel in that same run, which
+a slow spell of the shared machine changes far less than a comparison between
+runs.  The workers are threads of this process (the default executor), so they
+see what is left out.
 The files these runs leave, in a temporary folder, are not results.
 """
 
@@ -37,8 +38,8 @@ VARIANTS = {
 
 @contextmanager
 def left_out(parts: tuple[str, ...]) -> Iterator[None]:
-    """While it lasts, the sweep leaves these parts of its output out (workers forked
-    meanwhile inherit that)."""
+    """While it lasts, the sweep leaves these parts of its output out (its worker
+    threads see that, and so do workers forked meanwhile)."""
     from cpod.sweep import table_files, worker
 
     real_row_group = table_files.TableWriter._write_row_group
@@ -83,11 +84,12 @@ def main() -> None:
         for _ in range(args.repeat):
             for name, parts in VARIANTS.items():
                 with left_out(parts):
-                    wall, _, kernel_cpu = sweep_run(config, out, args.workers)
-                found[name].append(wall * args.workers / kernel_cpu)
+                    wall, _, kernel_cpu, stolen = sweep_run(config, out, args.workers)
+                found[name].append((wall * args.workers - stolen) / kernel_cpu)
     print(
-        f"{args.n:,} random strides, all simulated, {args.workers} workers: wall time x "
-        f"workers against the strides' CPU time in the kernel, in each run "
+        f"{args.n:,} random strides, all simulated, {args.workers} worker threads: wall "
+        f"time x workers, less the hypervisor's steal time, against the strides' CPU "
+        f"time in the kernel, in each run "
         f"({args.repeat} runs each, taking turns):"
     )
     full = statistics.median(found["the sweep as it is"])

@@ -125,10 +125,17 @@ def sweep(
     workers: Annotated[
         int | None,
         typer.Option(
-            help="Worker processes [default: every core; with --address, the scheduler's threads]."
+            help="Worker threads or processes [default: every core; with --address, the "
+            "scheduler's threads]."
         ),
     ] = None,
-    executor: Annotated[str, typer.Option(help="process or dask.")] = "process",
+    executor: Annotated[
+        str | None,
+        typer.Option(
+            help="thread, process or dask [default: thread; process for the scipy integrator].",
+            show_default=False,
+        ),
+    ] = None,
     address: Annotated[
         str | None,
         typer.Option(help="Dask scheduler, e.g. tcp://HOST:8786 (with --executor dask)."),
@@ -154,7 +161,7 @@ def sweep(
     from cpod.sweep.schedule import SweepWorkersFailing
 
     command = "cpod sweep"
-    if executor not in EXECUTORS:
+    if executor is not None and executor not in EXECUTORS:
         raise InputError(
             command, f"--executor must be one of {', '.join(EXECUTORS)}, got {executor!r}"
         )

@@ -130,6 +130,7 @@ def test_manifest(reference):
     for key in ("cpod_version", "python", "packages", "host", "started", "finished", "git"):
         assert key in manifest
     assert {"numpy", "numba", "pandas", "pyarrow"} <= set(manifest["packages"])
+    assert manifest["executor"] == "thread pool, 1 thread"  # (the default)
     assert not (out / "chunks").exists()  # chunks are removed once the tables are written
     # The strides' own CPU time in the kernel: some, and no more than the run's wall
     # time on its one worker.
@@ -137,7 +138,8 @@ def test_manifest(reference):
     assert report.kernel_cpu == pytest.approx(manifest["kernel_cpu_last_run_s"], abs=1e-3)
 
 
-def test_the_parent_imports_nothing_while_the_workers_compute():
+@pytest.mark.parametrize("executor", ["thread", "process"])
+def test_the_parent_imports_nothing_while_the_workers_compute(executor):
     """Everything the parent needs is imported before the workers start: an import
     then (pyarrow importing pandas to look for pandas objects) cost a third of a
     second of CPU beside the busy workers, and swallowed a SIGTERM that came during
@@ -156,12 +158,16 @@ def test_the_parent_imports_nothing_while_the_workers_compute():
         folder = Path(tempfile.mkdtemp())
         (folder / "demo.yaml").write_text(sys.argv[1])
         config = load_config(folder / "demo.yaml")
-        runner.run_sweep(config, folder / "out", workers=2, chunk_size=100, quiet=True)
+        runner.run_sweep(
+            config, folder / "out", workers=2, executor=sys.argv[2], chunk_size=100, quiet=True
+        )
         print(" ".join(sorted(set(sys.modules) - before[0])))
         """
     )
     done = subprocess.run(
-        [sys.executable, "-c", script, textwrap.dedent(GRID)], capture_output=True, text=True
+        [sys.executable, "-c", script, textwrap.dedent(GRID), executor],
+        capture_output=True,
+        text=True,
     )
     assert done.returncode == 0, done.stderr
     imported = done.stdout.split()
@@ -191,10 +197,29 @@ def test_the_kernel_cpu_time_is_the_strides_not_loading_the_kernel():
     assert 0 < kernel_cpu < 0.01
 
 
-@pytest.mark.parametrize("workers, chunk_size", [(2, 1), (2, 37), (1, 5000)])
-def test_same_bytes_whatever_the_workers_and_chunks(reference, tmp_path, workers, chunk_size):
+@pytest.mark.parametrize(
+    "executor, workers, chunk_size",
+    [
+        ("thread", 2, 1),
+        ("thread", 2, 37),
+        ("thread", 3, 37),
+        ("process", 2, 1),
+        ("process", 1, 5000),
+    ],
+)
+def test_same_bytes_whatever_the_workers_and_chunks(
+    reference, tmp_path, executor, workers, chunk_size
+):
+    """(The reference: one worker thread, chunks of 1000.)"""
     config, out, _ = reference
-    run_sweep(config, tmp_path / "o", workers=workers, chunk_size=chunk_size, quiet=True)
+    run_sweep(
+        config,
+        tmp_path / "o",
+        workers=workers,
+        executor=executor,
+        chunk_size=chunk_size,
+        quiet=True,
+    )
     for name in ("strides.csv", "strides.parquet"):
         assert (tmp_path / "o" / name).read_bytes() == (out / name).read_bytes()
 
@@ -236,7 +261,7 @@ def test_forked_or_spawned_workers_give_the_same_bytes(
     if other_thread:
         other.start()
     try:
-        run_sweep(config, tmp_path / "o", workers=2, chunk_size=37, quiet=True)
+        run_sweep(config, tmp_path / "o", workers=2, executor="process", chunk_size=37, quiet=True)
     finally:
         stop.set()
         if other_thread:
@@ -258,7 +283,9 @@ def test_the_pool_closes_in_the_background_and_the_next_one_forks(
 
     config, out, _ = reference
     for i in range(2):  # the second right after the first
-        run_sweep(config, tmp_path / f"o{i}", workers=2, chunk_size=37, quiet=True)
+        run_sweep(
+            config, tmp_path / f"o{i}", workers=2, executor="process", chunk_size=37, quiet=True
+        )
     assert pools_forked == [True, True]
     executors.wait_for_closing_pools()
     assert threading.active_count() == 1
@@ -479,17 +506,19 @@ def slow_reference(tmp_path_factory):
     return tmp / "out"
 
 
-def slow_sweep_command(tmp_path: Path, out: Path) -> list[str]:
+def slow_sweep_command(tmp_path: Path, out: Path, executor: str) -> list[str]:
     """`cpod sweep` of the SLOW config into ``out``: two workers, 99 chunks (of 40
     strides, the last ones fewer)."""
     config = write(tmp_path, SLOW)
     return [sys.executable, "-m", "cpod", "sweep", str(config), "--out", str(out),
-            "--workers", "2", "--chunk-size", "40", "--quiet"]  # fmt: skip
+            "--workers", "2", "--chunk-size", "40", "--executor", executor,
+            "--quiet"]  # fmt: skip
 
 
-def test_resume_after_sigkill_gives_the_same_files(slow_reference, tmp_path):
+@pytest.mark.parametrize("executor", ["thread", "process"])
+def test_resume_after_sigkill_gives_the_same_files(slow_reference, tmp_path, executor):
     out = tmp_path / "o"
-    args = slow_sweep_command(tmp_path, out)
+    args = slow_sweep_command(tmp_path, out, executor)
     proc = subprocess.Popen(
         args, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE
     )
@@ -513,9 +542,10 @@ def test_resume_after_sigkill_gives_the_same_files(slow_reference, tmp_path):
     ]
 
 
-def test_sigterm_stops_cleanly_and_a_rerun_finishes(slow_reference, tmp_path):
+@pytest.mark.parametrize("executor", ["thread", "process"])
+def test_sigterm_stops_cleanly_and_a_rerun_finishes(slow_reference, tmp_path, executor):
     out = tmp_path / "o"
-    args = slow_sweep_command(tmp_path, out)
+    args = slow_sweep_command(tmp_path, out, executor)
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _wait_for_chunks(out, proc, at_least=3)
     proc.send_signal(signal.SIGTERM)
@@ -555,6 +585,80 @@ def test_a_sigterm_just_after_the_last_chunk_is_a_clean_stop_too(reference, tmp_
     assert (out / "strides.csv").read_bytes() == (ref_out / "strides.csv").read_bytes()
 
 
+def test_an_interrupted_thread_pool_leaves_no_thread_writing(reference, tmp_path, monkeypatch):
+    """A thread cannot be stopped: on a SIGTERM the chunks not started are cancelled
+    and those running are waited for (they save their rows), so that no thread of
+    the sweep writes in its folder once run_sweep is over; a rerun then finishes."""
+    import threading
+
+    from cpod.sweep import runner
+
+    config, ref_out, _ = reference
+    real_task, started = runner.sweep_chunk_in_thread, []
+
+    def task(*args):
+        started.append(args[0])
+        if len(started) == 4:
+            os.kill(os.getpid(), signal.SIGTERM)  # (handled in the main thread)
+        return real_task(*args)
+
+    monkeypatch.setattr(runner, "sweep_chunk_in_thread", task)
+    out = tmp_path / "o"
+    with pytest.raises(runner.SweepInterrupted) as stopped:
+        run_sweep(config, out, workers=2, executor="thread", chunk_size=20, quiet=True)
+    assert threading.active_count() == 1, threading.enumerate()
+    saved = _chunk_files(out)
+    assert (
+        0
+        < stopped.value.done
+        == sum(int(b) - int(a) for a, b in (p.stem.split("-")[1:] for p in saved))
+        < stopped.value.total
+    )
+    assert len(saved) == len(started) < count_strides(config) // 20
+    monkeypatch.setattr(runner, "sweep_chunk_in_thread", real_task)
+    run_sweep(config, out, workers=2, executor="thread", chunk_size=20, quiet=True)
+    for name in ("strides.csv", "strides.parquet"):
+        assert (out / name).read_bytes() == (ref_out / name).read_bytes()
+
+
+def test_worker_threads_run_the_compiled_code_side_by_side():
+    """The thread pool's premise: the stride kernel and the strides.csv writer let go
+    of the interpreter lock, so that two threads' calls overlap in time (holding it,
+    the second call could only begin once the first had returned)."""
+    import threading
+
+    from cpod.sim.options import StrideOptions
+    from cpod.sweep.runner import WARM_UP_INPUTS
+    from cpod.sweep.table import strides_csv
+    from cpod.sweep.worker import simulate_chunk
+
+    options = StrideOptions()
+    inputs = np.repeat(WARM_UP_INPUTS, 4000, axis=0)  # (a tenth of a second a call)
+    rows = simulate_chunk(0, inputs[:1], options.as_array(), "fast").rows  # (loaded)
+    rows = np.repeat(rows, 200_000, axis=0)
+    strides_csv(rows[:1], options)
+    calls = {
+        "kernel": lambda: simulate_chunk(0, inputs, options.as_array(), "fast"),
+        "csv": lambda: strides_csv(rows, options),
+    }
+    for name, call in calls.items():
+        barrier, spans = threading.Barrier(2), []
+
+        def timed(call=call, barrier=barrier, spans=spans):
+            barrier.wait()
+            start = time.perf_counter()
+            call()
+            spans.append((start, time.perf_counter()))
+
+        threads = [threading.Thread(target=timed) for _ in range(2)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        (a0, a1), (b0, b1) = sorted(spans)
+        assert b0 < a1, f"{name}: the second call began only after the first returned"
+
+
 def _children(pid: int) -> list[int]:
     path = Path(f"/proc/{pid}/task/{pid}/children")
     return [int(p) for p in path.read_text().split()] if path.exists() else []
@@ -568,10 +672,11 @@ def big_reference(tmp_path_factory):
 
 
 def big_sweep(tmp_path: Path, out: Path, **popen) -> subprocess.Popen:
+    """`cpod sweep` of the BIG config on two worker processes."""
     config = write(tmp_path, BIG)
     return subprocess.Popen(
         [sys.executable, "-m", "cpod", "sweep", str(config), "--out", str(out), "--workers",
-         "2", "--quiet"],
+         "2", "--executor", "process", "--quiet"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen,
     )  # fmt: skip
 
@@ -625,7 +730,9 @@ def open_and_note(self):
 executors.ExecutorHandle.open = open_and_note
 runner.sweep_inherited_chunk = dies_once
 out = Path(sys.argv[2])
-runner.run_sweep(load_config(Path(sys.argv[1])), out, workers=2, chunk_size=37, quiet=True)
+runner.run_sweep(
+    load_config(Path(sys.argv[1])), out, workers=2, executor="process", chunk_size=37, quiet=True
+)
 print(json.dumps({"forked": forked, "died": (out / "died-once").exists()}))
 """
 
@@ -706,16 +813,11 @@ def test_worker_failures_become_error_rows(tmp_path, monkeypatch):
 
         return task
 
-    # (both kinds of task: files written by the worker, or rows sent back)
-    for name in ("sweep_chunk", "sweep_chunk_to_files"):
+    # (every kind of task: rows handed over by a thread, files written by a worker
+    # process, or rows sent back; the threads' run here)
+    for name in ("sweep_chunk", "sweep_chunk_to_files", "sweep_chunk_in_thread"):
         monkeypatch.setattr(runner, name, flaky(getattr(runner, name)))
-    from concurrent.futures import ThreadPoolExecutor
-
-    monkeypatch.setattr(
-        runner.ExecutorHandle, "open", lambda self: ThreadPoolExecutor(max_workers=1)
-    )
-    monkeypatch.setattr(runner.ExecutorHandle, "close", lambda self, wait=True: None)
-    run_sweep(config, tmp_path / "o", workers=1, chunk_size=64, quiet=True)
+    run_sweep(config, tmp_path / "o", workers=1, executor="thread", chunk_size=64, quiet=True)
     table = pd.read_parquet(tmp_path / "o" / "strides.parquet")
     assert table.status.iloc[100] == "error"
     assert "failed on this stride" in table.message.iloc[100]
@@ -726,7 +828,6 @@ def test_a_worker_that_cannot_write_stops_the_sweep_with_one_line(tmp_path, monk
     """A full disk is not a stride's failure: no error rows, no retries; the sweep
     stops, and the command says why in one line (exit code 1)."""
     import errno
-    from concurrent.futures import ThreadPoolExecutor
 
     import cpod.sweep.runner as runner
     from cpod.sweep.storage import ChunkStore
@@ -734,14 +835,10 @@ def test_a_worker_that_cannot_write_stops_the_sweep_with_one_line(tmp_path, monk
     def full(self, start, rows):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(ChunkStore, "save", full)
-    monkeypatch.setattr(
-        runner.ExecutorHandle, "open", lambda self: ThreadPoolExecutor(max_workers=1)
-    )
-    monkeypatch.setattr(runner.ExecutorHandle, "close", lambda self, wait=True: None)
+    monkeypatch.setattr(ChunkStore, "save", full)  # (in the worker threads)
     config = load_config(write(tmp_path, GRID))
     with pytest.raises(OSError, match="cannot write its chunk there: No space left"):
-        run_sweep(config, tmp_path / "o", workers=1, quiet=True)
+        run_sweep(config, tmp_path / "o", workers=1, executor="thread", quiet=True)
     assert not (tmp_path / "o" / "strides.csv").exists()
 
     from typer.testing import CliRunner

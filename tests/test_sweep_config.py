@@ -183,7 +183,7 @@ def test_cli_reports_a_bad_config_with_exit_code_2(tmp_path):
         (["--out", "/proc/cpod-cannot-write-here"], "cannot write results there"),
         (["--chunk-size", "0"], "--chunk-size must be >= 1"),
         (["--out", "A_FILE"], "cannot write results there"),
-        (["--executor", "threads"], "--executor must be one of process, dask"),
+        (["--executor", "threads"], "--executor must be one of thread, process, dask"),
         (["--address", "tcp://127.0.0.1:8786"], "--address needs --executor dask"),
     ],
 )

@@ -1,6 +1,14 @@
-"""The two executors a sweep runs on, both behind the concurrent.futures interface:
-the standard library's process pool, and dask.distributed (an existing scheduler, or
-a LocalCluster started and closed here)."""
+"""The executors a sweep runs on, all behind the concurrent.futures interface: the
+standard library's thread pool (the default for the compiled integrators) and
+process pool, and dask.distributed (an existing scheduler, or a LocalCluster started
+and closed here).
+
+Threads are the default because the compiled kernel and the strides.csv writer run
+without the interpreter lock (cpod.model._jit: nogil): the threads compute on every
+core at once, and nothing has to be forked, pickled, piped or copied between
+processes (docs/sweep.md measures what that saves).  The scipy integrator is Python,
+which holds the lock: it gets processes.  A process pool is also there for a kernel
+that might crash: a dead worker process costs only its chunk."""
 
 from __future__ import annotations
 
@@ -10,12 +18,18 @@ import os
 import threading
 import warnings
 from collections.abc import Callable
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any
 
 from cpod.sweep.worker import worker_setup
 
-EXECUTORS = ("process", "dask")
+EXECUTORS = ("thread", "process", "dask")
+
+
+def default_executor(integrator: str) -> str:
+    """Threads for the compiled integrators (they release the interpreter lock),
+    processes for scipy's (Python, which holds it)."""
+    return "process" if integrator == "scipy" else "thread"
 
 
 # Threads closing process pools in the background (ExecutorHandle.close_soon): the
@@ -63,7 +77,9 @@ class ExecutorHandle:
         self._cluster: Any = None
 
     def open(self) -> Executor:
-        if self.kind == "process":
+        if self.kind == "thread":
+            self.executor = ThreadPoolExecutor(self.workers, thread_name_prefix="cpod-strides")
+        elif self.kind == "process":
             wait_for_closing_pools()
             # fork shares the already loaded kernel with the workers at no cost; it is
             # only safe while this process runs no other thread.
@@ -110,12 +126,13 @@ class ExecutorHandle:
 
     @property
     def parent_has_a_core(self) -> bool:
-        """Whether this process has a core to itself beside the workers (a process
-        pool smaller than the machine): then it can encode results itself."""
-        return self.kind == "process" and self.workers < default_workers()
+        """Whether this process has a core to itself beside the workers (a thread or
+        process pool smaller than the machine): then it can encode results itself."""
+        return self.kind != "dask" and self.workers < default_workers()
 
     def reopen(self) -> Executor:
-        """A fresh process pool after a worker died (dask reschedules by itself)."""
+        """A fresh process pool after a worker died (dask reschedules by itself, and a
+        thread does not die)."""
         if self.kind == "process":
             # (its threads are waited for, so that the new pool can be forked, the
             # kernel and inputs inherited, rather than spawned)
@@ -124,11 +141,15 @@ class ExecutorHandle:
         return self.executor  # type: ignore[return-value]
 
     def describe(self) -> str:
+        """What ran the sweep, for its manifest: "thread pool, 2 threads"."""
+        n = self.workers
+        if self.kind == "thread":
+            return f"thread pool, {n} thread{'s' * (n != 1)}"
         if self.kind == "process":
-            return f"process pool, {self.workers} workers"
+            return f"process pool, {n} worker{'s' * (n != 1)}"
         if self.address:
-            return f"dask scheduler at {self.address}, {self.workers} threads"
-        return f"dask LocalCluster, {self.workers} workers"
+            return f"dask scheduler at {self.address}, {n} thread{'s' * (n != 1)}"
+        return f"dask LocalCluster, {n} worker{'s' * (n != 1)}"
 
     def _shutdown_pool(self, kill: bool) -> None:
         """Shut the process pool down, ``kill``ing its workers first (on an interrupt,
@@ -146,8 +167,14 @@ class ExecutorHandle:
 
     def close(self, wait: bool = True) -> None:
         """Close what was opened (again: nothing); without ``wait``, a process pool's
-        workers are killed rather than let finish what they run."""
-        if self.kind == "process":
+        workers are killed rather than let finish what they run.  A thread cannot be
+        stopped: a thread pool's chunks not yet started are cancelled, and those
+        running are waited for (they save their rows), so that no thread of this
+        sweep still writes in its folder once it is over."""
+        if self.kind == "thread":
+            if self.executor is not None:
+                self.executor.shutdown(wait=True, cancel_futures=True)
+        elif self.kind == "process":
             self._shutdown_pool(kill=not wait)
         else:
             client, cluster, self._client, self._cluster = self._client, self._cluster, None, None
@@ -161,8 +188,11 @@ class ExecutorHandle:
         """Start closing, once no result is awaited any more; returns what finishes
         the close.  A process pool closes in the background: its workers exit and
         its threads end while this process goes on (the next pool opened waits for
-        that, see _CLOSING).  dask's client is closed by the returned function, in
-        this thread."""
+        that, see _CLOSING).  A thread pool, idle by then, closes at once; dask's
+        client is closed by the returned function, in this thread."""
+        if self.kind == "thread":
+            self.close()
+            return lambda: None
         if self.kind != "process":
             return self.close
         closing = threading.Thread(target=self.close, name="cpod-pool-closing")

@@ -23,7 +23,7 @@ import numpy as np
 from cpod.sim.options import StrideOptions
 from cpod.sweep.checksum import crc32_text, file_crc32
 from cpod.sweep.config import SweepConfig
-from cpod.sweep.executors import ExecutorHandle
+from cpod.sweep.executors import ExecutorHandle, default_executor
 from cpod.sweep.manifest import (
     build_manifest,
     environment,
@@ -49,9 +49,11 @@ from cpod.sweep.table import ROW_LAYOUT
 from cpod.sweep.table_files import OrderedTables
 from cpod.sweep.worker import (
     ChunkFiles,
+    ChunkRows,
     failed_rows,
     inherited_inputs,
     sweep_chunk,
+    sweep_chunk_in_thread,
     sweep_chunk_to_files,
     sweep_inherited_chunk,
 )
@@ -227,15 +229,16 @@ def run_sweep(
     out_dir: Path | None = None,
     *,
     workers: int = 1,
-    executor: str = "process",
+    executor: str | None = None,
     address: str | None = None,
     chunk_size: int = DEFAULT_CHUNK_SIZE,
     force: bool = False,
     quiet: bool = False,
 ) -> SweepReport:
     """Run (or resume) the sweep of ``config`` into ``out_dir`` (results/<name>), with
-    ``workers`` worker processes (on a dask scheduler at ``address``: at least as
-    many as it has threads) and chunks of at most ``chunk_size`` strides.
+    ``workers`` worker threads or processes (``executor`` thread, process or dask;
+    by default executors.default_executor; on a dask scheduler at ``address``: at
+    least as many as it has threads) and chunks of at most ``chunk_size`` strides.
 
     It returns once the results are complete; a process pool's idle workers may
     still be exiting then (cpod.sweep.executors.wait_for_closing_pools waits for
@@ -264,6 +267,7 @@ def run_sweep(
     plan = store.plan() or plan
     options = stride_options(config)
     inputs = expand_inputs(config)
+    executor = executor or default_executor(options.integrator)
     handle = ExecutorHandle(executor, workers, address)
     gaps = store.missing(n)
     computed = 0
@@ -271,19 +275,23 @@ def run_sweep(
 
     facts: dict = {}
     kernel_cpu: list[float] = []  # per chunk kept (see worker.SimulatedChunk)
-    # Workers on this machine write their chunks to files themselves (ChunkFiles);
+    # Workers on this machine save their chunks themselves (ChunkRows, ChunkFiles);
     # dask's may be elsewhere: they send them back.
-    on_this_disk = executor == "process"
+    on_this_disk = executor in ("thread", "process")
 
     def task(start: int, stop: int, with_csv: bool) -> tuple:
-        if on_this_disk:
-            folder = str(out_dir)
-            if handle.forked:  # (the workers have the inputs: see inherited_inputs)
-                return (sweep_inherited_chunk, start, stop, options, with_csv, folder)
-            return (sweep_chunk_to_files, start, inputs[start:stop], options, with_csv, folder)
-        return (sweep_chunk, start, inputs[start:stop], options, with_csv)
+        if not on_this_disk:
+            return (sweep_chunk, start, inputs[start:stop], options, with_csv)
+        if handle.forked:  # (the workers have the inputs: see inherited_inputs)
+            return (sweep_inherited_chunk, start, stop, options, with_csv, str(out_dir))
+        run = sweep_chunk_in_thread if executor == "thread" else sweep_chunk_to_files
+        return (run, start, inputs[start:stop], options, with_csv, str(out_dir))
 
-    def keep(result: ChunkFiles | tuple[int, np.ndarray, bytes | None, float]) -> int:
+    def keep(result: ChunkRows | ChunkFiles | tuple) -> int:
+        if isinstance(result, ChunkRows):  # the thread saved the rows
+            tables.add(result.start, result.rows, result.csv)
+            kernel_cpu.append(result.kernel_cpu)
+            return len(result.rows)
         if isinstance(result, ChunkFiles):  # the worker saved the rows
             rows = store.load(result.start, result.stop)
             tables.add(result.start, rows, result.csv)
@@ -308,8 +316,8 @@ def run_sweep(
         try:
             if gaps:
                 # Load (or compile) the kernel and the CSV writer here first, on a
-                # stride of no consequence: workers then find them in the cache, and
-                # forked workers inherit them.
+                # stride of no consequence: worker threads share them, forked
+                # workers inherit them, others find them in the cache.
                 sweep_chunk(0, WARM_UP_INPUTS, replace(options, integrator="fast"))
                 done_before = n - sum(stop - start for start, stop in gaps)
                 # (the handler is put back inside this try: a SIGTERM just after the

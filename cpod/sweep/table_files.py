@@ -34,6 +34,17 @@ class CsvPiece(NamedTuple):
     crc32: int
 
 
+class CsvText(NamedTuple):
+    """strides.csv lines a worker thread made, and their CRC-32 (computed in that
+    thread, while the text is in its cache)."""
+
+    data: bytes | memoryview
+    crc32: int
+
+
+# A chunk's strides.csv lines as they reach the parent (None: it encodes them itself)
+CsvLines = bytes | CsvPiece | CsvText | None
+
 BLOCK_ROWS = 16_384  # rows per Parquet row group
 # Raise when the tables' bytes change outside compiled code (the schema, Parquet's
 # settings, the row groups): finished results of another version are computed again.
@@ -104,15 +115,18 @@ class TableWriter:
         self._csv_crc = crc32_combine(self._csv_crc, piece.crc32, size)
         piece.path.unlink()
 
-    def feed(self, rows: np.ndarray, csv: bytes | CsvPiece | None = None) -> None:
+    def feed(self, rows: np.ndarray, csv: CsvLines = None) -> None:
         """Append rows; ``csv``: their strides.csv lines, if a worker made them, as
-        bytes or a file (which is then removed)."""
+        bytes, as text with its CRC-32, or in a file (which is then removed)."""
         if not len(rows):
             return
         if csv is None:
             self._write_csv(strides_csv(rows, self.options))
         elif isinstance(csv, CsvPiece):
             self._append_csv_file(csv)
+        elif isinstance(csv, CsvText):
+            _write_all(self._csv, csv.data)
+            self._csv_crc = crc32_combine(self._csv_crc, csv.crc32, len(csv.data))
         else:
             self._write_csv(csv)
         while len(rows):
@@ -203,7 +217,7 @@ class OrderedTables:
     def __init__(self, store: ChunkStore, n: int, out_dir: Path, options: StrideOptions) -> None:
         self.n = n
         self.next_row = 0
-        self._waiting: dict[int, tuple[np.ndarray, bytes | CsvPiece | None]] = {}
+        self._waiting: dict[int, tuple[np.ndarray, CsvLines]] = {}
         self._store = store
         self._on_disk = {start: stop for start, stop, _ in store.ranges()}
         self._out_dir, self._options = out_dir, options
@@ -214,7 +228,7 @@ class OrderedTables:
             self.writer = TableWriter(self._out_dir, self._options)
             self._advance()
 
-    def add(self, start: int, rows: np.ndarray, csv: bytes | CsvPiece | None = None) -> None:
+    def add(self, start: int, rows: np.ndarray, csv: CsvLines = None) -> None:
         self._waiting[start] = (rows, csv)
         if self.writer is None:
             self.open()

@@ -3,10 +3,11 @@ loop (no per-stride Python objects), as one array of rows, with its strides.csv
 lines: where the workers take every core, they encode the CSV text in parallel, so
 that the parent, which only writes it, does not become the bottleneck.
 
-A worker on the parent's machine writes both to files in the chunk folder and
-returns their names (ChunkFiles); a remote (dask) worker returns them.  A worker
-forked from the parent already has the sweep's inputs: it is sent only which rows
-to run (sweep_inherited_chunk)."""
+A worker thread saves the rows in the chunk folder and hands both over in memory
+(ChunkRows); a worker process on the parent's machine writes both to files in the
+chunk folder and returns their names (ChunkFiles); a remote (dask) worker returns
+them.  A worker process forked from the parent already has the sweep's inputs: it
+is sent only which rows to run (sweep_inherited_chunk)."""
 
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ from cpod.sim import codes
 from cpod.sim.options import StrideOptions
 from cpod.sweep.storage import ChunkStore, unfinished_path
 from cpod.sweep.table import stored_rows, strides_csv
-from cpod.sweep.table_files import CsvPiece
+from cpod.sweep.table_files import CsvPiece, CsvText
 
 
 class ChunkNotSaved(Exception):
@@ -39,6 +40,16 @@ class ChunkFiles(NamedTuple):
     start: int
     stop: int
     csv: CsvPiece | None
+    kernel_cpu: float  # (see SimulatedChunk)
+
+
+class ChunkRows(NamedTuple):
+    """A chunk's rows start .. start + len(rows) as a worker thread left them: saved
+    in the chunk folder, and handed over with their CSV lines (or None)."""
+
+    start: int
+    rows: np.ndarray
+    csv: CsvText | None
     kernel_cpu: float  # (see SimulatedChunk)
 
 
@@ -107,14 +118,13 @@ def sweep_chunk(
 def sweep_chunk_to_files(
     start: int, inputs: np.ndarray, options: StrideOptions, with_csv: bool, out_dir: str
 ) -> ChunkFiles:
-    """sweep_chunk for a worker that shares the parent's disk: it saves the rows in
-    the chunk folder of ``out_dir`` itself, and writes the CSV lines to a file there
-    (for the parent to copy into strides.csv), so that nothing big is pickled or
-    sent through a pipe."""
+    """sweep_chunk for a worker process that shares the parent's disk: it saves the
+    rows in the chunk folder of ``out_dir`` itself, and writes the CSV lines to a file
+    there (for the parent to copy into strides.csv), so that nothing big is pickled
+    or sent through a pipe."""
     _, rows, cpu = simulate_chunk(start, inputs, options.as_array(), options.integrator)
-    store = ChunkStore(Path(out_dir))
     csv = None
-    try:
+    with _saving_in(out_dir) as store:
         store.save(start, rows)
         if with_csv:
             text = strides_csv(rows, options)
@@ -122,11 +132,35 @@ def sweep_chunk_to_files(
             csv = CsvPiece(path, zlib.crc32(text))
             with open(path, "wb") as handle:
                 handle.write(text)
+    return ChunkFiles(start, start + len(rows), csv, cpu)
+
+
+def sweep_chunk_in_thread(
+    start: int, inputs: np.ndarray, options: StrideOptions, with_csv: bool, out_dir: str
+) -> ChunkRows:
+    """sweep_chunk for a worker thread of the parent: it saves the rows in the chunk
+    folder of ``out_dir`` and hands them over, with their CSV lines and CRC-32, in
+    memory.  (The kernel and the CSV writer run without the interpreter lock.)"""
+    _, rows, cpu = simulate_chunk(start, inputs, options.as_array(), options.integrator)
+    with _saving_in(out_dir) as store:
+        store.save(start, rows)
+    csv = None
+    if with_csv:
+        text = strides_csv(rows, options)
+        csv = CsvText(text, zlib.crc32(text))
+    return ChunkRows(start, rows, csv, cpu)
+
+
+@contextmanager
+def _saving_in(out_dir: str) -> Iterator[ChunkStore]:
+    """The chunk store of ``out_dir``; a file it cannot write is ChunkNotSaved."""
+    store = ChunkStore(Path(out_dir))
+    try:
+        yield store
     except OSError as error:
         reason = error.strerror or str(error)
         message = f"{store.dir}: a worker cannot write its chunk there: {reason}"
         raise ChunkNotSaved(message) from None
-    return ChunkFiles(start, start + len(rows), csv, cpu)
 
 
 # The sweep's inputs, as workers forked from the parent inherit them (inherited_inputs):
