@@ -606,7 +606,8 @@ def test_an_interrupted_thread_pool_leaves_no_thread_writing(reference, tmp_path
     out = tmp_path / "o"
     with pytest.raises(runner.SweepInterrupted) as stopped:
         run_sweep(config, out, workers=2, executor="thread", chunk_size=20, quiet=True)
-    assert threading.active_count() == 1, threading.enumerate()
+    # (none of the pool's threads is left; dask's tests may have left their own)
+    assert not [t for t in threading.enumerate() if t.name.startswith("cpod-strides")]
     saved = _chunk_files(out)
     assert (
         0
