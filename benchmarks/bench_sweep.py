@@ -34,6 +34,7 @@ import math
 import multiprocessing
 import os
 import platform
+import re
 import resource
 import shutil
 import statistics
@@ -177,21 +178,22 @@ def sweep_run(
 ) -> tuple:
     """(wall s until it returns, CPU s of this process and its workers, once they
     have exited, the strides' CPU s in the kernel, the CPU s the hypervisor took
-    from this machine's cores meanwhile, its steal time, as a share of the workers'
-    cores) of run_sweep in this process: the machinery, no interpreter start-up.
-    Into ``out`` as a new folder, removed afterwards (untimed: a sweep's cost is
-    not removing the last run's results)."""
+    meanwhile from the workers' cores, its steal time) of run_sweep in this process:
+    the machinery, no interpreter start-up.  Into ``out`` as a new folder, removed
+    afterwards (untimed: a sweep's cost is not removing the last run's results)."""
     from cpod.sweep.executors import wait_for_closing_pools
     from cpod.sweep.runner import DEFAULT_CHUNK_SIZE, run_sweep
 
     size = DEFAULT_CHUNK_SIZE if chunk_size is None else chunk_size
     shutil.rmtree(out, ignore_errors=True)
-    stolen = steal_seconds()
+    stolen = steal_per_core()
     t0, c0 = time.perf_counter(), time.process_time()
     children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     report = run_sweep(config, out, workers=workers, executor=executor, chunk_size=size, quiet=True)
     wall = time.perf_counter() - t0
-    stolen = (steal_seconds() - stolen) * min(1.0, workers / (os.cpu_count() or 1))
+    # (a core with nothing to run accrues next to no steal time: that of the busiest
+    # cores, as many as there are workers, is the workers')
+    stolen = float(sum(sorted(np.subtract(steal_per_core(), stolen), reverse=True)[:workers]))
     wait_for_closing_pools()  # (the workers' CPU time counts once they are reaped)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = time.process_time() - c0
@@ -200,16 +202,17 @@ def sweep_run(
     return wall, cpu, report.kernel_cpu, stolen
 
 
-def steal_seconds() -> float:
-    """The time the hypervisor has run something else on this virtual machine's
-    cores, summed over them, since it booted (/proc/stat: in 1/100 s, so to 10 ms);
-    0 where there is no such count."""
+def steal_per_core() -> list[float]:
+    """Per core of this virtual machine, the time the hypervisor has run something
+    else on it since it booted (/proc/stat's steal time, in 1/100 s, so to 10 ms),
+    which no thread's CPU time counts where the kernel accounts steal time apart
+    (CONFIG_PARAVIRT_TIME_ACCOUNTING, as here); zeros where there is no such count."""
     try:
         with open("/proc/stat") as stat:
-            fields = stat.readline().split()
-        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+            lines = [line.split() for line in stat if re.match(r"cpu\d", line)]
+        return [int(fields[8]) / os.sysconf("SC_CLK_TCK") for fields in lines]
     except (OSError, IndexError, ValueError):
-        return 0.0
+        return [0.0] * (os.cpu_count() or 1)
 
 
 class Interleaved(NamedTuple):
@@ -502,7 +505,7 @@ def main() -> None:
             )
         print(
             f"{args.n:,} random strides, all simulated, {args.workers} worker "
-            f"{args.executor}s, against the bare kernel on {args.workers} cores:"
+            f"{args.executor}(s), against the bare kernel on {args.workers} cores:"
         )
         for size in sizes:
             print(overhead_line(found, size, f"chunks of {size}"))

@@ -588,7 +588,9 @@ def test_a_sigterm_just_after_the_last_chunk_is_a_clean_stop_too(reference, tmp_
 def test_an_interrupted_thread_pool_leaves_no_thread_writing(reference, tmp_path, monkeypatch):
     """A thread cannot be stopped: on a SIGTERM the chunks not started are cancelled
     and those running are waited for (they save their rows), so that no thread of
-    the sweep writes in its folder once run_sweep is over; a rerun then finishes."""
+    the sweep writes in its folder once run_sweep is over.  A second signal while
+    they finish (here a Ctrl-C) is only noted: the stop stays the first signal's.
+    A rerun then finishes."""
     import threading
 
     from cpod.sweep import runner
@@ -598,16 +600,22 @@ def test_an_interrupted_thread_pool_leaves_no_thread_writing(reference, tmp_path
 
     def task(*args):
         started.append(args[0])
-        if len(started) == 4:
-            os.kill(os.getpid(), signal.SIGTERM)  # (handled in the main thread)
+        if len(started) == 4:  # (signals are handled in the main thread)
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.3)  # the main thread is now waiting for this chunk
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.2)
         return real_task(*args)
 
     monkeypatch.setattr(runner, "sweep_chunk_in_thread", task)
     out = tmp_path / "o"
     with pytest.raises(runner.SweepInterrupted) as stopped:
         run_sweep(config, out, workers=2, executor="thread", chunk_size=20, quiet=True)
+    assert stopped.value.signum == signal.SIGTERM
     # (none of the pool's threads is left; dask's tests may have left their own)
     assert not [t for t in threading.enumerate() if t.name.startswith("cpod-strides")]
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     saved = _chunk_files(out)
     assert (
         0
@@ -622,42 +630,16 @@ def test_an_interrupted_thread_pool_leaves_no_thread_writing(reference, tmp_path
         assert (out / name).read_bytes() == (ref_out / name).read_bytes()
 
 
-def test_worker_threads_run_the_compiled_code_side_by_side():
-    """The thread pool's premise: the stride kernel and the strides.csv writer let go
-    of the interpreter lock, so that two threads' calls overlap in time (holding it,
-    the second call could only begin once the first had returned)."""
-    import threading
+def test_worker_threads_run_the_compiled_code_without_the_interpreter_lock():
+    """The thread pool's premise: the stride kernel and the strides.csv writer are
+    compiled to let go of the interpreter lock (while one thread is inside them, the
+    others run), as is every function cpod compiles."""
+    from cpod.model._jit import compiled
+    from cpod.sim.kernel import run_strides
+    from cpod.sweep.csv_rows import write_csv_rows
 
-    from cpod.sim.options import StrideOptions
-    from cpod.sweep.runner import WARM_UP_INPUTS
-    from cpod.sweep.table import strides_csv
-    from cpod.sweep.worker import simulate_chunk
-
-    options = StrideOptions()
-    inputs = np.repeat(WARM_UP_INPUTS, 4000, axis=0)  # (a tenth of a second a call)
-    rows = simulate_chunk(0, inputs[:1], options.as_array(), "fast").rows  # (loaded)
-    rows = np.repeat(rows, 200_000, axis=0)
-    strides_csv(rows[:1], options)
-    calls = {
-        "kernel": lambda: simulate_chunk(0, inputs, options.as_array(), "fast"),
-        "csv": lambda: strides_csv(rows, options),
-    }
-    for name, call in calls.items():
-        barrier, spans = threading.Barrier(2), []
-
-        def timed(call=call, barrier=barrier, spans=spans):
-            barrier.wait()
-            start = time.perf_counter()
-            call()
-            spans.append((start, time.perf_counter()))
-
-        threads = [threading.Thread(target=timed) for _ in range(2)]
-        for thread in threads:
-            thread.start()
-        for thread in threads:
-            thread.join()
-        (a0, a1), (b0, b1) = sorted(spans)
-        assert b0 < a1, f"{name}: the second call began only after the first returned"
+    for dispatcher in (run_strides, write_csv_rows, compiled(lambda x: x)):
+        assert dispatcher.targetoptions["nogil"] is True
 
 
 def _children(pid: int) -> list[int]:

@@ -23,7 +23,7 @@ import numpy as np
 from cpod.sim.options import StrideOptions
 from cpod.sweep.checksum import crc32_text, file_crc32
 from cpod.sweep.config import SweepConfig
-from cpod.sweep.executors import ExecutorHandle, default_executor
+from cpod.sweep.executors import EXECUTORS, ExecutorHandle, default_executor
 from cpod.sweep.manifest import (
     build_manifest,
     environment,
@@ -31,7 +31,7 @@ from cpod.sweep.manifest import (
     writer_fingerprint,
 )
 from cpod.sweep.points import count_strides, expand_inputs
-from cpod.sweep.schedule import run_chunks
+from cpod.sweep.schedule import StopRequested, run_chunks
 from cpod.sweep.storage import (
     CHUNKS,
     CSV,
@@ -85,8 +85,24 @@ class SweepInterrupted(Exception):
         self.done, self.total, self.signum = done, total, signum
 
 
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM, raised like Ctrl-C so that the same clean stop handles both."""
+class _StopSignals:
+    """SIGINT (Ctrl-C) and SIGTERM (a scheduler's stop) while the chunks run: noted
+    here, not raised, and the chunk loop stops at its next turn (schedule.run_chunks'
+    ``stop_requested``).  An exception raised by a handler could land anywhere in
+    the main thread, inside concurrent.futures' own locking (which then hangs) or in
+    the join of a worker thread (which a second signal then breaks, leaving the
+    thread writing after the sweep is over); noted, a second signal while the
+    running chunks finish changes nothing.  The first signal's number is kept."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def __call__(self, signum: int, frame) -> None:
+        if self.signum is None:
+            self.signum = signum
+
+    def requested(self) -> bool:
+        return self.signum is not None
 
 
 @dataclass(frozen=True)
@@ -191,21 +207,21 @@ def _outputs_as_recorded(out_dir: Path, manifest: dict) -> bool:
 
 
 @contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """SIGTERM (a scheduler's stop) ends the sweep as Ctrl-C does."""
-
-    def handler(signum, frame):
-        raise _Terminated
-
+def _stop_signals_noted() -> Iterator[_StopSignals]:
+    """While it lasts, SIGINT and SIGTERM are noted in what it yields (_StopSignals),
+    then the handlers before are put back."""
+    noted = _StopSignals()
+    previous = {}
     try:
-        previous = signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread: leave signals alone
-        yield
-        return
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, noted)
+    except ValueError:  # not the main thread: signals are not this thread's to handle
+        pass
     try:
-        yield
+        yield noted
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def _progress(total: int, initial: int, quiet: bool):
@@ -243,6 +259,8 @@ def run_sweep(
     It returns once the results are complete; a process pool's idle workers may
     still be exiting then (cpod.sweep.executors.wait_for_closing_pools waits for
     them: call it before forking this process yourself)."""
+    if executor is not None and executor not in EXECUTORS:
+        raise ValueError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
     if chunk_size < 1 or workers < 1:
         raise ValueError(f"chunk_size and workers must be >= 1, got {chunk_size}, {workers}")
     started = time.perf_counter()
@@ -319,26 +337,27 @@ def run_sweep(
                 # stride of no consequence: worker threads share them, forked
                 # workers inherit them, others find them in the cache.
                 sweep_chunk(0, WARM_UP_INPUTS, replace(options, integrator="fast"))
-                done_before = n - sum(stop - start for start, stop in gaps)
-                # (the handler is put back inside this try: a SIGTERM just after the
-                # last chunk is a clean stop too, not an interrupt escaping it)
-                try:
-                    with (
-                        _sigterm_as_interrupt(),
-                        inherited_inputs(inputs),
-                        _progress(n, done_before, quiet) as bar,
-                    ):
-                        computed = run_chunks(
-                            handle, gaps, chunk_size, task, keep, keep_failed, bar, while_waiting
-                        )
-                except KeyboardInterrupt as stop:
-                    handle.close(wait=False)
-                    saved = n - sum(b - a for a, b in store.missing(n))
-                    signum = signal.SIGTERM if isinstance(stop, _Terminated) else signal.SIGINT
-                    raise SweepInterrupted(saved, n, out_dir, int(signum)) from None
-                except BaseException:
-                    handle.close(wait=False)
-                    raise
+                if options.integrator != "fast":  # (and its imports, before threads start)
+                    sweep_chunk(0, WARM_UP_INPUTS, options)
+                done_before = n - sum(b - a for a, b in gaps)
+                with _stop_signals_noted() as signals:
+                    try:
+                        with inherited_inputs(inputs), _progress(n, done_before, quiet) as bar:
+                            computed = run_chunks(
+                                handle, gaps, chunk_size, task, keep, keep_failed, bar,
+                                while_waiting, signals.requested,
+                            )  # fmt: skip
+                    except StopRequested:
+                        pass
+                    except BaseException:  # (KeyboardInterrupt where signals are not ours)
+                        handle.close(wait=False)
+                        raise
+                    if signals.requested():  # (also one just after the last chunk)
+                        # (a worker thread's running chunk is waited for, and saved;
+                        # signals meanwhile are noted only)
+                        handle.close(wait=False)
+                        saved = n - sum(b - a for a, b in store.missing(n))
+                        raise SweepInterrupted(saved, n, out_dir, int(signals.signum))
             counts, outputs = tables.finish()
             kernel_seconds = math.fsum(kernel_cpu)
         except BaseException:

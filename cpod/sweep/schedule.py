@@ -20,6 +20,11 @@ from cpod.sweep.worker import ChunkNotSaved
 
 MAX_ATTEMPTS = 3  # a chunk that fails this often is split; a single stride, given up
 IN_FLIGHT_PER_WORKER = 3
+STOP_POLL_SECONDS = 0.1  # how soon a stop request is seen while no chunk finishes
+
+
+class StopRequested(Exception):
+    """run_chunks stopped at a stop request (its chunks running are not awaited)."""
 
 
 class SweepWorkersFailing(RuntimeError):
@@ -56,13 +61,16 @@ def run_chunks(
     keep_failed: Callable[[int, int], None],
     bar: Any,
     while_waiting: Callable[[], None] | None = None,
+    stop_requested: Callable[[], bool] = lambda: False,
 ) -> int:
     """Run ``task(start, stop, with_csv)`` (what to submit for rows start .. stop;
     ``with_csv``: whether the worker writes the CSV lines) over the rows in ``gaps``,
     in chunks, and ``keep(result)`` each (it returns the rows kept); returns strides
     computed.  A chunk that fails every time is split down to single strides, which
     go to ``keep_failed(start, stop)``.  ``while_waiting()`` is called once, when the
-    first chunk is done (the workers are all computing by then)."""
+    first chunk is done (the workers are all computing by then).  Once
+    ``stop_requested()`` is true (a signal noted), it raises StopRequested at its next
+    turn, within STOP_POLL_SECONDS, keeping no more results."""
     executor = handle.open()  # (on a dask scheduler, this learns how many workers)
     work = chunks_of(gaps, chunk_size, handle.workers)
     csv_in_workers = not handle.parent_has_a_core
@@ -71,6 +79,8 @@ def run_chunks(
     computed = 0
     failures_in_a_row = 0
     while work or running:
+        if stop_requested():
+            raise StopRequested
         broken = False
         try:
             while work and len(running) < window:
@@ -79,7 +89,9 @@ def run_chunks(
         except BrokenProcessPool:  # a worker died since the last wait
             work.appendleft(chunk)
             broken = True
-        finished = wait(list(running), return_when=FIRST_COMPLETED)[0] if running else ()
+        finished = ()
+        if running:
+            finished = wait(list(running), STOP_POLL_SECONDS, return_when=FIRST_COMPLETED)[0]
         if while_waiting is not None:
             # Only now: until the workers have their first chunks, this thread's work
             # (Python, holding the interpreter lock) would hold up the pool's threads
