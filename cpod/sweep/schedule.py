@@ -92,7 +92,7 @@ def run_chunks(
         finished = ()
         if running:
             finished = wait(list(running), STOP_POLL_SECONDS, return_when=FIRST_COMPLETED)[0]
-        if while_waiting is not None:
+        if while_waiting is not None and finished:
             # Only now: until the workers have their first chunks, this thread's work
             # (Python, holding the interpreter lock) would hold up the pool's threads
             # that hand the chunks over.
