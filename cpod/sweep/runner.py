@@ -306,17 +306,13 @@ def run_sweep(
         return (run, start, inputs[start:stop], options, with_csv, str(out_dir))
 
     def keep(result: ChunkRows | ChunkFiles | tuple) -> int:
-        if isinstance(result, ChunkRows):  # the thread saved the rows
-            tables.add(result.start, result.rows, result.csv)
-            kernel_cpu.append(result.kernel_cpu)
-            return len(result.rows)
-        if isinstance(result, ChunkFiles):  # the worker saved the rows
+        if isinstance(result, ChunkFiles):  # a worker process saved the rows, in files
+            start, csv, cpu = result.start, result.csv, result.kernel_cpu
             rows = store.load(result.start, result.stop)
-            tables.add(result.start, rows, result.csv)
-            kernel_cpu.append(result.kernel_cpu)
-            return len(rows)
-        start, rows, csv, cpu = result
-        store.save(start, rows)  # on disk first: the table may still be lost
+        else:  # (start, rows, csv, kernel CPU s), from a thread or sent back
+            start, rows, csv, cpu = result
+            if not isinstance(result, ChunkRows):  # (a thread saved them itself)
+                store.save(start, rows)  # on disk first: the table may still be lost
         tables.add(start, rows, csv)
         kernel_cpu.append(cpu)
         return len(rows)
