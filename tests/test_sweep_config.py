@@ -1,15 +1,28 @@
-"""Sweep config validation: every problem is one line naming the file and the key."""
+"""Sweep config validation: every problem is one line naming the file and the key;
+a config's strides, whole or chunk by chunk."""
 
+import os
 import subprocess
 import sys
 import textwrap
+import time
+import tracemalloc
 
 import numpy as np
 import pytest
 import yaml
 
+from cpod.cli import main
+from cpod.sweep import initial_conditions
 from cpod.sweep.config import ConfigError, load_config, parse_config
-from cpod.sweep.points import expand_inputs
+from cpod.sweep.config_yaml import MAX_FILE_BYTES
+from cpod.sweep.initial_conditions import (
+    INPUT_COLUMNS,
+    N_INPUT,
+    chunk_inputs,
+    count_strides,
+    expand_inputs,
+)
 
 GOOD = """
 name: demo
@@ -85,7 +98,8 @@ BAD = [
     (GOOD + "params: []\n", "params", "must be a mapping"),
     (GOOD + "params: 0\n", "params", "must be a mapping"),
     (GOOD + "model: ''\n", "model", "must be a mapping"),
-    (GOOD + "params: {mass: 1, mass: 2}\n", "", "duplicate key 'mass'"),
+    (GOOD + "params: {mass: 1, mass: 2}\n", "params.mass", "duplicate key 'mass'"),
+    ("grid:\n  height: [1]\n  height: [2]\n", "grid.height", "line 3, column 3: duplicate key"),
     (
         GOOD.replace("num: 3", "num: 100000000000000000000"),
         "grid.height.num",
@@ -110,7 +124,139 @@ BAD = [
         "more than one sweep holds",
     ),
     (GOOD + "  r0: [-0.1, 0.2]\n", "grid.r0", "r0 must be > 0"),
+    ("points: [{height: 0.4, speed: 0, angle: 5, mass: 0}]\n", "points[0].mass", "mass must be"),
+    ("points: [{height: 0.4, speed: 0, angle: 90}]\n", "points[0].angle", "within (-90, 90)"),
+    ("points: [{height: -0.4, speed: 0, angle: 5}]\n", "points[0].height", "height must be > 0"),
 ]
+
+GRID = "grid: {height: [0.3], speed: [0], angle: [5]}\n"
+SAMPLE = "sample: {method: lhs, n: 5, ranges: {height: [0.2, 0.3], speed: [0, 1], angle: [0, 1]}}\n"
+BIG = "1" + "0" * 400  # 10**400: an int beyond float range
+# Values that are numbers as written but not once spaced, scaled or combined.
+NOT_FINITE = [
+    (GRID.replace("[0]", "[.nan]"), "grid.speed[0]", "must be finite, got nan"),
+    (GRID.replace("[0]", "[-.inf]"), "grid.speed[0]", "must be finite, got -inf"),
+    (GRID + "params: {mass: .nan}\n", "params.mass", "must be finite"),
+    (GRID + f"params: {{mass: {BIG}}}\n", "params.mass", "must be finite"),
+    (GRID.replace("[0.3]", f"[{BIG}]"), "grid.height[0]", "must be finite"),
+    (GRID.replace("[0]", "{start: 1e400, stop: 1, num: 2}"), "grid.speed.start", "finite"),
+    (GRID + "model: {t_max: .inf}\n", "model.t_max", "must be finite"),
+    (SAMPLE.replace("seed", "x").replace("n: 5", f"n: 5, seed: {BIG}"), "sample.seed", "<="),
+    (SAMPLE.replace("n: 5", f"n: {BIG}"), "sample.n", "more than one sweep holds"),
+    (GRID.replace("[0]", f"{{start: 0, stop: 1, num: {BIG}}}"), "grid.speed.num", "more than"),
+    # np.linspace(-1e308, 1e308) is nan and inf
+    (GRID.replace("[0]", "{start: -1e308, stop: 1e308, num: 3}"), "grid.speed", "too far apart"),
+    (GRID.replace("[0]", "{start: -1e308, stop: 1e308, step: 1e300}"), "grid.speed", "too far"),
+    (SAMPLE.replace("[0, 1]", "[-1e308, 1e308]", 1), "sample.ranges.speed", "too far apart"),
+    (GRID.replace("[0]", "{start: 0, stop: 1, step: 1.0e-320}"), "grid.speed.step", "more than"),
+    # scaled by the largest (or the smallest) r0 of an axis
+    (
+        "grid: {height: {start: 1e10, stop: 1e10, num: 1, scale: r0}, speed: [0], angle: [5], "
+        "r0: [0.1, 1e300]}\n",
+        "grid.height",
+        "height must be finite, got inf m once scaled by r0",
+    ),
+    (
+        "grid: {height: {start: 1e-200, stop: 2e-200, num: 2, scale: r0}, speed: [0], "
+        "angle: [5], r0: [1e-200, 1]}\n",
+        "grid.height",
+        "height must be > 0, got 0.0 m once scaled by r0",
+    ),
+    (
+        "grid: {height: [0.3], speed: {start: -1e300, stop: 1e300, num: 2, scale: r0}, "
+        "angle: [5], r0: [0.1, 1e10]}\n",
+        "grid.speed",
+        "speed must be finite, got -inf m/s once scaled by r0",
+    ),
+    (
+        "sample: {method: random, n: 4, ranges: {height: {start: 1e300, stop: 1e300, scale: r0}, "
+        "speed: [0, 1], angle: [0, 1], r0: [1e10, 1e10]}}\n",
+        "sample.ranges.height",
+        "height must be finite",
+    ),
+    # the energy of the fastest, highest, heaviest stride (or the slowest, lowest, lightest)
+    (GRID.replace("[0]", "[0, 1e200]"), "grid", "E0 = m (v^2/2 + g h) of a stride must be"),
+    (GRID + "params: {mass: 1e300, g: 1e10}\n", "grid", "got inf J"),
+    (GRID.replace("[0.3]", "[1e-300]").replace("}", ", mass: [1, 1e-300]}"), "grid", "0.0 J"),
+    (SAMPLE.replace("[0, 1]", "[1e200, 2e200]", 1), "sample.ranges", "got inf J"),
+    (
+        "points: [{height: 0.3, speed: 0, angle: 5}, {height: 0.3, speed: 1e300, angle: 5}]\n",
+        "points[1]",
+        "got inf J",
+    ),
+]
+
+# Any YAML shape, however hostile, is one line naming the file (and the key).
+LAUGHS = 'a: &a ["x", "x", "x", "x", "x", "x", "x", "x", "x"]\n' + "".join(
+    f"{b}: &{b} [{', '.join([f'*{a}'] * 9)}]\n" for a, b in zip("abcdefgh", "bcdefghi", strict=True)
+)
+HOSTILE = [
+    ("? [a, b]\n: 1\n", "", "keys must be names, got a list"),
+    ("{? {a: 1} : 1}\n", "", "keys must be names, got a mapping"),
+    ("1: x\n", "", "keys must be names, got '1'"),
+    ("~: x\n", "", "keys must be names, got '~'"),
+    ("null: x\n", "", "keys must be names, got 'null'"),
+    (GRID + "params: {true: 1}\n", "params", "keys must be names, got 'true'"),
+    (GRID + "params: {yes: 1}\n", "params", "keys must be names, got 'yes'"),
+    (GRID.replace("angle", "2.5"), "grid", "keys must be names, got '2.5'"),
+    (GRID + "params: {<<: {mass: 2}}\n", "params", "merge keys (<<) are not supported"),
+    ("m: &m {mass: 2}\nparams:\n  <<: *m\n" + GRID, "params", "merge keys"),
+    (LAUGHS, "g", "holds more than 1,000,000 values"),
+    ("a: &a [*a]\n", "a[0]", "an alias refers to a part that holds it"),
+    ("a: &a {b: *a}\n", "a.b", "an alias refers to a part that holds it"),
+    ("name: !!python/object/apply:os.system [ls]\n" + GRID, "name", "tag '!!python/object"),
+    (GRID + "name: !!binary aGVsbG8=\n", "name", "YAML tag '!!binary' is not supported"),
+    (GRID + "params: !!set {mass}\n", "params", "YAML tag '!!set' is not supported"),
+    (GRID + "name: !mine x\n", "name", "YAML tag '!mine' is not supported"),
+    (GRID + "name: 2020-01-01\n", "name", "reads as a date: quote it if it is text"),
+    ("a: " + "[" * 40 + "]" * 40 + "\n", "a" + "[0]" * 32, "nested more than 32 levels"),
+    ("a: " + "[" * 5000 + "]" * 5000 + "\n", "", "YAML syntax error"),
+    ("a: " + "- " * 5000 + "x\n", "", "YAML syntax error"),
+    (GRID + f"params: {{mass: {'9' * 5000}}}\n", "params.mass", "more than 1000 digits"),
+    (GRID + "params: {mass: !!int abc}\n", "", "cannot be parsed"),
+    ("a: 1\n---\nb: 2\n", "", "YAML syntax error"),
+    ("name: \x00\n", "", "YAML syntax error"),
+    ('"a\\nb": 1\n' + GRID, "a\nb", "unknown key"),  # shown as a\nb: still one line
+    ('"' + "k" * 500 + '": 1\n' + GRID, "k" * 500, "unknown key"),
+]
+
+
+@pytest.mark.parametrize(
+    "text, key, words",
+    NOT_FINITE + HOSTILE,
+    ids=[f"{i}-{c[1][:20] or c[2][:20]}" for i, c in enumerate(NOT_FINITE + HOSTILE)],
+)
+def test_values_and_yaml_shapes_are_one_clear_line(tmp_path, text, key, words):
+    path = config_from(text, tmp_path)
+    started = time.perf_counter()
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    message = str(info.value)
+    assert time.perf_counter() - started < 5
+    assert message.startswith(f"{path}: ") and "\n" not in message and len(message) < 400
+    assert info.value.key == key
+    assert words in message
+
+
+def test_what_is_not_a_regular_config_file(tmp_path):
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)  # opening it for reading would wait for a writer
+    (tmp_path / "to-zero.yaml").symlink_to("/dev/zero")
+    with open(tmp_path / "huge.yaml", "wb") as file:
+        file.truncate(MAX_FILE_BYTES + 1)
+    (tmp_path / "latin1.yaml").write_bytes(b"name: caf\xe9\n")
+    for name, words in [
+        ("fifo.yaml", "is not a regular file"),
+        ("to-zero.yaml", "is not a regular file"),
+        ("huge.yaml", f"is {MAX_FILE_BYTES + 1:,} bytes, more than a config may be"),
+        ("latin1.yaml", "cannot be read: not UTF-8 text"),
+        ("nope.yaml", "no such file"),
+    ]:
+        with pytest.raises(ConfigError) as info:
+            load_config(tmp_path / name)
+        assert str(info.value).startswith(f"{tmp_path / name}: {words}")
+    with pytest.raises(ConfigError, match="is a folder"):
+        load_config(tmp_path)
 
 
 @pytest.mark.parametrize("text, key, words", BAD, ids=[b[1] or b[2] for b in BAD])
@@ -151,14 +297,8 @@ def test_the_hash_follows_the_order_of_axes_and_ranges():
     assert p1.hash == p2.hash
 
 
-def test_missing_file_and_folder(tmp_path):
-    with pytest.raises(ConfigError, match="no such file"):
-        load_config(tmp_path / "nope.yaml")
-    with pytest.raises(ConfigError, match="is a folder"):
-        load_config(tmp_path)
-
-
 def test_cli_reports_a_bad_config_with_exit_code_2(tmp_path):
+    # the one test of the real command: its stderr is the one line, its exit code 2
     path = config_from(GOOD.replace("num: 3", "num: 0"), tmp_path)
     run = subprocess.run(
         [sys.executable, "-m", "cpod", "sweep", str(path), "--out", str(tmp_path / "out")],
@@ -187,15 +327,15 @@ def test_cli_reports_a_bad_config_with_exit_code_2(tmp_path):
         (["--address", "tcp://127.0.0.1:8786"], "--address needs --executor dask"),
     ],
 )
-def test_cli_flag_errors(tmp_path, flags, words):
+def test_cli_flag_errors(tmp_path, capsys, flags, words):
     path = config_from(GOOD, tmp_path)
     (tmp_path / "a-file").write_text("not a folder")
     flags = [str(tmp_path / "a-file") if f == "A_FILE" else f for f in flags]
-    run = subprocess.run(
-        [sys.executable, "-m", "cpod", "sweep", str(path), *flags], capture_output=True, text=True
-    )
-    assert run.returncode == 2 and words in run.stderr
-    assert len(run.stderr.strip().splitlines()) == 1
+    with pytest.raises(SystemExit) as exit_info:
+        main(["sweep", str(path), *flags])
+    stderr = capsys.readouterr().err
+    assert exit_info.value.code == 2 and words in stderr
+    assert len(stderr.strip().splitlines()) == 1
 
 
 def test_defaults_are_filled_in_and_the_hash_is_of_the_content():
@@ -249,7 +389,7 @@ def test_samples_are_reproducible_and_in_range(method):
 
 
 def test_an_axis_overrides_its_params_value():
-    # issue #3's own example gives mass in params and as a grid axis: the axis wins
+    # mass given both in params and as a grid axis: the axis wins
     config = parse_config(
         yaml.safe_load(GOOD + "  mass: [1.5, 3.0]\nparams: {mass: 1.5, EI: 3}"), "a"
     )
@@ -269,3 +409,104 @@ def test_points_with_their_own_params():
     inputs = expand_inputs(config)
     assert inputs[:, 3].tolist() == [1.5, 3.0]
     assert inputs[0, :3].tolist() == [0.36, 0.7, 35.0]
+
+
+CHUNKED = [
+    # scaled axes, a parameter axis that scales them, spaced by num and by step, a list
+    "grid: {height: {start: 1, stop: 2, num: 4, scale: r0}, r0: [0.1, 0.19, 0.3], "
+    "speed: {start: -1, stop: 1, num: 5, scale: r0}, angle: {start: -45, stop: 45, step: 30}, "
+    "mass: [1, 2.5]}",
+    "grid: {angle: [5], speed: [0.5], height: {start: 0.2, stop: 0.4, num: 7}, EI: [1, 2, 3]}",
+    "sample: {method: sobol, n: 37, seed: 2, ranges: {height: {start: 1, stop: 2, scale: r0}, "
+    "speed: {start: -1, stop: 1, scale: r0}, angle: [-45, 45], r0: [0.1, 0.3], g: [9, 10]}}",
+    "sample: {method: random, n: 20, ranges: {angle: [0, 5], speed: [0, 1], height: [0.2, 0.3]}}",
+    "points: [{height: 0.36, speed: 0.7, angle: 35}, {height: 0.4, speed: 0, angle: 5, mass: 3}, "
+    "{height: 0.3, speed: -1, angle: -5, r0: 0.2, EI: 2}]",
+]
+
+
+@pytest.mark.parametrize("text", CHUNKED, ids=lambda t: t.split(":")[0] + str(len(t)))
+def test_chunks_are_the_rows_of_the_whole_expansion_bit_for_bit(text):
+    whole = expand_inputs(parse_config(yaml.safe_load(text), "a.yaml"))
+    config = parse_config(yaml.safe_load(text), "a.yaml")  # chunks of a config never expanded
+    n = count_strides(config)
+    assert whole.shape == (n, N_INPUT) and whole.dtype == np.float64
+    bounds = sorted({0, 1, 2, n // 3, n // 2, n - 1, n})
+    for start, stop in [(a, b) for a in bounds for b in bounds if a <= b]:
+        chunk = chunk_inputs(config, start, stop)
+        assert chunk.dtype == np.float64 and chunk.shape == (stop - start, N_INPUT)
+        assert chunk.flags.c_contiguous and chunk.flags.writeable
+        assert chunk.tobytes() == whole[start:stop].tobytes()
+    chunk = chunk_inputs(config, 0, n)
+    chunk[:] = -1.0  # a worker's chunk is its own copy
+    assert chunk_inputs(config, 0, n).tobytes() == whole.tobytes()
+    with pytest.raises(IndexError):
+        chunk_inputs(config, 0, n + 1)
+
+
+def test_chunk_rows_follow_the_grid_in_c_order():
+    text = CHUNKED[0]
+    config = parse_config(yaml.safe_load(text), "a.yaml")
+    grid = config.resolved["grid"]
+    axes = [
+        np.asarray(a["values"]) if "values" in a else np.linspace(a["start"], a["stop"], a["num"])
+        for a in grid.values()
+    ]
+    mesh = [m.ravel() for m in np.meshgrid(*axes, indexing="ij")]
+    rows = chunk_inputs(config, 0, count_strides(config))
+    by_name = dict(zip(grid, mesh, strict=True))
+    r0 = by_name["r0"]
+    assert np.array_equal(rows[:, INPUT_COLUMNS.index("height")], by_name["height"] * r0)
+    assert np.array_equal(rows[:, INPUT_COLUMNS.index("speed")], by_name["speed"] * r0)
+    for name in ("angle", "mass", "r0"):
+        assert np.array_equal(rows[:, INPUT_COLUMNS.index(name)], by_name[name])
+    assert set(rows[:, INPUT_COLUMNS.index("EI")]) == {config.params["EI"]}
+
+
+def test_a_grid_of_1e8_strides_loads_and_chunks_without_being_built(tmp_path):
+    path = config_from(
+        "grid: {height: {start: 1, stop: 2, num: 1000, scale: r0}, "
+        "speed: {start: -1, stop: 1, num: 1000, scale: r0}, angle: {start: -45, stop: 45, "
+        "num: 100}}\n",
+        tmp_path,
+    )
+    tracemalloc.start()
+    try:
+        config = load_config(path)
+        n = count_strides(config)
+        last = chunk_inputs(config, n - 3, n)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert n == 10**8 and peak < 50e6
+    assert last[:, :2].tolist() == [[2 * 0.19, 0.19]] * 3  # the last height and speed
+    assert np.array_equal(last[:, 2], np.linspace(-45, 45, 100)[-3:])
+
+
+def test_an_expansion_that_would_not_fit_in_memory_is_refused(tmp_path, monkeypatch):
+    monkeypatch.setattr(initial_conditions, "available_memory", lambda: 10_000_000)
+    sample = SAMPLE.replace("n: 5", "n: 1000000")
+    with pytest.raises(ConfigError) as info:
+        load_config(config_from(sample, tmp_path))
+    assert info.value.key == "sample.n"
+    assert "1,000,000 sampled strides need about 0.1 GB of memory, more than the 10.0 MB" in (
+        str(info.value)
+    )
+    spaced = GRID.replace("[0]", "{start: 0, stop: 1, num: 1000000}")
+    with pytest.raises(ConfigError) as info:
+        load_config(config_from(spaced, tmp_path))
+    assert info.value.key == "grid.speed.num" and "of memory" in str(info.value)
+    # what fits is loaded, and where the memory cannot be told nothing is refused
+    assert count_strides(load_config(config_from(SAMPLE, tmp_path))) == 5
+    monkeypatch.setattr(initial_conditions, "available_memory", lambda: None)
+    assert count_strides(load_config(config_from(spaced, tmp_path))) == 10**6
+
+
+def test_available_memory_is_a_positive_number_of_bytes():
+    available = initial_conditions.available_memory()
+    assert available is None or available > 0
+
+
+def test_config_errors_are_value_errors():
+    with pytest.raises(ValueError, match=r"^a\.yaml: sample\.n: must be >= 1, got 0$"):
+        parse_config(yaml.safe_load(SAMPLE.replace("n: 5", "n: 0")), "a.yaml")

@@ -1,8 +1,8 @@
-"""Sweep configs (YAML): schema, defaults and validation.
-
-Every problem is reported before anything runs, as one ConfigError naming the file,
-the key (a dotted path such as ``grid.height.num``) and what is wrong with it.
-"""
+"""Sweep configs (YAML): schema, defaults and validation. Every problem is reported
+before anything runs, as one ConfigError naming the file, the key (a dotted path such
+as ``grid.height.num``) and what is wrong with it: in the file's YAML (config_yaml), in
+the values as written (here), or in those the strides receive once spaced, sampled and
+scaled (initial_conditions)."""
 
 from __future__ import annotations
 
@@ -14,10 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from cpod.params import PARAM_NAMES, Params
-from cpod.sim.options import INTEGRATORS
+from cpod.sim.options import INTEGRATORS, StrideOptions
+from cpod.sweep.config_yaml import Refused, read_yaml
 
 IC_NAMES = ("height", "speed", "angle")
 AXIS_NAMES = IC_NAMES + PARAM_NAMES
@@ -28,34 +27,11 @@ TOP_KEYS = ("name", "params", "model", "solver", "grid", "sample", "points")
 MODEL_DEFAULTS = {"toe_to_rolling": False, "fall_height": 0.05, "t_max": 5.0}
 SOLVER_DEFAULTS = {"integrator": "fast", "rtol": 1.0e-10, "atol": 1.0e-12}
 PARAM_DEFAULTS = Params().as_dict()
-
-
-# libyaml's parser when PyYAML has it (a long points: list loads ~10x faster).
-_BASE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-# A sweep holds its inputs in memory (56 bytes a stride): beyond this, split it.
+# A sweep's results are one table: beyond this many strides, split the sweep.
 MAX_STRIDES = 100_000_000
+MAX_SEED = 2**64 - 1
 _NAME = re.compile(r"^[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}$")
 _FLOAT_TEXT = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
-
-
-class _DuplicateKey(yaml.MarkedYAMLError):
-    pass
-
-
-class _Loader(_BASE_LOADER):  # type: ignore[misc, valid-type]
-    """Safe loading that refuses a key given twice in one mapping (PyYAML would
-    silently keep the last)."""
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=True)
-            if isinstance(key, str) and key in seen:
-                raise _DuplicateKey(
-                    problem=f"duplicate key {key!r}", problem_mark=key_node.start_mark
-                )
-            seen.add(key)
-        return super().construct_mapping(node, deep)
 
 
 class ConfigError(ValueError):
@@ -63,7 +39,11 @@ class ConfigError(ValueError):
 
     def __init__(self, source: str, key: str, problem: str) -> None:
         self.source, self.key, self.problem = source, key, problem
-        super().__init__(f"{source}: {key}: {problem}" if key else f"{source}: {problem}")
+        shown = key if len(key) <= 200 else key[:196] + "..."
+        line = f"{source}: {shown}: {problem}" if key else f"{source}: {problem}"
+        # control characters (a newline in a file name or a key) shown escaped
+        escaped = (c if c.isprintable() else c.encode("unicode_escape").decode() for c in line)
+        super().__init__("".join(escaped))
 
 
 @dataclass(frozen=True)
@@ -74,7 +54,7 @@ class SweepConfig:
     source: str
     name: str
     resolved: dict[str, Any]
-    # the expanded strides, built once (validation needs them, and so does the run)
+    # arrays built from ``resolved`` once, read-only (cpod.sweep.initial_conditions)
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
@@ -106,70 +86,6 @@ class SweepConfig:
         return hashlib.sha256(text.encode()).hexdigest()
 
 
-class _Checker:
-    """Validation helpers that know the file they report against."""
-
-    def __init__(self, source: str) -> None:
-        self.source = source
-
-    def fail(self, key: str, problem: str) -> ConfigError:
-        return ConfigError(self.source, key, problem)
-
-    def mapping(self, key: str, value: Any, allowed: tuple[str, ...] | None) -> dict:
-        if not isinstance(value, dict):
-            raise self.fail(key, f"must be a mapping, got {_shown(value)}")
-        for k in value:
-            if not isinstance(k, str):
-                raise self.fail(key, f"keys must be names, got {k!r}")
-            if allowed is not None and k not in allowed:
-                raise self.fail(
-                    _join(key, k), f"unknown key (expected one of {', '.join(allowed)})"
-                )
-        return value
-
-    def number(self, key: str, value: Any) -> float:
-        if isinstance(value, str) and _FLOAT_TEXT.match(value.strip()):
-            value = float(value)  # YAML 1.1 reads 1e-8 (no dot) as text
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.fail(key, f"must be a number, got {_shown(value)}")
-        number = float(value)
-        if not math.isfinite(number):
-            raise self.fail(key, f"must be finite, got {value!r}")
-        return number
-
-    def positive(self, key: str, value: Any) -> float:
-        number = self.number(key, value)
-        if number <= 0.0:
-            raise self.fail(key, f"must be > 0, got {value!r}")
-        return number
-
-    def whole(self, key: str, value: Any, minimum: int) -> int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(key, f"must be a whole number, got {_shown(value)}")
-        if value < minimum:
-            raise self.fail(key, f"must be >= {minimum}, got {value}")
-        return value
-
-    def boolean(self, key: str, value: Any) -> bool:
-        if not isinstance(value, bool):
-            raise self.fail(key, f"must be true or false, got {_shown(value)}")
-        return value
-
-    def choice(self, key: str, value: Any, choices: tuple[str, ...]) -> str:
-        if value not in choices:
-            raise self.fail(key, f"must be one of {', '.join(choices)}, got {_shown(value)}")
-        return value
-
-    def physical(self, key: str, name: str, value: float) -> float:
-        """Range check of one initial condition or parameter value, in SI units."""
-        if name in PARAM_NAMES or name == "height":
-            if value <= 0.0:
-                raise self.fail(key, f"{name} must be > 0, got {value!r}")
-        elif name == "angle" and not -90.0 < value < 90.0:
-            raise self.fail(key, f"angle must be within (-90, 90) degrees, got {value!r}")
-        return value
-
-
 def _join(key: str, sub: str | int) -> str:
     if isinstance(sub, int):
         return f"{key}[{sub}]"
@@ -179,227 +95,249 @@ def _join(key: str, sub: str | int) -> str:
 def _shown(value: Any) -> str:
     if isinstance(value, dict | list):
         return f"a {'mapping' if isinstance(value, dict) else 'list'}"
-    return repr(value)
-
-
-def _read_yaml(path: Path) -> dict:
-    source = str(path)
-    if not path.exists():
-        raise ConfigError(source, "", "no such file")
-    if path.is_dir():
-        raise ConfigError(source, "", "is a folder, not a config file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as error:
-        raise ConfigError(source, "", f"cannot be read: {error}") from None
+        text = repr(value)
+    except ValueError:  # an int of more digits than Python converts to text
+        return "a number of thousands of digits"
+    return text if len(text) <= 60 else text[:56] + "..."
+
+
+def _mapping(key: str, value: Any, allowed: tuple, required: tuple = (), missing="missing"):
+    if not isinstance(value, dict):
+        raise Refused(key, f"must be a mapping, got {_shown(value)}")
+    for k in value:
+        if not isinstance(k, str):
+            raise Refused(key, f"keys must be names, got {_shown(k)}")
+        if k not in allowed:
+            raise Refused(_join(key, k), f"unknown key (expected one of {', '.join(allowed)})")
+    for name in required:
+        if name not in value:
+            raise Refused(_join(key, name), missing)
+    return value
+
+
+def _number(key: str, value: Any, positive: bool = False) -> float:
+    text = isinstance(value, str) and _FLOAT_TEXT.match(value.strip())  # YAML 1.1: 1e-8 is text
+    if isinstance(value, bool) or not (text or isinstance(value, int | float)):
+        raise Refused(key, f"must be a number, got {_shown(value)}")
     try:
-        data = yaml.load(text, Loader=_Loader)  # noqa: S506 (a safe loader)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        kind = "" if isinstance(error, _DuplicateKey) else "YAML syntax error: "
-        raise ConfigError(source, "", f"{where}{kind}{problem}") from None
-    if data is None:
-        raise ConfigError(source, "", "is empty")
-    if not isinstance(data, dict):
-        raise ConfigError(source, "", f"must hold a mapping of sections, got {_shown(data)}")
-    return data
+        number = float(value)
+    except OverflowError:  # an int beyond float range
+        raise Refused(key, "must be finite, got a number beyond 1.8e308") from None
+    if not math.isfinite(number):
+        raise Refused(key, f"must be finite, got {number!r}")
+    if positive and number <= 0.0:
+        raise Refused(key, f"must be > 0, got {value!r}")
+    return number
 
 
-def _scale(check: _Checker, key: str, name: str, scale: Any) -> str | None:
-    if scale is None:
-        return None
-    check.choice(_join(key, "scale"), scale, SCALES)
-    if name not in SCALED_NAMES:
-        raise check.fail(_join(key, "scale"), f"only {' and '.join(SCALED_NAMES)} can be scaled")
+def _whole(key: str, value: Any, minimum: int, maximum: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise Refused(key, f"must be a whole number, got {_shown(value)}")
+    if value < minimum:
+        raise Refused(key, f"must be >= {minimum}, got {_shown(value)}")
+    if maximum is not None and value > maximum:
+        raise Refused(key, f"must be <= {maximum}, got {_shown(value)}")
+    return value
+
+
+def _choice(key: str, value: Any, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise Refused(key, f"must be one of {', '.join(choices)}, got {_shown(value)}")
+    return value
+
+
+def _count(key: str, count: int, what: str = "strides") -> int:
+    if count > MAX_STRIDES:
+        shown = f"{count:,}" if count < 10**18 else f"about 10^{int(count.bit_length() * 0.30103)}"
+        problem = f"{shown} {what} is more than one sweep holds ({MAX_STRIDES:,})"
+        raise Refused(key, f"{problem}: split it")
+    return count
+
+
+def _scale(key: str, name: str, scale: Any) -> str | None:
+    if scale is not None:
+        _choice(_join(key, "scale"), scale, SCALES)
+        if name not in SCALED_NAMES:
+            raise Refused(_join(key, "scale"), f"only {' and '.join(SCALED_NAMES)} can be scaled")
     return scale
 
 
-def _axis(check: _Checker, key: str, name: str, spec: Any) -> dict:
+def _apart(key: str, start: float, stop: float) -> None:
+    if not math.isfinite(stop - start):
+        raise Refused(key, "start and stop are too far apart: stop - start overflows")
+
+
+def _axis(key: str, name: str, spec: Any) -> dict:
     """One grid axis in canonical form: {"values": [...]} or {"start", "stop", "num"},
     plus "scale" (null or "r0")."""
     if isinstance(spec, list):
         if not spec:
-            raise check.fail(key, "must list at least one value")
-        return {
-            "values": [check.number(_join(key, i), v) for i, v in enumerate(spec)],
-            "scale": None,
-        }
+            raise Refused(key, "must list at least one value")
+        return {"values": [_number(_join(key, i), v) for i, v in enumerate(spec)], "scale": None}
     if isinstance(spec, bool | int | float):
-        return {"values": [check.number(key, spec)], "scale": None}
+        return {"values": [_number(key, spec)], "scale": None}
     if not isinstance(spec, dict):
-        raise check.fail(
-            key,
-            f"must be a list of values, a number or {{start, stop, num or step}}, "
-            f"got {_shown(spec)}",
-        )
-    check.mapping(key, spec, ("start", "stop", "num", "step", "scale"))
-    for needed in ("start", "stop"):
-        if needed not in spec:
-            raise check.fail(_join(key, needed), "missing")
-    start = check.number(_join(key, "start"), spec["start"])
-    stop = check.number(_join(key, "stop"), spec["stop"])
-    scale = _scale(check, key, name, spec.get("scale"))
+        shapes = "a list of values, a number or {start, stop, num or step}"
+        raise Refused(key, f"must be {shapes}, got {_shown(spec)}")
+    _mapping(key, spec, ("start", "stop", "num", "step", "scale"), ("start", "stop"))
+    start = _number(_join(key, "start"), spec["start"])
+    stop = _number(_join(key, "stop"), spec["stop"])
+    scale = _scale(key, name, spec.get("scale"))
+    _apart(key, start, stop)
     if ("num" in spec) == ("step" in spec):
-        raise check.fail(key, "give exactly one of num or step")
+        raise Refused(key, "give exactly one of num or step")
     if "num" in spec:
-        num = check.whole(_join(key, "num"), spec["num"], 1)
-        _count(check, _join(key, "num"), num, "values")
+        num_key = _join(key, "num")
+        num = _count(num_key, _whole(num_key, spec["num"], 1), "values")
         if num == 1 and start != stop:
-            raise check.fail(_join(key, "num"), "is 1 but start != stop (give a list instead)")
+            raise Refused(num_key, "is 1 but start != stop (give a list instead)")
     else:
-        step = check.positive(_join(key, "step"), spec["step"])
+        step = _number(_join(key, "step"), spec["step"], positive=True)
         if stop < start:
-            raise check.fail(_join(key, "stop"), f"must be >= start with step, got {stop!r}")
+            raise Refused(_join(key, "stop"), f"must be >= start with step, got {stop!r}")
         steps = (stop - start) / step
         if not steps < MAX_STRIDES:
-            raise check.fail(_join(key, "step"), f"gives more than {MAX_STRIDES:,} values")
+            raise Refused(_join(key, "step"), f"gives more than {MAX_STRIDES:,} values")
         num = int(math.floor(steps * (1 + 1e-12) + 1e-9)) + 1
         stop = start + (num - 1) * step
     return {"start": start, "stop": stop, "num": num, "scale": scale}
 
 
-def _grid(check: _Checker, grid: Any) -> dict:
-    check.mapping("grid", grid, AXIS_NAMES)
-    for name in IC_NAMES:
-        if name not in grid:
-            raise check.fail(_join("grid", name), "missing: a grid needs height, speed and angle")
-    axes = {}
-    total = 1
-    for name, spec in grid.items():
-        axes[name] = _axis(check, _join("grid", name), name, spec)  # overrides params
-        total *= len(axes[name]["values"]) if "values" in axes[name] else axes[name]["num"]
-    _count(check, "grid", total)
+def _grid(grid: Any) -> dict:
+    _mapping("grid", grid, AXIS_NAMES, IC_NAMES, "missing: a grid needs height, speed and angle")
+    axes = {name: _axis(_join("grid", name), name, spec) for name, spec in grid.items()}
+    _count("grid", math.prod(a["num"] if "num" in a else len(a["values"]) for a in axes.values()))
     return axes
 
 
-def _sample(check: _Checker, sample: Any) -> dict:
-    check.mapping("sample", sample, ("method", "n", "seed", "ranges"))
-    for needed in ("method", "n", "ranges"):
-        if needed not in sample:
-            raise check.fail(_join("sample", needed), "missing")
-    method = check.choice("sample.method", sample["method"], SAMPLE_METHODS)
-    n = _count(check, "sample.n", check.whole("sample.n", sample["n"], 1))
-    seed = check.whole("sample.seed", sample.get("seed", 0), 0)
-    ranges = check.mapping("sample.ranges", sample["ranges"], AXIS_NAMES)
-    for name in IC_NAMES:
-        if name not in ranges:
-            raise check.fail(
-                _join("sample.ranges", name), "missing: sample height, speed and angle"
-            )
+def _sample(sample: Any) -> dict:
+    _mapping("sample", sample, ("method", "n", "seed", "ranges"), ("method", "n", "ranges"))
+    method = _choice("sample.method", sample["method"], SAMPLE_METHODS)
+    n = _count("sample.n", _whole("sample.n", sample["n"], 1))
+    seed = _whole("sample.seed", sample.get("seed", 0), 0, MAX_SEED)
+    missing = "missing: sample height, speed and angle"
+    ranges = _mapping("sample.ranges", sample["ranges"], AXIS_NAMES, IC_NAMES, missing)
     resolved = {}
     for name, spec in ranges.items():
         key = _join("sample.ranges", name)
-        scale = None  # a sampled parameter overrides its params value
         if isinstance(spec, dict):
-            check.mapping(key, spec, ("start", "stop", "scale"))
-            for needed in ("start", "stop"):
-                if needed not in spec:
-                    raise check.fail(_join(key, needed), "missing")
-            low, high = spec["start"], spec["stop"]
-            scale = _scale(check, key, name, spec.get("scale"))
+            _mapping(key, spec, ("start", "stop", "scale"), ("start", "stop"))
+            low, high, scale = spec["start"], spec["stop"], _scale(key, name, spec.get("scale"))
         elif isinstance(spec, list) and len(spec) == 2:
-            low, high = spec
+            (low, high), scale = spec, None
         else:
-            raise check.fail(key, "must be [low, high] or {start, stop, scale}")
-        low, high = check.number(key, low), check.number(key, high)
+            raise Refused(key, "must be [low, high] or {start, stop, scale}")
+        low, high = _number(key, low), _number(key, high)
         if high < low:
-            raise check.fail(key, f"high end {high!r} is below the low end {low!r}")
+            raise Refused(key, f"high end {high!r} is below the low end {low!r}")
+        _apart(key, low, high)
         resolved[name] = {"start": low, "stop": high, "scale": scale}
     return {"method": method, "n": n, "seed": seed, "ranges": resolved}
 
 
-def _points(check: _Checker, points: Any) -> list[dict]:
+def _points(points: Any) -> list[dict]:
     if not isinstance(points, list) or not points:
-        raise check.fail("points", "must be a non-empty list of {height, speed, angle} mappings")
+        raise Refused("points", "must be a non-empty list of {height, speed, angle} mappings")
     resolved = []
     for i, point in enumerate(points):
         key = _join("points", i)
-        check.mapping(key, point, AXIS_NAMES)
-        row = {}
-        for name in IC_NAMES:
-            if name not in point:
-                raise check.fail(_join(key, name), "missing")
-        for name, value in point.items():
-            row[name] = check.physical(
-                _join(key, name), name, check.number(_join(key, name), value)
-            )
-        resolved.append(row)
+        _mapping(key, point, AXIS_NAMES, IC_NAMES)
+        # ranges are checked once expanded, with the params the point does not set
+        resolved.append({k: _number(_join(key, k), v) for k, v in point.items()})
     return resolved
 
 
-def _section(check: _Checker, data: dict, key: str, allowed: tuple[str, ...]) -> dict:
-    """An optional section: absent or empty (null) means the defaults."""
-    value = data.get(key)
-    return {} if value is None else check.mapping(key, value, allowed)
+def _section(data: dict, section: str, defaults: dict) -> dict:
+    """params, model or solver, defaults filled in (absent or null: all defaults)."""
+    given = {} if data.get(section) is None else data[section]
+    resolved = dict(defaults)
+    for k, v in _mapping(section, given, tuple(defaults)).items():
+        key = _join(section, k)
+        if k == "toe_to_rolling":
+            if not isinstance(v, bool):
+                raise Refused(key, f"must be true or false, got {_shown(v)}")
+            resolved[k] = v
+        elif k == "integrator":
+            resolved[k] = _choice(key, v, INTEGRATORS)
+        else:
+            resolved[k] = _number(key, v, positive=True)
+    return resolved
 
 
-def _count(check: _Checker, key: str, count: int, what: str = "strides") -> int:
-    if count > MAX_STRIDES:
-        raise check.fail(
-            key, f"{count:,} {what} is more than one sweep holds ({MAX_STRIDES:,}): split it"
-        )
-    return count
+def _resolve(data: Any, default_name: str) -> dict:
+    _mapping("", data, TOP_KEYS)
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not _NAME.match(name):
+        rule = "must be a plain folder name (up to 100 letters, digits and . _ + -)"
+        raise Refused("name", f"{rule}, got {_shown(name)}")
+    resolved = {
+        "name": name,
+        "params": _section(data, "params", PARAM_DEFAULTS),
+        "model": _section(data, "model", MODEL_DEFAULTS),
+        "solver": _section(data, "solver", SOLVER_DEFAULTS),
+    }
+    kinds = [k for k in ("grid", "sample", "points") if k in data]
+    if not kinds:
+        raise Refused("", "no initial conditions: give one of grid, sample or points")
+    if len(kinds) > 1:
+        both = " and ".join(kinds)
+        raise Refused(kinds[1], f"give only one of grid, sample or points, not {both}")
+    kind = kinds[0]
+    resolved[kind] = {"grid": _grid, "sample": _sample, "points": _points}[kind](data[kind])
+    if kind != "points":  # params that are axes (or sampled) are resolved per stride
+        for axis in resolved["grid"] if kind == "grid" else resolved["sample"]["ranges"]:
+            resolved["params"].pop(axis, None)
+    return resolved
 
 
 def parse_config(data: Any, source: str, default_name: str = "sweep") -> SweepConfig:
     """Validate a config's data (as loaded from YAML) into a SweepConfig."""
-    check = _Checker(source)
-    check.mapping("", data, TOP_KEYS)
-    name = data.get("name", default_name)
-    if not isinstance(name, str) or not _NAME.match(name):
-        raise check.fail(
-            "name",
-            "must be a plain folder name (up to 100 letters, digits and . _ + -), "
-            f"got {_shown(name)}",
-        )
-    given_params = _section(check, data, "params", PARAM_NAMES)
-    params = {k: check.positive(_join("params", k), v) for k, v in given_params.items()}
-    model = dict(MODEL_DEFAULTS)
-    for k, v in _section(check, data, "model", tuple(MODEL_DEFAULTS)).items():
-        key = _join("model", k)
-        model[k] = check.boolean(key, v) if k == "toe_to_rolling" else check.positive(key, v)
-    solver = dict(SOLVER_DEFAULTS)
-    for k, v in _section(check, data, "solver", tuple(SOLVER_DEFAULTS)).items():
-        key = _join("solver", k)
-        solver[k] = (
-            check.choice(key, v, INTEGRATORS) if k == "integrator" else check.positive(key, v)
-        )
-    given = [k for k in ("grid", "sample", "points") if k in data]
-    if len(given) != 1:
-        problem = (
-            "no initial conditions: give one of grid, sample or points"
-            if not given
-            else f"give only one of grid, sample or points, not {' and '.join(given)}"
-        )
-        raise check.fail(given[1] if len(given) > 1 else "", problem)
-    resolved: dict[str, Any] = {
-        "name": name,
-        # params that are axes (or sampled, or set per point) are resolved per stride
-        "params": {**{k: v for k, v in PARAM_DEFAULTS.items()}, **params},
-        "model": model,
-        "solver": solver,
-    }
-    kind = given[0]
-    if kind == "grid":
-        resolved["grid"] = _grid(check, data["grid"])
-        for axis in resolved["grid"]:
-            resolved["params"].pop(axis, None)
-    elif kind == "sample":
-        resolved["sample"] = _sample(check, data["sample"])
-        for axis in resolved["sample"]["ranges"]:
-            resolved["params"].pop(axis, None)
-    else:
-        resolved["points"] = _points(check, data["points"])
-    config = SweepConfig(source=source, name=name, resolved=resolved)
-    from cpod.sweep.points import check_points  # range checks need the expanded values
+    try:
+        resolved = _resolve(data, default_name)
+    except Refused as error:
+        raise ConfigError(source, error.key, error.problem) from None
+    config = SweepConfig(source=source, name=resolved["name"], resolved=resolved)
+    # imported here: initial_conditions builds on this module's SweepConfig
+    from cpod.sweep.initial_conditions import check_inputs
 
-    check_points(config)
+    check_inputs(config)
     return config
 
 
 def load_config(path: str | Path) -> SweepConfig:
-    """Read and validate a sweep config file (ConfigError on any problem)."""
+    """Read and validate a sweep config file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A YAML file of at most ``config_yaml.MAX_FILE_BYTES`` (the sections are
+        described in README.md, *Config*).
+
+    Returns
+    -------
+    SweepConfig
+        The validated config, defaults filled in (a sample is drawn here, a grid is
+        never built whole).
+
+    Raises
+    ------
+    ConfigError
+        For any problem with the file, its YAML or its values, before anything
+        runs: ``str()`` is one line, "FILE: KEY: problem".
+    """
     path = Path(path)
-    return parse_config(_read_yaml(path), str(path), default_name=path.stem)
+    try:
+        data = read_yaml(path)
+    except Refused as error:
+        raise ConfigError(str(path), error.key, error.problem) from None
+    if data is None:
+        raise ConfigError(str(path), "", "is empty")
+    if not isinstance(data, dict):
+        raise ConfigError(str(path), "", f"must hold a mapping of sections, got {_shown(data)}")
+    return parse_config(data, str(path), default_name=path.stem)
+
+
+def stride_options(config: SweepConfig) -> StrideOptions:
+    """The model and solver options every stride of the config runs with."""
+    return StrideOptions(**config.model, **config.solver)

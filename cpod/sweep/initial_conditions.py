@@ -1,0 +1,245 @@
+"""A validated config expanded into the strides to simulate, in the config's order.
+Each stride is one float64 row of N_INPUT values: height [m], speed [m/s], angle
+[deg], then mass, r0, EI, g, so that a block of rows is all a worker needs.  A grid
+is never built whole: chunk_inputs computes its rows from their indices."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import threading
+import warnings
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from cpod.params import PARAM_NAMES
+from cpod.sweep.config import IC_NAMES, ConfigError, SweepConfig
+
+INPUT_COLUMNS = IC_NAMES + PARAM_NAMES
+N_INPUT = len(INPUT_COLUMNS)
+_COLUMN = {name: j for j, name in enumerate(INPUT_COLUMNS)}
+_E0_RULE = "the energy E0 = m (v^2/2 + g h) of a stride must be finite and > 0"
+_LOCK = threading.RLock()  # several workers may ask for a config's arrays at once
+
+
+def axis_values(axis: dict) -> np.ndarray:
+    """The unscaled values of one canonical grid axis."""
+    if "values" in axis:
+        return np.asarray(axis["values"], dtype=float)
+    return np.linspace(axis["start"], axis["stop"], axis["num"])
+
+
+def count_strides(config: SweepConfig) -> int:
+    """Number of strides, without expanding them."""
+    r = config.resolved
+    if "grid" in r:
+        return math.prod(
+            len(a["values"]) if "values" in a else a["num"] for a in r["grid"].values()
+        )
+    return r["sample"]["n"] if "sample" in r else len(r["points"])
+
+
+def _cached(config: SweepConfig, key: str, build) -> np.ndarray:
+    """``build()`` as a read-only array, built once per config."""
+    if key not in config._cache:
+        with _LOCK:  # re-entrant: a grid's whole expansion reads its axes
+            if key not in config._cache:
+                array = build()
+                array.flags.writeable = False
+                config._cache[key] = array
+    return config._cache[key]
+
+
+def _grid_axes(config: SweepConfig) -> dict[str, np.ndarray]:
+    grid = config.resolved["grid"]
+    return {k: _cached(config, f"axis {k}", partial(axis_values, a)) for k, a in grid.items()}
+
+
+def _with_params(config: SweepConfig, n: int, varied) -> np.ndarray:
+    """An (n, N_INPUT) array holding the params' values in the columns not ``varied``."""
+    inputs = np.empty((n, N_INPUT))
+    for name in INPUT_COLUMNS:
+        if name not in varied:
+            inputs[:, _COLUMN[name]] = config.params[name]
+    return inputs
+
+
+def _scaled(inputs: np.ndarray, spec: dict[str, dict]) -> np.ndarray:
+    """The columns whose axis or range has scale r0 multiplied by each row's r0."""
+    for name, axis in spec.items():
+        if axis["scale"] == "r0":
+            with np.errstate(over="ignore", under="ignore"):  # refused when checked
+                inputs[:, _COLUMN[name]] *= inputs[:, _COLUMN["r0"]]
+    return inputs
+
+
+def _sample(config: SweepConfig) -> np.ndarray:
+    from scipy.stats import qmc  # imported only when sampling (it is slow to import)
+
+    s = config.resolved["sample"]
+    n, d, ranges = s["n"], len(s["ranges"]), s["ranges"]
+    inputs = _with_params(config, n, ranges)
+    if s["method"] == "random":
+        unit = np.random.default_rng(s["seed"]).random((n, d))
+    elif s["method"] == "lhs":
+        unit = qmc.LatinHypercube(d=d, rng=s["seed"]).random(n)
+    else:
+        with warnings.catch_warnings():  # a Sobol' sample of any size is still a sample
+            warnings.simplefilter("ignore", UserWarning)
+            unit = qmc.Sobol(d=d, scramble=True, rng=s["seed"]).random(n)
+    for j, (name, span) in enumerate(ranges.items()):
+        inputs[:, _COLUMN[name]] = span["start"] + unit[:, j] * (span["stop"] - span["start"])
+    del unit
+    return _scaled(inputs, ranges)
+
+
+def _points(config: SweepConfig) -> np.ndarray:
+    points = config.resolved["points"]
+    inputs = np.empty((len(points), N_INPUT))
+    for j, name in enumerate(INPUT_COLUMNS):
+        default = config.params.get(name, math.nan)
+        inputs[:, j] = [p.get(name, default) for p in points]
+    return inputs
+
+
+def chunk_inputs(config: SweepConfig, start: int, stop: int) -> np.ndarray:
+    """Rows ``start:stop`` of expand_inputs(config), bit for bit, as a new writeable
+    C-contiguous array; a grid's rows are computed from their indices."""
+    n = count_strides(config)
+    if not 0 <= start <= stop <= n:
+        raise IndexError(f"rows {start}:{stop} are outside the config's {n} strides")
+    if "grid" not in config.resolved:
+        return np.array(expand_inputs(config)[start:stop], order="C", copy=True)
+    axes = _grid_axes(config)
+    out = _with_params(config, stop - start, axes)
+    # C order over the axes as written: the first axis varies slowest
+    index = np.unravel_index(np.arange(start, stop), tuple(len(v) for v in axes.values()))
+    for (name, values), ix in zip(axes.items(), index, strict=True):
+        out[:, _COLUMN[name]] = values[ix]
+    return _scaled(out, config.resolved["grid"])
+
+
+def expand_inputs(config: SweepConfig) -> np.ndarray:
+    """All strides of the config as one read-only (n, N_INPUT) array (built once per
+    config: for small configs; a sweep reads chunk_inputs)."""
+    return _cached(config, "inputs", partial(_expand, config))
+
+
+def _expand(config: SweepConfig) -> np.ndarray:
+    if "grid" in config.resolved:
+        return chunk_inputs(config, 0, count_strides(config))
+    return (_sample if "sample" in config.resolved else _points)(config)
+
+
+def available_memory() -> int | None:
+    """Bytes this process may still allocate: MemAvailable (or the free pages), lowered
+    to what a cgroup v2 memory limit leaves; None where neither can be read."""
+    try:
+        lines = Path("/proc/meminfo").read_text().splitlines()
+        available = next(int(x.split()[1]) * 1024 for x in lines if x.startswith("MemAvailable:"))
+    except (OSError, ValueError, IndexError, StopIteration):
+        try:
+            available = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (AttributeError, OSError, ValueError):
+            return None
+    with contextlib.suppress(OSError, ValueError):
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        used = int(Path("/sys/fs/cgroup/memory.current").read_text())
+        if limit != "max":
+            available = min(available, max(int(limit) - used, 0))
+    return available
+
+
+def _check_memory(config: SweepConfig, key: str, need: int, what: str) -> None:
+    available = available_memory()
+    if available is not None and need > available:
+        problem = f"{what} need about {_gb(need)} of memory, more than the {_gb(available)}"
+        raise ConfigError(config.source, key, f"{problem} available: split the sweep")
+
+
+def _gb(n: int) -> str:
+    return f"{n / 1e9:.1f} GB" if n >= 1e8 else f"{n / 1e6:.1f} MB"
+
+
+def _energy(inputs: dict[str, np.ndarray]) -> np.ndarray:
+    """The energy E0 at the apex of each stride, as the kernel computes it."""
+    m, v, g, h = inputs["mass"], inputs["speed"], inputs["g"], inputs["height"]
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        return 0.5 * m * (v * v + 0.0) + m * g * h
+
+
+def _first_bad(name: str, values: np.ndarray, scaled: bool = False) -> tuple[int, str] | None:
+    """The first value of ``name`` (or of "E0") a stride must not receive, and why
+    (None if all are fine)."""
+    if name == "angle":
+        bad, rule = ~((values > -90.0) & (values < 90.0)), "angle must be within (-90, 90) degrees"
+    elif name == "speed":
+        bad, rule = ~np.isfinite(values), ""
+    else:
+        bad, rule = ~((values > 0.0) & (values < math.inf)), f"{name} must be > 0"
+    if not bad.any():
+        return None
+    i = int(np.flatnonzero(bad)[0])
+    value = float(values[i])
+    if name == "E0":
+        return i, f"{_E0_RULE}, got {value!r} J"
+    rule = rule if math.isfinite(value) else f"{name} must be finite"
+    unit = {"height": " m", "speed": " m/s"}.get(name, "")
+    return i, f"{rule}, got {value!r}{unit}{' once scaled by r0' if scaled else ''}"
+
+
+def check_inputs(config: SweepConfig) -> None:
+    """Raise ConfigError unless every value every stride receives is finite and in
+    range once spaced, sampled and scaled (parameters first: a bad r0 would show as
+    a bad scaled height), and the expansion fits in memory."""
+    r = config.resolved
+    if "grid" in r:
+        return _check_grid(config)
+    if "sample" in r:  # scipy's samplers hold up to 3 copies of the unit sample
+        n, d = r["sample"]["n"], len(r["sample"]["ranges"])
+        need = 8 * n * (max(3 * d, d + N_INPUT) + 3)
+        _check_memory(config, "sample.n", need, f"{n:,} sampled strides")
+    columns = dict(zip(INPUT_COLUMNS, expand_inputs(config).T, strict=True))
+    for name in PARAM_NAMES + IC_NAMES + ("E0",):
+        values = _energy(columns) if name == "E0" else columns[name]
+        found = _first_bad(name, values)
+        if found is not None:
+            i, problem = found
+            sub = "" if name == "E0" else f".{name}"
+            if "sample" in r:
+                key = f"sample.ranges{sub}"
+            else:  # a parameter the point does not set comes from params (checked there)
+                key = f"points[{i}]{sub}" if not sub or name in r["points"][i] else f"params{sub}"
+            raise ConfigError(config.source, key, problem)
+
+
+def _check_grid(config: SweepConfig) -> None:
+    """Axis by axis, rather than over the product: a scaled value is extreme at the
+    extreme r0 values (rounding is monotonic), E0 at the extremes of every input."""
+    grid = config.resolved["grid"]
+    spaced = {k: a["num"] for k, a in grid.items() if "values" not in a}
+    if spaced:  # np.linspace holds about three arrays of the axis at once
+        largest = max(spaced, key=spaced.__getitem__)
+        total = sum(spaced.values())
+        _check_memory(config, f"grid.{largest}.num", 24 * total, f"{total:,} axis values")
+    axes = _grid_axes(config)
+    received = {k: np.array([v]) for k, v in config.params.items()} | axes
+    r0 = np.array([received["r0"].min(), received["r0"].max()])  # unscaled, checked first
+    for name in PARAM_NAMES + IC_NAMES:
+        if name not in axes:
+            continue
+        found = _first_bad(name, axes[name])
+        if found is None and grid[name]["scale"] == "r0":
+            with np.errstate(over="ignore", under="ignore"):
+                received[name] = np.concatenate([axes[name] * r0[0], axes[name] * r0[-1]])
+            found = _first_bad(name, received[name], scaled=True)
+        if found is not None:
+            raise ConfigError(config.source, f"grid.{name}", found[1])
+    # the inputs of the highest E0, then of the lowest
+    extremes = {k: np.array([np.abs(v).max(), np.abs(v).min()]) for k, v in received.items()}
+    found = _first_bad("E0", _energy(extremes))
+    if found is not None:
+        raise ConfigError(config.source, "grid", found[1])
