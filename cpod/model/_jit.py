@@ -10,16 +10,23 @@ into status ``error``, so that no input can make the kernel raise.
 
 numba checks a cached function against its own source file only, not against the
 files of the functions it calls and inlines (cpod.sim.kernel calls into a dozen
-modules).  So on import the compiled sources are fingerprinted, and when the
-fingerprint differs from the one the caches were built from, cpod's cache files are
-dropped before anything loads them, wherever numba keeps them (beside the sources,
-under NUMBA_CACHE_DIR, or in the user-wide cache of a read-only install): an edited
-or upgraded core can never run with machine code built from an older one.
+modules).  So before anything is compiled, numba's cache folder
+(``numba.config.CACHE_DIR``) is set to one named after the fingerprint of all the
+compiled sources: changed sources get a new, empty folder, and machine code built
+from other sources is never found, let alone run.  The folder is
+``<root>/<fingerprint[:16]>``, the root being NUMBA_CACHE_DIR if the user set it,
+else ``cpod`` in the user's cache folder (XDG_CACHE_HOME or ~/.cache), else a private
+folder in the temporary directory.  The setting is the process's: other numba code
+run beside cpod caches there too.
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
+import stat
+import tempfile
+from collections.abc import Mapping
 from pathlib import Path
 
 import numba
@@ -27,85 +34,77 @@ from numba import njit
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 _COMPILED_PACKAGES = ("model", "sim")
-_COMPILED_MODULES = ("sweep/shortest_float.py", "sweep/csv_rows.py")  # strides.csv text
-_STAMP_NAME = "cpod-sources.sha256"  # in each cache folder
 
 
-def compiled_sources_fingerprint(writer: bool = True) -> str:
-    """SHA-256 of every source file that holds compiled code (without ``writer``:
-    only the physics, not the strides.csv writer), and numba's version."""
+def compiled_sources_fingerprint() -> str:
+    """SHA-256 of every source file that holds compiled code, and numba's version."""
     digest = hashlib.sha256(numba.__version__.encode())
-    for path in _compiled_sources(writer):
-        digest.update(path.name.encode())
-        digest.update(path.read_bytes())
+    for folder in _COMPILED_PACKAGES:
+        for path in sorted((_PACKAGE / folder).glob("*.py")):
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
     return digest.hexdigest()
 
 
-def _compiled_sources(writer: bool = True) -> list[Path]:
-    found = [p for folder in _COMPILED_PACKAGES for p in sorted((_PACKAGE / folder).glob("*.py"))]
-    modules = [_PACKAGE / module for module in _COMPILED_MODULES] if writer else []
-    return found + [path for path in modules if path.exists()]
+def cache_roots(environ: Mapping[str, str] = os.environ) -> list[Path]:
+    """Where cpod's numba caches go, if it can be written: NUMBA_CACHE_DIR if set,
+    else ``cpod`` in the user's cache folder (XDG_CACHE_HOME or ~/.cache)."""
+    if environ.get("NUMBA_CACHE_DIR"):
+        return [Path(environ["NUMBA_CACHE_DIR"])]
+    xdg = environ.get("XDG_CACHE_HOME", "")
+    if os.path.isabs(xdg):  # the XDG spec: a relative value is to be ignored
+        return [Path(xdg) / "cpod"]
+    try:
+        return [Path.home() / ".cache" / "cpod"]
+    except RuntimeError:  # no home folder
+        return []
 
 
-def _user_wide_cache_root() -> Path:
-    """Where numba caches when the install is read-only (its UserWideCacheLocator)."""
-    from numba.misc.appdirs import AppDirs
-
-    return Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)
-
-
-def cache_folders() -> list[list[Path]]:
-    """For each compiled source folder, the folders where numba may cache its
-    functions, in the order numba tries them: under NUMBA_CACHE_DIR (if set), its
-    __pycache__, and the user-wide cache (numba's choice for a read-only install).
-    numba names the first and the last after the source folder's path, so they hold
-    cpod's caches only."""
-    from numba.core.caching import _CacheLocator
-
-    folders = []
-    for source in sorted({path.parent for path in _compiled_sources()}):
-        sub = _CacheLocator.get_suitable_cache_subpath(str(source / "module.py"))
-        places = [Path(numba.config.CACHE_DIR) / sub] if numba.config.CACHE_DIR else []
-        places += [source / "__pycache__", _user_wide_cache_root() / sub]
-        folders.append(places)
-    return folders
+def cache_dir(fingerprint: str, environ: Mapping[str, str] = os.environ) -> Path:
+    """The folder for numba's caches of the sources with this fingerprint,
+    ``<root>/<fingerprint[:16]>``: under cache_roots, or if that cannot be written
+    under this user's private folder in the temporary directory, else a fresh
+    temporary folder (nothing reused, nothing stale)."""
+    name = fingerprint[:16]
+    roots = cache_roots(environ)
+    shared = Path(tempfile.gettempdir()) / f"cpod-{os.getuid()}"
+    for root in [*roots, shared]:
+        if (root != shared or _private_folder(root)) and _writable(root / name):
+            return root / name
+    try:
+        return Path(tempfile.mkdtemp(prefix=f"cpod-numba-{name}-"))
+    except OSError:  # nowhere to write: numba will not cache either
+        return (roots or [shared])[0] / name
 
 
-def drop_stale_caches() -> bool:
-    """Delete cpod's numba cache files, wherever numba keeps them, if they were built
-    from other sources: each cache folder keeps the fingerprint of the sources its
-    files came from.  Returns whether any cache file was deleted.
-
-    The folder numba will use (the first it can write to) is made ready with the
-    current fingerprint, so that the caches numba then writes there count as fresh;
-    the others are only cleaned where they exist.  A folder that cannot be written is
-    left alone: numba cannot cache there either."""
-    fingerprint = compiled_sources_fingerprint()
-    dropped = False
-    for places in cache_folders():
-        numba_uses_one = False  # a folder before this one is writable: numba takes it
-        for folder in places:
-            stamp = folder / _STAMP_NAME
-            try:
-                fresh = stamp.read_text() == fingerprint
-            except OSError:
-                fresh = False
-            if fresh or (numba_uses_one and not folder.is_dir()):
-                numba_uses_one = numba_uses_one or fresh
-                continue
-            try:
-                stale = list(folder.glob("*.nb[ic]"))
-                for cached in stale:
-                    cached.unlink(missing_ok=True)
-                folder.mkdir(parents=True, exist_ok=True)
-                stamp.write_text(fingerprint)
-            except OSError:
-                continue
-            dropped = dropped or bool(stale)
-            numba_uses_one = True
-    return dropped
+def _writable(folder: Path) -> bool:
+    """Whether ``folder`` exists or could be made, and a file can be written in it."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            return True
+    except OSError:
+        return False
 
 
-drop_stale_caches()
+def _private_folder(folder: Path) -> bool:
+    """Whether ``folder`` (in the shared temporary directory) is, or is now made, a
+    folder of this user's that no one else can write: else another user could plant
+    machine code there for cpod to load."""
+    try:
+        folder.mkdir(mode=0o700, exist_ok=True)
+        info = folder.lstat()
+    except OSError:
+        return False
+    return (
+        stat.S_ISDIR(info.st_mode)
+        and info.st_uid == os.getuid()
+        and not info.st_mode & (stat.S_IWGRP | stat.S_IWOTH)
+    )
+
+
+# Set before any cpod function is decorated: numba picks a function's cache folder then.
+CACHE_DIR = cache_dir(compiled_sources_fingerprint())
+numba.config.CACHE_DIR = str(CACHE_DIR)
 
 compiled = njit(cache=True, nogil=True, error_model="numpy")
