@@ -1,16 +1,27 @@
-"""cpod report: Table 2's numbers against the sweep's own strides, the files, --by."""
+"""cpod report: Table 2's numbers against the sweep's own strides, the files, --by;
+what it reads is checked, and it writes only over files a report wrote."""
 
-import subprocess
-import sys
+import shutil
 import textwrap
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.csv as pa_csv
+import pyarrow.parquet as pq
 import pytest
 
-from cpod.report.report import ReportError, make_report
+from cpod.cli import main
+from cpod.report.report import (
+    STRIDES_SCHEMA,
+    ReportError,
+    load_results,
+    make_report,
+    make_reports,
+)
 from cpod.report.table2 import PAPER_TABLE2, TABLE2_COLUMNS
 from cpod.sweep.config import load_config
+from cpod.sweep.folder import file_record, read_json, read_report_record, write_json
 from cpod.sweep.runner import run_sweep
 
 CONFIG = """
@@ -21,6 +32,7 @@ grid:
   angle: {start: -45, stop: 45, num: 13}
   EI: [2.0, 2.7859]
 """
+REPORT_FILES = ["fig2.png", "fig3.png", "status_counts.csv", "table2.csv", "table2.md"]
 
 
 @pytest.fixture(scope="module")
@@ -32,9 +44,36 @@ def swept(tmp_path_factory):
     return tmp / "results"
 
 
-def test_table2_numbers_match_the_strides(swept, tmp_path):
-    report = make_report(swept, tmp_path)
-    table = pd.read_csv(tmp_path / "table2.csv")
+@pytest.fixture(scope="module")
+def reported(swept, tmp_path_factory):
+    """A report of ``swept``, made once."""
+    return make_report(swept, tmp_path_factory.mktemp("reported"))
+
+
+def copy_of(swept, folder):
+    shutil.copytree(swept, folder)
+    return folder
+
+
+def rewrite(folder, change, name="strides.parquet", recount=False):
+    """Write ``change(table)`` over a table of ``folder`` and record the new file in
+    the manifest (with ``recount``, its rows and statuses too), as a sweep would."""
+    path = folder / name
+    parquet = name == "strides.parquet"
+    table = change(pq.read_table(path) if parquet else pa_csv.read_csv(path))
+    pq.write_table(table, path) if parquet else pa_csv.write_csv(table, path)
+    manifest = read_json(folder / "manifest.json")
+    manifest["outputs"][name] = file_record(path)
+    if recount:
+        status = table["status"].to_pylist()
+        manifest["n_strides"] = len(status)
+        manifest["status_counts"] = {s: status.count(s) for s in sorted(set(status))}
+    write_json(folder / "manifest.json", manifest)
+    return folder
+
+
+def test_table2_numbers_match_the_strides(swept, reported):
+    table = pd.read_csv(reported.out_dir / "table2.csv")
     assert list(table.columns) == list(TABLE2_COLUMNS)
     assert table.group.tolist() == ["all", "rolling_only", "toe_only", "both"]
     strides = pd.read_parquet(swept / "strides.parquet")
@@ -54,42 +93,58 @@ def test_table2_numbers_match_the_strides(swept, tmp_path):
         assert (row.paper_mean, row.paper_std, row.paper_max) == PAPER_TABLE2[row.group]
     assert table.n.iloc[0] == table.n.iloc[1:].sum()
     assert table.loc[table.group == "toe_only", "max"].iloc[0] < 1e-6  # toe stance conserves
-    counts = pd.read_csv(tmp_path / "status_counts.csv")
+    counts = pd.read_csv(reported.out_dir / "status_counts.csv")
     assert counts["count"].sum() == len(strides)
     assert dict(zip(counts.status, counts["count"], strict=True))["ok"] == len(ok)
-    assert "| All strides considered |" in report.markdown and "1.88 ± 1.66" in report.markdown
+    assert "| All strides considered |" in reported.markdown
+    assert "1.88 ± 1.66" in reported.markdown
 
 
-def test_report_files_and_they_are_reproducible(swept, tmp_path):
-    first = make_report(swept, tmp_path / "a")
-    names = sorted(p.name for p in first.files)
-    assert names == ["fig2.png", "fig3.png", "status_counts.csv", "table2.csv", "table2.md"]
-    second = make_report(swept, tmp_path / "b")
-    for a, b in zip(sorted(first.files), sorted(second.files), strict=True):
+def test_report_files_are_recorded_and_reproducible(swept, reported, tmp_path):
+    assert sorted(p.name for p in reported.files) == REPORT_FILES
+    assert read_report_record(reported.out_dir) == REPORT_FILES
+    assert (reported.out_dir / "fig2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    again = make_report(swept, copy_of(reported.out_dir, tmp_path / "again"))  # replaces them
+    for a, b in zip(sorted(reported.files), sorted(again.files), strict=True):
         assert a.read_bytes() == b.read_bytes(), a.name
-    assert (tmp_path / "a" / "fig2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert read_report_record(again.out_dir) == REPORT_FILES
 
 
-def test_report_by_a_swept_parameter(swept, tmp_path):
-    report = make_report(swept, tmp_path, by="EI")
-    table = pd.read_csv(tmp_path / "table2-by-EI.csv")
+def test_report_by_a_swept_parameter(swept, reported, tmp_path):
+    out = copy_of(reported.out_dir, tmp_path / "out")
+    report = make_report(swept, out, by="EI")
+    table = pd.read_csv(out / "table2-by-EI.csv")
     assert table.EI.unique().tolist() == [2.0, 2.7859]
     assert len(table) == 8
-    whole = pd.read_csv(make_report(swept, tmp_path / "whole").out_dir / "table2.csv")
+    whole = pd.read_csv(out / "table2.csv")
     assert table.groupby("group", sort=False).n.sum().tolist() == whole.n.tolist()
     assert "EI = 2.7859" in report.markdown
-    assert (tmp_path / "fig3-by-EI.png").exists()
+    assert (out / "fig3-by-EI.png").exists()
+    assert read_report_record(out) == sorted(
+        REPORT_FILES
+        + ["fig3-by-EI.png", "status_counts-by-EI.csv", "table2-by-EI.csv"]
+        + ["table2-by-EI.md"]
+    )
 
 
-def test_report_reads_the_csv_when_there_is_no_parquet(swept, tmp_path):
-    import shutil
-
-    copy = tmp_path / "copy"
-    shutil.copytree(swept, copy)
+def test_the_csv_reads_as_the_parquet(swept, tmp_path):
+    copy = copy_of(swept, tmp_path / "copy")
     (copy / "strides.parquet").unlink()
-    from_csv = pd.read_csv(make_report(copy, tmp_path / "c").out_dir / "table2.csv")
-    from_parquet = pd.read_csv(make_report(swept, tmp_path / "p").out_dir / "table2.csv")
+    from_csv, _ = load_results(copy)
+    from_parquet, _ = load_results(swept)
     pd.testing.assert_frame_equal(from_csv, from_parquet)
+    assert from_parquet.dtypes["toe_to_rolling"] == np.dtype(bool)
+    assert (from_parquet.stride_class == "").sum() == (from_parquet.status != "ok").sum()
+
+
+def test_the_schema_is_the_one_a_sweep_writes(swept):
+    written = pq.read_schema(swept / "strides.parquet")
+    decoded = [
+        (f.name, f.type.value_type if pa.types.is_dictionary(f.type) else f.type) for f in written
+    ]
+    assert decoded == [(f.name, f.type) for f in STRIDES_SCHEMA]
+    header = (swept / "strides.csv").read_text().splitlines()[0]
+    assert header.replace('"', "").split(",") == STRIDES_SCHEMA.names
 
 
 def test_report_errors(swept, tmp_path):
@@ -99,76 +154,176 @@ def test_report_errors(swept, tmp_path):
         make_report(tmp_path)
     with pytest.raises(ReportError, match="--by height: must be a model parameter"):
         make_report(swept, tmp_path, by="height")
+    with pytest.raises(ReportError, match="--by mass: not swept"):
+        make_report(swept, tmp_path, by="mass")
+    assert list(tmp_path.iterdir()) == []
 
 
-def test_cli_report(swept, tmp_path):
-    run = subprocess.run(
-        [sys.executable, "-m", "cpod", "report", str(swept), "--out", str(tmp_path)],
-        capture_output=True,
-        text=True,
-    )
-    assert run.returncode == 0, run.stderr
-    assert "Strides with only toe-stance" in run.stdout and "wrote" in run.stdout
-    bad = subprocess.run(
-        [sys.executable, "-m", "cpod", "report", str(tmp_path / "none")],
-        capture_output=True,
-        text=True,
-    )
-    assert bad.returncode == 2 and bad.stderr.startswith("cpod report: error: ")
+def test_cli_report(swept, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_code:
+        main(["report", str(swept), "--out", str(tmp_path / "out")])
+    stdout = capsys.readouterr().out
+    assert exit_code.value.code == 0
+    assert "Strides with only toe-stance" in stdout and "wrote" in stdout
+    flipped = copy_of(swept, tmp_path / "flipped")
+    data = bytearray((flipped / "strides.parquet").read_bytes())
+    data[len(data) // 2] ^= 0x10
+    (flipped / "strides.parquet").write_bytes(data)
+    for folder, words in ((tmp_path / "none", "no such folder"), (flipped, "CRC-32")):
+        with pytest.raises(SystemExit) as exit_code:
+            main(["report", str(folder)])
+        stderr = capsys.readouterr().err
+        assert exit_code.value.code == 2 and stderr.startswith("cpod report: error: ")
+        assert words in stderr and len(stderr.splitlines()) == 1
 
 
-def test_report_of_bad_folders_is_one_line(swept, tmp_path):
-    import shutil
+@pytest.mark.parametrize("name, n_flips", [("strides.parquet", 300), ("strides.csv", 100)])
+def test_every_flipped_byte_is_refused(swept, tmp_path, name, n_flips):
+    """One changed byte anywhere in the table read (header, data, footer) is refused:
+    the CRC-32 of the whole file sees any change of up to 32 bits."""
+    folder = copy_of(swept, tmp_path / "flipped")
+    if name == "strides.csv":
+        (folder / "strides.parquet").unlink()
+    path = folder / name
+    original = path.read_bytes()
+    rng = np.random.default_rng(12)
+    ends = [*range(64), *range(len(original) - 64, len(original))]
+    positions = sorted({*ends, *rng.integers(0, len(original), n_flips).tolist()})
+    out = tmp_path / "out"
+    for position in positions:
+        data = bytearray(original)
+        data[position] ^= int(rng.integers(1, 256))
+        path.write_bytes(data)
+        with pytest.raises(ReportError) as refused:
+            make_report(folder, out)
+        message = str(refused.value)
+        assert message.startswith(f"{path}: ") and "\n" not in message, position
+    for changed in (original[:-1], original + b"\n", b""):
+        path.write_bytes(changed)
+        with pytest.raises(ReportError, match="bytes where the manifest records"):
+            make_report(folder, out)
+    assert not out.exists()
 
-    def broken(name, edit):
-        folder = tmp_path / name
-        shutil.copytree(swept, folder)
-        edit(folder)
-        return folder
 
+def test_what_does_not_match_the_manifest_or_the_schema_is_refused(swept, tmp_path):
+    """Tables the manifest records (as if a faulty sweep had written them) are refused
+    all the same when their columns, types or rows are not a sweep's."""
+
+    def case(name, change, table="strides.parquet", recount=False):
+        folder = copy_of(swept, tmp_path / name)
+        if table == "strides.csv":
+            (folder / "strides.parquet").unlink()
+        return rewrite(folder, change, table, recount)
+
+    def column(table, name, values):
+        return table.set_column(table.schema.get_field_index(name), name, values)
+
+    text_pe = pa.array(["lots"] * 2574)
     cases = {
-        "manifest.json: not a cpod sweep manifest": broken(
-            "list", lambda f: (f / "manifest.json").write_text("[1]")
+        "strides.parquet: column 'PE' is string, not double": case(
+            "text", lambda t: column(t, "PE", text_pe)
         ),
-        "not a cpod sweep manifest (no config)": broken(
-            "empty", lambda f: (f / "manifest.json").write_text("{}")
+        "strides.parquet: the table has no 'mass' column": case(
+            "nomass", lambda t: t.drop_columns("mass")
         ),
-        "strides.parquet: cannot be read": broken(
-            "garbage", lambda f: (f / "strides.parquet").write_bytes(b"not parquet")
+        "strides.parquet: the table has an unknown column 'x'": case(
+            "extra", lambda t: t.append_column("x", pa.array([1.0] * 2574))
+        ),
+        "strides.parquet: column 'status' has empty values": case(
+            "null", lambda t: column(t, "status", pa.nulls(2574, pa.string()))
+        ),
+        "strides.parquet: 2573 strides where the manifest records 2574": case(
+            "short", lambda t: t.slice(1)
+        ),
+        "strides.parquet: unknown status 'good'": case(
+            "unknown", lambda t: column(t, "status", pa.array(["good"] * 2574)), recount=True
+        ),
+        "strides.parquet: 0 strides of status 'fall' where the manifest records": case(
+            "counts", lambda t: column(t, "status", pa.array(["ok"] * 2574))
+        ),
+        "strides.csv: cannot be read: ": case(
+            "csv", lambda t: column(t, "PE", text_pe), table="strides.csv"
         ),
     }
-
-    def csv_only(folder, change):
-        (folder / "strides.parquet").unlink()
-        table = pd.read_csv(folder / "strides.csv")
-        change(table).to_csv(folder / "strides.csv", index=False)
-
-    cases["column 'PE' is not numeric"] = broken(
-        "text", lambda f: csv_only(f, lambda t: t.assign(PE="lots"))
-    )
-    cases["has no 'mass' column"] = broken(
-        "nomass", lambda f: csv_only(f, lambda t: t.drop(columns="mass"))
-    )
+    folder = copy_of(swept, tmp_path / "garbage")
+    (folder / "strides.parquet").write_bytes(b"not parquet")
+    cases["strides.parquet: 11 bytes where the manifest records"] = folder
+    for name, manifest in (("list", "[1]"), ("empty", "{}")):
+        folder = copy_of(swept, tmp_path / name)
+        (folder / "manifest.json").write_text(manifest)
+        cases["manifest.json: not a whole cpod sweep manifest"] = folder
+    folder = copy_of(swept, tmp_path / "nosolver")
+    manifest = read_json(folder / "manifest.json")
+    del manifest["config"]["solver"]
+    write_json(folder / "manifest.json", manifest)
+    cases["manifest.json: the config has no valid solver.integrator"] = folder
+    folder = copy_of(swept, tmp_path / "nomanifest")
+    (folder / "manifest.json").unlink()
+    cases["nomanifest: no manifest.json (run cpod sweep first)"] = folder
     for words, folder in cases.items():
-        with pytest.raises(ReportError, match=words.replace("(", r"\(").replace(")", r"\)")):
-            make_report(folder, tmp_path / "out" / folder.name)
+        with pytest.raises(ReportError) as refused:
+            make_report(folder, tmp_path / "out")
+        assert words in str(refused.value) and "\n" not in str(refused.value)
+    assert not (tmp_path / "out").exists()
     (tmp_path / "a-file").write_text("")
     with pytest.raises(ReportError, match="cannot write the report there"):
         make_report(swept, tmp_path / "a-file")
 
 
-def test_by_needs_a_parameter_that_was_swept(swept, tmp_path):
-    with pytest.raises(ReportError, match="--by mass: not swept"):
-        make_report(swept, tmp_path, by="mass")
+def test_files_that_no_report_wrote_are_never_replaced(swept, reported, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "fig3.png").write_bytes(b"mine")
+    with pytest.raises(ReportError) as refused:
+        make_report(swept, out)
+    assert str(refused.value) == (
+        f"{out / 'fig3.png'}: not written by cpod report (not in report.json); "
+        "move it away or use --out"
+    )
+    assert [p.name for p in out.iterdir()] == ["fig3.png"]
+    assert (out / "fig3.png").read_bytes() == b"mine"
+    ours = copy_of(reported.out_dir, tmp_path / "ours")  # a report's files, but one
+    (ours / "table2.md").unlink()
+    (ours / "table2.md").write_text("my notes")
+    write_json(ours / "report.json", {"files": ["table2.csv"]})
+    with pytest.raises(ReportError, match="status_counts.csv: not written by cpod report"):
+        make_report(swept, ours)
+    (ours / "report.json").write_text('{"notes": "mine"}')
+    with pytest.raises(ReportError, match="report.json: not a cpod report record"):
+        make_report(swept, ours)
+    assert (ours / "table2.md").read_text() == "my notes"
+
+
+def test_an_earlier_reports_fig2_goes_when_there_is_no_ok_stride(swept, reported, tmp_path):
+    folder = copy_of(swept, tmp_path / "no-ok")
+    rewrite(folder, lambda t: t.filter(pa.compute.not_equal(t["status"], "ok")), recount=True)
+    out = copy_of(reported.out_dir, tmp_path / "out")
+    report = make_report(folder, out)
+    assert "fig2.png" not in [p.name for p in report.files] and not (out / "fig2.png").exists()
+    assert read_report_record(out) == REPORT_FILES  # (fig2.png stays recorded: harmless)
+
+
+def test_several_reports_never_write_into_one_folder(swept, tmp_path):
+    a = copy_of(swept, tmp_path / "a" / "results")
+    b = copy_of(swept, tmp_path / "b" / "results")
+    out = tmp_path / "out"
+    with pytest.raises(ReportError, match=r"both would be reported into .*out/results"):
+        make_reports([a, b], out)
+    with pytest.raises(ReportError, match="given twice"):
+        make_reports([a, b.parent.parent / "a" / ".." / "a" / "results"])
+    with pytest.raises(ReportError, match="given twice"):
+        make_reports([a, a], out)
+    assert not out.exists() and read_report_record(a) is None
+    c = copy_of(swept, tmp_path / "c")
+    reports = make_reports([a, c], out, by="EI")
+    assert [r.out_dir for r in reports] == [out / "results", out / "c"]
+    assert [r.files[0].name for r in reports] == ["table2-by-EI.csv"] * 2
 
 
 def test_force_removes_the_reports_of_the_results_it_replaces(swept, tmp_path):
-    import shutil
-
-    folder = tmp_path / "results"
-    shutil.copytree(swept, folder)
-    make_report(folder)
-    assert (folder / "table2.md").exists() and (folder / "fig2.png").exists()
+    folder = copy_of(swept, tmp_path / "results")
+    make_report(folder, by="EI")
+    assert (folder / "table2-by-EI.md").exists() and (folder / "report.json").exists()
     other = tmp_path / "other.yaml"
     other.write_text("grid: {height: [0.36], speed: [0.7], angle: [35]}\n")
     run_sweep(load_config(other), folder, workers=1, force=True, quiet=True)

@@ -1,18 +1,41 @@
-"""cpod report: Table 2, Fig. 3 and Fig. 2 rebuilt from a sweep's results folder."""
+"""cpod report: Table 2, Fig. 3 and Fig. 2 rebuilt from a sweep's results folder.
+
+What is read is checked before it is used: the table against the size and CRC-32
+the sweep's manifest records, then against the schema a sweep writes and the row
+and status counts the manifest claims.  What is written goes only where it replaces
+nothing but files an earlier report wrote (those its folder's report.json names).
+"""
 
 from __future__ import annotations
 
-import json
+import zlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
+import pyarrow as pa
+import pyarrow.csv as pa_csv
+import pyarrow.parquet as pq
 
 from cpod.params import PARAM_NAMES
 from cpod.report.fig3 import save_fig3
-from cpod.report.representative import save_fig2
+from cpod.report.representative import representative_stride, save_fig2
 from cpod.report.table2 import split_by, status_counts, table2, table2_markdown
-from cpod.sweep.storage import CSV, MANIFEST, PARQUET, write_atomic
+from cpod.sim.codes import STATUS_NAMES
+from cpod.sweep.folder import (
+    CSV,
+    MANIFEST,
+    PARQUET,
+    REPORT_RECORD,
+    read_manifest,
+    read_report_record,
+    write_atomic,
+    write_report_record,
+)
+from cpod.sweep.initial_conditions import INPUT_COLUMNS
+from cpod.sweep.tables import SCHEMA as STRIDES_SCHEMA
+from cpod.sweep.tables import STRING_COLUMNS
 
 
 class ReportError(ValueError):
@@ -21,76 +44,222 @@ class ReportError(ValueError):
 
 @dataclass(frozen=True)
 class Report:
+    """What make_report made: from which folder, into which, the files, Table 2."""
+
     results_dir: Path
     out_dir: Path
     files: list[Path]
     markdown: str
 
 
-NUMERIC_COLUMNS = ("height", "speed", "angle", "mass", "r0", "EI", "g", "PE")
+# Never null in a sweep's table (the outputs are, where a stride did not get that far).
+NOT_NULL = (*INPUT_COLUMNS, "toe_to_rolling", *STRING_COLUMNS)
+# What Fig. 2 needs of the manifest's config to simulate a stride again as the sweep did.
+CONFIG_FIELDS = {
+    "model": {"fall_height": (int, float), "t_max": (int, float)},
+    "solver": {"integrator": (str,), "rtol": (int, float), "atol": (int, float)},
+}
 
 
-def _read_strides(results_dir: Path) -> tuple[pd.DataFrame, Path]:
-    for name, read in (
-        (PARQUET, pd.read_parquet),
-        (CSV, lambda p: pd.read_csv(p, keep_default_na=False, na_values=[""])),
-    ):
-        path = results_dir / name
-        if path.exists():
-            try:
-                return read(path), path
-            except Exception as error:  # pyarrow and pandas raise many kinds
-                raise ReportError(f"{path}: cannot be read: {error}".splitlines()[0]) from None
-    raise ReportError(f"{results_dir}: no {PARQUET} or {CSV} (run cpod sweep first)")
+# --- reading a results folder ----------------------------------------------------------
+
+
+def _read_manifest(results_dir: Path) -> dict:
+    path = results_dir / MANIFEST
+    if not path.exists():
+        raise ReportError(f"{results_dir}: no {MANIFEST} (run cpod sweep first)")
+    manifest = read_manifest(results_dir)
+    if manifest is None:
+        raise ReportError(f"{path}: not a whole cpod sweep manifest")
+    config = manifest["config"]
+    for section, fields in CONFIG_FIELDS.items():
+        values = config.get(section)
+        for key, types in fields.items():
+            value = values.get(key) if isinstance(values, dict) else None
+            if not isinstance(value, types) or isinstance(value, bool):
+                raise ReportError(f"{path}: the config has no valid {section}.{key}")
+    return manifest
+
+
+def _read_checked(path: Path, record: dict) -> pa.Table:
+    """The table in ``path`` if its bytes are, to the byte, those the manifest records
+    (the size and CRC-32 of file_record); parsed from the bytes checked, so that a file
+    replaced meanwhile cannot slip in."""
+    try:
+        data = path.read_bytes()
+    except OSError as error:
+        raise ReportError(f"{path}: cannot be read: {error.strerror}") from None
+    problem = None
+    if len(data) != record["bytes"]:
+        problem = f"{len(data)} bytes where the manifest records {record['bytes']}"
+    elif (crc := f"{zlib.crc32(data):08x}") != record["crc32"]:
+        problem = f"CRC-32 {crc} where the manifest records {record['crc32']}"
+    if problem:
+        raise ReportError(f"{path}: {problem}: damaged or changed since the sweep wrote it")
+    try:
+        if path.name == PARQUET:
+            return pq.read_table(pa.BufferReader(data))
+        return pa_csv.read_csv(
+            pa.BufferReader(data),
+            convert_options=pa_csv.ConvertOptions(
+                column_types=STRIDES_SCHEMA,
+                null_values=[""],
+                true_values=["true"],
+                false_values=["false"],
+                strings_can_be_null=False,
+                quoted_strings_can_be_null=False,
+            ),
+        )
+    except Exception as error:  # pyarrow raises many kinds
+        raise ReportError(f"{path}: cannot be read: {error}".splitlines()[0]) from None
+
+
+def _check_schema(path: Path, table: pa.Table) -> pa.Table:
+    """The table as STRIDES_SCHEMA (dictionary-encoded strings decoded), or refused."""
+    names = table.column_names
+    if names != STRIDES_SCHEMA.names:
+        missing = [n for n in STRIDES_SCHEMA.names if n not in names]
+        extra = [n for n in names if n not in STRIDES_SCHEMA.names]
+        what = (
+            f"has no {missing[0]!r} column"
+            if missing
+            else f"has an unknown column {extra[0]!r}"
+            if extra
+            else "has its columns in another order"
+        )
+        raise ReportError(f"{path}: the table {what}")
+    for field in STRIDES_SCHEMA:
+        found = table.schema.field(field.name).type
+        if pa.types.is_dictionary(found):
+            found = found.value_type
+        if found != field.type:
+            raise ReportError(f"{path}: column {field.name!r} is {found}, not {field.type}")
+        if field.name in NOT_NULL and table[field.name].null_count:
+            raise ReportError(f"{path}: column {field.name!r} has empty values")
+    return table.cast(STRIDES_SCHEMA)
+
+
+def _check_rows(path: Path, strides: pd.DataFrame, manifest: dict) -> None:
+    if len(strides) != manifest["n_strides"]:
+        raise ReportError(
+            f"{path}: {len(strides)} strides where the manifest records {manifest['n_strides']}"
+        )
+    counts = strides["status"].value_counts().to_dict()
+    unknown = sorted(set(counts) - set(STATUS_NAMES))
+    if unknown:
+        raise ReportError(f"{path}: unknown status {unknown[0]!r}")
+    claimed = {status: n for status, n in manifest["status_counts"].items() if n}
+    for status in sorted(set(counts) | set(claimed)):
+        if counts.get(status, 0) == claimed.get(status, 0):
+            continue
+        raise ReportError(
+            f"{path}: {counts.get(status, 0)} strides of status {status!r} where the "
+            f"manifest records {claimed.get(status, 0)}"
+        )
 
 
 def load_results(results_dir: Path) -> tuple[pd.DataFrame, dict]:
-    """A sweep's strides (strides.parquet, else strides.csv) and its manifest."""
+    """A sweep's strides (strides.parquet, else strides.csv) and its manifest, each
+    checked (see the module docstring); ReportError names the file and the problem."""
     if not results_dir.is_dir():
         raise ReportError(f"{results_dir}: no such folder")
-    strides, path = _read_strides(results_dir)
-    try:
-        manifest = json.loads((results_dir / MANIFEST).read_text())
-    except FileNotFoundError:
-        raise ReportError(f"{results_dir}: no {MANIFEST} (run cpod sweep first)") from None
-    except (OSError, ValueError) as error:
-        raise ReportError(f"{results_dir / MANIFEST}: cannot be read: {error}") from None
-    config = manifest.get("config") if isinstance(manifest, dict) else None
-    if not isinstance(config, dict) or not {"model", "solver"} <= set(config):
-        raise ReportError(f"{results_dir / MANIFEST}: not a cpod sweep manifest (no config)")
-    for column in (*NUMERIC_COLUMNS, "status", "stride_class", "phases", "toe_to_rolling"):
-        if column not in strides:
-            raise ReportError(f"{path}: the table has no {column!r} column")
-    for column in NUMERIC_COLUMNS:
-        if not pd.api.types.is_float_dtype(strides[column]) and not pd.api.types.is_integer_dtype(
-            strides[column]
-        ):
-            raise ReportError(f"{path}: column {column!r} is not numeric")
-    strides["stride_class"] = strides["stride_class"].fillna("")
+    path = next((results_dir / n for n in (PARQUET, CSV) if (results_dir / n).exists()), None)
+    if path is None:
+        raise ReportError(f"{results_dir}: no {PARQUET} or {CSV} (run cpod sweep first)")
+    manifest = _read_manifest(results_dir)
+    table = _check_schema(path, _read_checked(path, manifest["outputs"][path.name]))
+    strides = table.to_pandas()
+    _check_rows(path, strides, manifest)
     return strides, manifest
+
+
+# --- writing a report -----------------------------------------------------------------
+
+
+def _check_ownership(out_dir: Path, names: list[str]) -> list[str]:
+    """What ``out_dir``'s report.json records; refuses if writing ``names`` there would
+    replace a file that no report of cpod's wrote."""
+    record_path = out_dir / REPORT_RECORD
+    recorded = read_report_record(out_dir)
+    if recorded is None and (record_path.exists() or record_path.is_symlink()):
+        raise ReportError(f"{record_path}: not a cpod report record; move it away or use --out")
+    recorded = recorded or []
+    for name in names:
+        path = out_dir / name
+        if not (path.exists() or path.is_symlink()):
+            continue
+        if name not in recorded:
+            raise ReportError(
+                f"{path}: not written by cpod report (not in {REPORT_RECORD}); "
+                "move it away or use --out"
+            )
+        if path.is_dir() and not path.is_symlink():
+            raise ReportError(f"{path}: a folder, where the report writes a file")
+    return recorded
 
 
 def make_report(
     results_dir: Path, out_dir: Path | None = None, by: str | None = None, groups: bool = False
 ) -> Report:
-    """Write table2.csv, table2.md, status_counts.csv, fig3.png and fig2.png (with
-    ``by``, table2-by-<by>.csv etc. and fig3-by-<by>.png) for one results folder."""
+    """Write Table 2, the status counts, Fig. 3 and Fig. 2 of one results folder.
+
+    The files are table2.csv, table2.md, status_counts.csv, fig3.png and fig2.png
+    (Fig. 2 only if the sweep has an ok stride); with ``by``, table2-by-<by>.csv,
+    table2-by-<by>.md, status_counts-by-<by>.csv and fig3-by-<by>.png, and no Fig. 2.
+    Their names are added to ``out_dir``'s report.json before they are written.
+
+    Parameters
+    ----------
+    results_dir : Path
+        A sweep's results folder: manifest.json and strides.parquet (or, without
+        it, strides.csv), each checked before use (see load_results).
+    out_dir : Path, optional
+        Where to write, made if missing; by default ``results_dir``.  Any file the
+        report replaces there must be one an earlier report wrote (in report.json).
+    by : str, optional
+        A model parameter (one of cpod.params.PARAM_NAMES) the sweep varies: the
+        tables and Fig. 3 are split by its values.
+    groups : bool
+        Fig. 3 gets a series for each stride group too.
+
+    Returns
+    -------
+    Report
+        The folders, the files written (in the order written) and Table 2 as Markdown.
+
+    Raises
+    ------
+    ReportError
+        One line naming the file and the problem, before anything is written: the
+        folder has no results or they fail a check, ``by`` is not a swept parameter,
+        ``out_dir`` cannot be written, or a file there is not a report's.
+    """
     strides, manifest = load_results(results_dir)
     out_dir = results_dir if out_dir is None else out_dir
+    if by is not None and by not in PARAM_NAMES:
+        raise ReportError(f"--by {by}: must be a model parameter ({', '.join(PARAM_NAMES)})")
+    values = strides[by].unique() if by is not None else ()
+    if by is not None and len(values) < 2:
+        every = f" (every stride has {by} = {values[0]:g})" if len(values) else ""
+        raise ReportError(f"--by {by}: not swept in {results_dir}{every}")
+    suffix = "" if by is None else f"-by-{by}"
+    names = [f"table2{suffix}.csv", f"status_counts{suffix}.csv", f"table2{suffix}.md"]
+    names.append(f"fig3{suffix}.png")
+    with_fig2 = by is None and representative_stride(strides) is not None
+    if with_fig2:
+        names.append("fig2.png")
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise ReportError(f"{out_dir}: cannot write the report there: {error.strerror}") from None
+    recorded = _check_ownership(out_dir, names)
+    try:
+        # Recorded first: a run killed midway leaves only files that report.json names.
+        write_report_record(out_dir, names)
+    except OSError as error:
+        raise ReportError(f"{out_dir}: cannot write the report there: {error.strerror}") from None
+
     name = manifest.get("name", results_dir.name)
-    if by is not None and by not in PARAM_NAMES:
-        raise ReportError(f"--by {by}: must be a model parameter ({', '.join(PARAM_NAMES)})")
-    if by is not None and strides[by].nunique() < 2:
-        raise ReportError(
-            f"--by {by}: not swept in {results_dir} (every stride has {by} = "
-            f"{strides[by].iloc[0]:g})"
-        )
-    suffix = "" if by is None else f"-by-{by}"
-    files = []
     if by is None:
         table = table2(strides)
         counts = status_counts(strides)
@@ -103,16 +272,47 @@ def make_report(
             + "\n"
             for v, part in strides.groupby(by, sort=True)
         )
+    files = []
     for stem, frame in ((f"table2{suffix}", table), (f"status_counts{suffix}", counts)):
         text = frame.to_csv(index=False, lineterminator="\n")
         files.append(_write_text(out_dir / f"{stem}.csv", text))
     files.append(_write_text(out_dir / f"table2{suffix}.md", markdown))
     files.append(save_fig3(strides, out_dir / f"fig3{suffix}.png", name, by=by, groups=groups))
-    if by is None:
-        drawn = save_fig2(strides, manifest["config"], out_dir / "fig2.png")
-        if drawn is not None:
-            files.append(drawn[0])
+    if with_fig2:
+        files.append(save_fig2(strides, manifest["config"], out_dir / "fig2.png")[0])
+    elif by is None and "fig2.png" in recorded:
+        # An earlier report's Fig. 2 would pass for a stride of these results.
+        (out_dir / "fig2.png").unlink(missing_ok=True)
     return Report(results_dir, out_dir, files, markdown)
+
+
+def make_reports(
+    folders: Sequence[Path], out: Path | None = None, by: str | None = None, groups: bool = False
+) -> list[Report]:
+    """make_report for each results folder, into ``out`` if one folder is given, into
+    ``out/<folder name>`` if several, into each folder itself without ``out``.
+
+    Raises ReportError, before anything is written, if two of them would write into
+    the same folder (the same folder given twice, or two of the same name with
+    ``out``), as well as make_report's, folder by folder."""
+    targets = [
+        folder if out is None else out if len(folders) == 1 else out / folder.name
+        for folder in folders
+    ]
+    seen: dict[Path, Path] = {}
+    for folder, target in zip(folders, targets, strict=True):
+        key = target.resolve()
+        if key not in seen:
+            seen[key] = folder
+            continue
+        first = seen[key]
+        if first.resolve() == folder.resolve():
+            raise ReportError(f"{folder}: given twice")
+        raise ReportError(
+            f"{first} and {folder}: both would be reported into {target}; "
+            "report them one at a time, each with its own --out"
+        )
+    return [make_report(f, t, by=by, groups=groups) for f, t in zip(folders, targets, strict=True)]
 
 
 def _write_text(path: Path, text: str) -> Path:

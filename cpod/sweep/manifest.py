@@ -3,48 +3,34 @@
 from __future__ import annotations
 
 import datetime as dt
-import hashlib
 import platform
 import subprocess
 import sys
-from importlib.metadata import PackageNotFoundError, distribution
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from cpod import __version__
 from cpod.sweep.config import SweepConfig
-from cpod.sweep.storage import CSV, PARQUET
-from cpod.sweep.table_files import TABLES_VERSION
+from cpod.sweep.folder import TABLES
+from cpod.sweep.tables import TABLES_VERSION
 
-PACKAGES = (
-    "numpy",
-    "numba",
-    "llvmlite",
-    "scipy",
-    "pandas",
-    "pyarrow",
-    "dask",
-    "distributed",
-    "matplotlib",
-    "tqdm",
-    "pyyaml",
-    "typer",
-)
+PACKAGES = ("numpy", "numba", "llvmlite", "scipy", "pandas", "pyarrow", "dask", "distributed")
+PACKAGES += ("matplotlib", "tqdm", "pyyaml", "typer")
 
 
 def kernel_fingerprint() -> str:
     """Fingerprint of the compiled physics' sources (the result rows depend on it)."""
     from cpod.model._jit import compiled_sources_fingerprint
 
-    return compiled_sources_fingerprint(writer=False)
+    return compiled_sources_fingerprint()
 
 
-def writer_fingerprint() -> str:
-    """Fingerprint of what the files depend on: all compiled sources, the strides.csv
-    writer's included, and the tables' layout and Parquet settings (TABLES_VERSION)."""
-    from cpod.model._jit import compiled_sources_fingerprint
+def tables_fingerprint() -> str:
+    """What the tables' bytes depend on besides the rows: their layout and Parquet
+    settings (TABLES_VERSION) and pyarrow, which writes them."""
+    import pyarrow
 
-    compiled = compiled_sources_fingerprint(writer=True)
-    return hashlib.sha256(f"{compiled} tables {TABLES_VERSION}".encode()).hexdigest()
+    return f"tables {TABLES_VERSION}, pyarrow {pyarrow.__version__}"
 
 
 CPOD_PACKAGE = Path(__file__).resolve().parents[1]
@@ -77,30 +63,16 @@ def _versions() -> dict[str, str]:
     found = {}
     for name in PACKAGES:
         try:
-            found[name] = _version_of(distribution(name))
+            found[name] = version(name)
         except PackageNotFoundError:
             continue
     return found
 
 
-def _version_of(dist) -> str:
-    """The Version header of a distribution's metadata, read without parsing the
-    whole file (numpy's and pandas' carry their licences: tens of ms in all)."""
-    text = dist.read_text("METADATA") or dist.read_text("PKG-INFO") or ""
-    for line in text.splitlines():
-        if line.startswith("Version:"):
-            return line.split(":", 1)[1].strip()
-        if not line:
-            break
-    return dist.version
-
-
 def environment() -> dict:
-    """What ran the sweep: cpod, the tables writer's fingerprint, git, Python,
-    packages, host.  (The sweep asks while its workers compute: it takes a few ms.)"""
+    """What ran the sweep: cpod, git, Python, packages, host."""
     return {
         "cpod_version": __version__,
-        "writer_fingerprint": writer_fingerprint(),
         "git": git_commit(),
         "python": sys.version.split()[0],
         "packages": _versions(),
@@ -119,9 +91,8 @@ def build_manifest(
     chunk_size: int,
     wall_time: float,
     kernel_cpu: float = 0.0,
-    facts: dict | None = None,
 ) -> dict:
-    """manifest.json's content; ``facts`` from environment(), if already asked."""
+    """manifest.json's content (cpod.sweep.folder.read_manifest checks it back)."""
     return {
         "name": config.name,
         "source": config.source,
@@ -129,16 +100,16 @@ def build_manifest(
         "config_hash": config.hash,
         "n_strides": plan["n_strides"],
         "status_counts": counts,
-        "outputs": {name: outputs[name] for name in (PARQUET, CSV)},  # crc32, bytes
+        "outputs": {name: outputs[name] for name in TABLES},  # bytes, crc32
         "kernel_fingerprint": plan["kernel"],
-        **(facts if facts is not None else environment()),
+        "tables_fingerprint": plan["tables"],
+        **environment(),
         "executor": executor,
         "chunk_size": chunk_size,
         "started": plan.get("started"),
         "finished": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "wall_time_last_run_s": round(wall_time, 3),
-        # (the CPU time of the strides computed in that run, in the stride kernel
-        # alone, summed over the workers: against wall time x workers, what the sweep
-        # itself cost)
+        # (the kernel CPU time of the strides computed in that run, summed over the
+        # workers: against wall time x workers, what the sweep itself cost)
         "kernel_cpu_last_run_s": round(kernel_cpu, 3),
     }

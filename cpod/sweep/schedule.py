@@ -1,22 +1,23 @@
-"""The sweep's chunks, and the loop that runs them on an executor.
+"""The loop that runs a sweep's chunks on an executor (cpod.sweep.executors).
 
-The loop is written once against concurrent.futures (submit / wait), so the process
-pool and dask.distributed share it.  At most a few chunks per worker are in flight:
-memory stays bounded and an interrupt loses at most the chunks then running.  A
-chunk that fails (a dead worker, a lost dask worker) is retried, then split, so that
-only a stride that always fails ends up an error row.
+Written once against concurrent.futures (submit / wait), so the thread pool, the
+process pool and dask.distributed share it.  At most a few chunks per worker are in
+flight: memory stays bounded, and a stop loses at most the chunks then running.
+A chunk that fails (a dead worker, a lost dask worker) is tried again, then split,
+so that only a stride that always fails ends up an error row.
 """
 
 from __future__ import annotations
 
+import signal
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from typing import Any
 
-from cpod.sweep.executors import ExecutorHandle
-from cpod.sweep.worker import ChunkNotSaved
+from cpod.sweep.executors import Pool
 
 MAX_ATTEMPTS = 3  # a chunk that fails this often is split; a single stride, given up
 IN_FLIGHT_PER_WORKER = 3
@@ -31,15 +32,46 @@ class SweepWorkersFailing(RuntimeError):
     """Workers fail on everything: a broken installation, not a bad stride."""
 
 
+class StopSignals:
+    """SIGINT and SIGTERM while the chunks run: noted, not raised, and the chunk loop
+    stops at its next turn.  A raised exception could land inside
+    concurrent.futures' locking or a thread's join; noted, more signals while the
+    running chunks finish change nothing.  The first signal's number is kept."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def __call__(self, signum: int, frame) -> None:
+        if self.signum is None:
+            self.signum = signum
+
+    def requested(self) -> bool:
+        return self.signum is not None
+
+
+@contextmanager
+def stop_signals_noted() -> Iterator[StopSignals]:
+    """While it lasts, SIGINT and SIGTERM are noted (StopSignals), not raised."""
+    noted = StopSignals()
+    previous = {}
+    try:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, noted)
+    except ValueError:  # not the main thread: signals are not ours to handle
+        pass
+    try:
+        yield noted
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
 def chunks_of(gaps: list[tuple[int, int]], size: int, workers: int) -> deque:
     """The chunks (start, stop, attempts) covering ``gaps``, in row order, at most
-    ``size`` rows each, and each at most 1/workers of the rows left (down to size/64):
-    toward the end they shrink (guided self-scheduling: while one worker runs a
-    chunk, the rows after it keep the others busy as long), so that the workers run
-    out of work together instead of one finishing a full chunk while the others
-    wait, and with few chunks of fixed cost each (with more workers than a sweep has
-    chunks, all are small).  The results do not depend on where chunks begin."""
-    work = deque()
+    ``size`` rows each and toward the end at most 1/workers of the rows left (down
+    to size/64: guided self-scheduling), so that the workers run out of work
+    together.  The results do not depend on where chunks begin."""
+    work: deque = deque()
     left = sum(stop - start for start, stop in gaps)
     smallest = max(1, size // 64)
     for start, stop in gaps:
@@ -53,30 +85,20 @@ def chunks_of(gaps: list[tuple[int, int]], size: int, workers: int) -> deque:
 
 
 def run_chunks(
-    handle: ExecutorHandle,
-    gaps: list[tuple[int, int]],
-    chunk_size: int,
-    task: Callable[[int, int, bool], tuple],
-    keep: Callable[[Any], int],
-    keep_failed: Callable[[int, int], None],
-    bar: Any,
-    while_waiting: Callable[[], None] | None = None,
+    pool: Pool,
+    work: deque,
+    task: Callable[[int, int], tuple],
+    keep: Callable[[Any], None],
+    give_up: Callable[[int, int], None],
     stop_requested: Callable[[], bool] = lambda: False,
-) -> int:
-    """Run ``task(start, stop, with_csv)`` (what to submit for rows start .. stop;
-    ``with_csv``: whether the worker writes the CSV lines) over the rows in ``gaps``,
-    in chunks, and ``keep(result)`` each (it returns the rows kept); returns strides
-    computed.  A chunk that fails every time is split down to single strides, which
-    go to ``keep_failed(start, stop)``.  ``while_waiting()`` is called once, when the
-    first chunk is done (the workers are all computing by then).  Once
-    ``stop_requested()`` is true (a signal noted), it raises StopRequested at its next
-    turn, within STOP_POLL_SECONDS, keeping no more results."""
-    executor = handle.open()  # (on a dask scheduler, this learns how many workers)
-    work = chunks_of(gaps, chunk_size, handle.workers)
-    csv_in_workers = not handle.parent_has_a_core
-    window = max(2, IN_FLIGHT_PER_WORKER * handle.workers)
+) -> None:
+    """Submit ``task(start, stop)`` (a function and its arguments) for each chunk of
+    ``work`` (chunks_of) and ``keep(result)`` of each as it finishes.  A stride whose
+    chunk fails every time goes to ``give_up(start, stop)``.  Once
+    ``stop_requested()`` is true, raises StopRequested within STOP_POLL_SECONDS."""
+    executor = pool.open()
+    window = max(2, IN_FLIGHT_PER_WORKER * pool.workers)
     running: dict = {}
-    computed = 0
     failures_in_a_row = 0
     while work or running:
         if stop_requested():
@@ -85,26 +107,18 @@ def run_chunks(
         try:
             while work and len(running) < window:
                 chunk = work.popleft()
-                running[executor.submit(*task(chunk[0], chunk[1], csv_in_workers))] = chunk
+                running[executor.submit(*task(chunk[0], chunk[1]))] = chunk
         except BrokenProcessPool:  # a worker died since the last wait
             work.appendleft(chunk)
             broken = True
-        finished = ()
-        if running:
-            finished = wait(list(running), STOP_POLL_SECONDS, return_when=FIRST_COMPLETED)[0]
-        if while_waiting is not None and finished:
-            # Only now: until the workers have their first chunks, this thread's work
-            # (Python, holding the interpreter lock) would hold up the pool's threads
-            # that hand the chunks over.
-            while_waiting()
-            while_waiting = None
-        for future in finished:
+        done = wait(list(running), STOP_POLL_SECONDS, FIRST_COMPLETED)[0] if running else ()
+        for future in done:
             chunk = running.pop(future)
             try:
                 result = future.result()
-            except ChunkNotSaved as error:  # the disk, not the stride: no use retrying
-                raise OSError(str(error)) from None
-            except Exception as error:  # a dead worker, a lost dask worker, a crash
+            except OSError:  # the disk, not the stride: no use trying again
+                raise
+            except Exception as error:  # a dead worker, a lost dask worker
                 broken = broken or isinstance(error, BrokenProcessPool)
                 failures_in_a_row += 1
                 if failures_in_a_row > 4 * window + 10:
@@ -112,26 +126,21 @@ def run_chunks(
                         f"the workers failed {failures_in_a_row} times in a row; last: "
                         f"{type(error).__name__}: {error}"
                     ) from error
-                _retry(chunk, work, keep_failed, bar)
+                _retry(chunk, work, give_up)
                 continue
             failures_in_a_row = 0
-            kept = keep(result)
-            computed += kept
-            bar.update(kept)
+            keep(result)
         if broken:  # every chunk still running on the dead pool is lost too
             for future, chunk in running.items():
                 future.cancel()
                 work.appendleft(chunk)
             running.clear()
-            executor = handle.reopen()
-    return computed
+            executor = pool.reopen()
 
 
-def _retry(
-    chunk: tuple[int, int, int], work: deque, keep_failed: Callable[[int, int], None], bar: Any
-) -> None:
-    """A chunk failed: try it again; after MAX_ATTEMPTS split it in two, so that a
-    stride that always fails ends up alone; such a stride becomes an error row."""
+def _retry(chunk: tuple[int, int, int], work: deque, give_up: Callable[[int, int], None]) -> None:
+    """Try a failed chunk again; after MAX_ATTEMPTS split it in two, so that a stride
+    that always fails ends up alone, and is given up."""
     start, stop, attempts = chunk
     if attempts + 1 < MAX_ATTEMPTS:
         work.appendleft((start, stop, attempts + 1))
@@ -139,5 +148,4 @@ def _retry(
         middle = (start + stop) // 2
         work.extendleft([(middle, stop, 0), (start, middle, 0)])
     else:
-        keep_failed(start, stop)
-        bar.update(1)
+        give_up(start, stop)

@@ -1,0 +1,216 @@
+"""A sweep's chunks: the one function every executor's workers run (a chunk's inputs
+in, a chunk file out), and the ``chunks/`` folder that keeps the finished ones until
+the tables are written.
+
+A chunk file is ``chunks/rows-START-STOP-CRC.arrow``: the chunk's results table as
+an Arrow IPC file, whose CRC-32 is in its name.  It is written to a temporary name
+and renamed, so a file of that name is whole; whatever a power cut or a stray write
+damages fails its checksum, schema or row count when read back and is computed
+again.  ``chunks/plan.json`` (flushed to disk before any chunk) records which config
+and which build of cpod the chunks belong to.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+import zlib
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import pyarrow as pa
+
+from cpod.sim import codes
+from cpod.sim.options import StrideOptions
+from cpod.sweep.folder import (
+    CHUNKS,
+    PLAN,
+    discard,
+    is_temporary,
+    read_json,
+    temporary_path,
+    write_atomic,
+    write_json,
+)
+from cpod.sweep.tables import SCHEMA, TableWriter, results_table
+
+_CHUNK_NAME = re.compile(r"^rows-(\d{12})-(\d{12})-([0-9a-f]{8})\.arrow$")
+_PLAN_KEYS = {"config_hash": str, "kernel": str, "tables": str, "n_strides": int}
+
+
+class ChunkDone(NamedTuple):
+    """What a worker returns: rows start .. stop are saved in ``path``; their strides
+    took ``kernel_cpu`` CPU seconds in the stride kernel (the strides' own cost, which
+    the sweep's overhead is measured against)."""
+
+    start: int
+    stop: int
+    path: str
+    kernel_cpu: float
+
+
+_LOADED: set[str] = set()  # the integrators this process has called
+
+
+def _simulate(inputs: np.ndarray, options: StrideOptions) -> np.ndarray:
+    """The kernel's output rows (cpod.sim.codes) of strides ``inputs``."""
+    out = np.empty((len(inputs), codes.N_OUT))
+    ics = np.ascontiguousarray(inputs[:, :3])
+    params = np.ascontiguousarray(inputs[:, 3:7])
+    opts = options.as_array()
+    if options.integrator == "scipy":
+        from cpod.sim.scipy_path import run_stride_scipy
+
+        for i in range(len(inputs)):
+            run_stride_scipy(*ics[i], 0.0, params[i].copy(), opts, out[i])
+    else:
+        from cpod.sim.kernel import run_strides
+
+        run_strides(ics, params, opts, out)
+    return out
+
+
+def load_kernel(options: StrideOptions) -> None:
+    """Load (or compile) the integrator's code in this process, on one stride of no
+    consequence, so that a chunk's kernel time does not count it."""
+    if options.integrator not in _LOADED:
+        _simulate(np.array([[0.36, 0.7, 35.0, 1.5, 0.19, 2.7859, 9.81]]), options)
+        pa.array([0.0])  # (pyarrow imports pandas at its first array: once, here)
+        _LOADED.add(options.integrator)
+
+
+def run_chunk(start: int, inputs: np.ndarray, options: StrideOptions, folder: str) -> ChunkDone:
+    """Simulate the strides ``inputs`` (rows start .. start + len(inputs) of a sweep)
+    and save their results table in the chunk folder ``folder``."""
+    load_kernel(options)
+    cpu = time.thread_time()
+    out = _simulate(inputs, options)
+    cpu = time.thread_time() - cpu
+    path = save_chunk(Path(folder), start, results_table(inputs, out, options))
+    return ChunkDone(start, start + len(inputs), str(path), cpu)
+
+
+def chunk_path(folder: Path, start: int, stop: int, crc: int) -> Path:
+    return folder / f"rows-{start:012d}-{stop:012d}-{crc:08x}.arrow"
+
+
+def save_chunk(folder: Path, start: int, table: pa.Table) -> Path:
+    """Save ``table`` (rows start ..) as a chunk file (atomically); returns its path."""
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_file(sink, SCHEMA) as writer:
+        writer.write_table(table)
+    data = sink.getvalue()
+    path = chunk_path(folder, start, start + len(table), zlib.crc32(data))
+    write_atomic(path, lambda handle: handle.write(data))
+    return path
+
+
+def read_chunk(path: Path) -> pa.Table | None:
+    """The table in a chunk file, if the file is whole: its CRC-32 is the one in its
+    name, it is an Arrow IPC file of SCHEMA and holds the rows its name says; else
+    None."""
+    match = _CHUNK_NAME.match(path.name)
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    if match is None or zlib.crc32(data) != int(match[3], 16):
+        return None
+    try:
+        table = pa.ipc.open_file(pa.py_buffer(data)).read_all()
+    except (pa.ArrowException, OSError, ValueError):
+        return None
+    if not table.schema.equals(SCHEMA) or len(table) != int(match[2]) - int(match[1]):
+        return None
+    return table
+
+
+class ChunkStore:
+    """The ``chunks/`` folder of one output folder."""
+
+    def __init__(self, out_dir: Path) -> None:
+        self.dir = out_dir / CHUNKS
+
+    def plan(self) -> dict | None:
+        """plan.json, if it is one (its keys of the right types), else None."""
+        plan = read_json(self.dir / PLAN)
+        if not isinstance(plan, dict):
+            return None
+        for key, kind in _PLAN_KEYS.items():
+            if not isinstance(plan.get(key), kind) or isinstance(plan.get(key), bool):
+                return None
+        return plan
+
+    def foreign_files(self) -> list[Path]:
+        """Files in the folder that are not a chunk, the plan or a temporary file."""
+        if not self.dir.is_dir():
+            return []
+        return sorted(
+            path
+            for path in self.dir.iterdir()
+            if not (path.name == PLAN or _CHUNK_NAME.match(path.name) or is_temporary(path.name))
+            or not path.is_file()
+        )
+
+    def start(self, plan: dict) -> None:
+        """Begin a new sweep's chunks: cpod's old ones go, the plan is flushed to disk."""
+        self.remove()
+        self.dir.mkdir(parents=True)
+        write_json(self.dir / PLAN, plan, durable=True)
+
+    def stored(self, n: int) -> dict[int, tuple[int, Path]]:
+        """The whole chunks stored of rows 0 .. n (start -> (stop, path)), without
+        overlaps; a file that fails read_chunk, or a temporary file, is removed."""
+        found: dict[int, tuple[int, Path]] = {}
+        covered = 0
+        for path in sorted(self.dir.iterdir()) if self.dir.is_dir() else ():
+            match = _CHUNK_NAME.match(path.name)
+            if is_temporary(path.name) or (match and read_chunk(path) is None):
+                path.unlink(missing_ok=True)
+            elif match and covered <= int(match[1]) and int(match[2]) <= n:
+                found[int(match[1])] = (int(match[2]), path)
+                covered = int(match[2])
+        return found
+
+    def remove(self) -> None:
+        """Remove the folder: renamed aside first, so that a run killed meanwhile
+        leaves no chunks without their plan."""
+        if self.dir.exists():
+            aside = temporary_path(self.dir.parent, CHUNKS)
+            self.dir.rename(aside)
+            discard([aside])
+
+
+def gaps(stored: dict[int, tuple[int, Path]], n: int) -> list[tuple[int, int]]:
+    """Row ranges [start, stop) of 0 .. n that no stored chunk covers."""
+    found, covered = [], 0
+    for start in sorted(stored):
+        if start > covered:
+            found.append((covered, min(start, n)))
+        covered = max(covered, stored[start][0])
+    if covered < n:
+        found.append((covered, n))
+    return [(a, b) for a, b in found if b > a]
+
+
+class InRowOrder:
+    """Feeds the tables chunk by chunk in row order, whatever order chunks finish in
+    (keeps: identical bytes across worker counts, chunk sizes and executors)."""
+
+    def __init__(self, writer: TableWriter, ready: dict[int, tuple[int, Path]]) -> None:
+        self.writer, self.ready, self.next_row = writer, dict(ready), 0
+
+    def add(self, start: int, stop: int, path: Path) -> None:
+        self.ready[start] = (stop, path)
+        self.advance()
+
+    def advance(self) -> None:
+        """Write the chunks ready from the next row on."""
+        while self.next_row in self.ready:
+            stop, path = self.ready.pop(self.next_row)
+            table = read_chunk(path)  # (keeps: what is read back is verified)
+            if table is None:
+                raise OSError(f"{path}: damaged since it was written")
+            self.writer.write(table)
+            self.next_row = stop

@@ -1,0 +1,207 @@
+"""An output folder and the files cpod keeps in it: atomic writes, checksums, the
+manifest and report records, ownership and the one-sweep-at-a-time lock.
+
+cpod writes into or deletes from a folder only what it can account for: the files a
+valid ``manifest.json`` (a finished sweep), ``chunks/plan.json`` (a sweep in
+progress) or ``report.json`` (a report) names, and its own temporary and lock files.
+Anything else in the folder makes a sweep refuse, with or without ``--force``.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import re
+import shutil
+import uuid
+import zlib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, BinaryIO
+
+PARQUET = "strides.parquet"
+CSV = "strides.csv"
+TABLES = (PARQUET, CSV)
+MANIFEST = "manifest.json"
+CHUNKS = "chunks"
+PLAN = "plan.json"
+REPORT_RECORD = "report.json"
+LOCK = ".cpod.lock"
+_TEMPORARY = re.compile(r"^\..+\.\d+\.[0-9a-f]{32}\.tmp$")
+_CRC_TEXT = re.compile(r"^[0-9a-f]{8}$")
+
+
+class FolderRefused(Exception):
+    """The folder holds what cpod cannot account for, or is in use (one line)."""
+
+
+# --- writing and checking files -------------------------------------------------------
+
+
+def temporary_path(folder: Path, stem: str) -> Path:
+    """A fresh hidden name ``.<stem>.<pid>.<random>.tmp`` in ``folder``."""
+    return folder / f".{stem}.{os.getpid()}.{uuid.uuid4().hex}.tmp"
+
+
+def is_temporary(name: str) -> bool:
+    """Whether ``name`` is one of temporary_path's names (a killed run's leftover)."""
+    return bool(_TEMPORARY.match(name))
+
+
+def _fsync_dir(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_atomic(path: Path, write: Callable[[BinaryIO], object], durable: bool = False) -> None:
+    """``write(file)`` to a temporary file beside ``path``, then rename it to ``path``:
+    a reader sees the old file or the whole new one, whenever the process is killed.
+    ``durable``: flushed to disk first too, so that a power cut cannot lose it."""
+    tmp = temporary_path(path.parent, path.name)
+    try:
+        with open(tmp, "wb") as handle:
+            write(handle)
+            if durable:
+                handle.flush()
+                os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    if durable:
+        _fsync_dir(path.parent)
+
+
+def write_json(path: Path, data: dict, durable: bool = False) -> None:
+    """Strict JSON (no NaN or Infinity tokens), written atomically."""
+    text = json.dumps(data, indent=2, sort_keys=True, allow_nan=False) + "\n"
+    write_atomic(path, lambda handle: handle.write(text.encode()), durable)
+
+
+def read_json(path: Path) -> Any:
+    """The JSON value in ``path``; None if it is missing, unreadable or not JSON."""
+    try:
+        return json.loads(path.read_bytes())
+    except (OSError, ValueError):
+        return None
+
+
+def file_crc32(path: Path) -> str:
+    """zlib's CRC-32 of a file, as eight hex digits (the manifest's form)."""
+    crc = 0
+    with open(path, "rb") as handle:
+        while block := handle.read(1 << 22):
+            crc = zlib.crc32(block, crc)
+    return f"{crc:08x}"
+
+
+def file_record(path: Path) -> dict:
+    """What the manifest records of a finished file: its size and CRC-32."""
+    return {"bytes": path.stat().st_size, "crc32": file_crc32(path)}
+
+
+def matches_record(path: Path, record: Any) -> bool:
+    """Whether ``path`` has the size and CRC-32 of ``record`` (file_record)."""
+    try:
+        return path.stat().st_size == record["bytes"] and file_crc32(path) == record["crc32"]
+    except (OSError, KeyError, TypeError):
+        return False
+
+
+def discard(paths: list[Path]) -> None:
+    """Remove these files and folders, those that exist."""
+    for path in paths:
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+
+
+# --- the records that say what is cpod's ----------------------------------------------
+
+
+def _is_record(value: Any) -> bool:
+    return (
+        isinstance(value, dict)
+        and isinstance(value.get("bytes"), int)
+        and not isinstance(value.get("bytes"), bool)
+        and isinstance(value.get("crc32"), str)
+        and bool(_CRC_TEXT.match(value["crc32"]))
+    )
+
+
+def read_manifest(folder: Path) -> dict | None:
+    """``folder``'s manifest.json if it is a whole cpod manifest (its own schema: the
+    config, its hash, the row count, per-status counts summing to it, and a record of
+    each table), else None."""
+    manifest = read_json(folder / MANIFEST)
+    if not isinstance(manifest, dict):
+        return None
+    n = manifest.get("n_strides")
+    counts = manifest.get("status_counts")
+    outputs = manifest.get("outputs")
+    ok = (
+        isinstance(manifest.get("config_hash"), str)
+        and isinstance(manifest.get("config"), dict)
+        and isinstance(manifest.get("kernel_fingerprint"), str)
+        and isinstance(n, int)
+        and not isinstance(n, bool)
+        and n >= 0
+        and isinstance(counts, dict)
+        and all(isinstance(k, str) and type(v) is int and v >= 0 for k, v in counts.items())
+        and sum(counts.values()) == n
+        and isinstance(outputs, dict)
+        and all(_is_record(outputs.get(name)) for name in TABLES)
+    )
+    return manifest if ok else None
+
+
+def read_report_record(folder: Path) -> list[str] | None:
+    """The names of the files ``cpod report`` wrote into ``folder`` (report.json),
+    or None if there is no valid record."""
+    record = read_json(folder / REPORT_RECORD)
+    files = record.get("files") if isinstance(record, dict) else None
+    if not isinstance(files, list) or not all(_plain_name(f) for f in files):
+        return None
+    return files
+
+
+def write_report_record(folder: Path, names: list[str]) -> None:
+    """Record (adding to what is recorded) the files a report wrote into ``folder``."""
+    known = set(read_report_record(folder) or ()) | set(names)
+    write_json(folder / REPORT_RECORD, {"made_by": "cpod report", "files": sorted(known)})
+
+
+def _plain_name(name: Any) -> bool:
+    return isinstance(name, str) and name not in ("", ".", "..") and "/" not in name
+
+
+# --- the one-sweep-at-a-time lock ------------------------------------------------------
+
+
+class FolderLock:
+    """An exclusive lock on ``folder/.cpod.lock`` (flock): the system drops it when
+    the process ends however it ends, so a killed sweep never leaves it stale."""
+
+    def __init__(self, folder: Path) -> None:
+        self.path = folder / LOCK
+        self._fd: int | None = None
+
+    def acquire(self) -> None:
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise FolderRefused(
+                f"{self.path.parent}: another cpod sweep is writing there; wait for it to end"
+            ) from None
+        self._fd = fd
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # (the file stays: removing it would race the next lock)
+            self._fd = None

@@ -1,0 +1,179 @@
+"""The results table: the kernel's output rows of a chunk as an Arrow table, and the
+two files a sweep writes from the chunks in row order, strides.parquet and
+strides.csv (both by pyarrow).
+
+Row order alone decides the files' bytes, never how the rows were cut into chunks:
+the CSV writer formats row by row, and Parquet gets row groups of exactly
+BLOCK_ROWS rows, each one contiguous table.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pa_csv
+import pyarrow.parquet as pq
+
+from cpod.sim import codes
+from cpod.sim.options import StrideOptions
+from cpod.sim.stride import stride_message
+from cpod.sweep.folder import CSV, PARQUET, temporary_path
+from cpod.sweep.initial_conditions import INPUT_COLUMNS
+
+FLOAT_OUTPUTS = {
+    "E0": codes.E0,
+    "E1": codes.E1,
+    "PE": codes.PE,
+    "apex_height_next": codes.APEX_HEIGHT_NEXT,
+    "apex_speed_next": codes.APEX_SPEED_NEXT,
+    "t_stance": codes.T_STANCE,
+}
+STRING_COLUMNS = ("status", "phases", "stride_class", "message")
+RESULT_COLUMNS = (
+    *INPUT_COLUMNS,
+    "toe_to_rolling",
+    "status",
+    "phases",
+    "stride_class",
+    *FLOAT_OUTPUTS,
+    "message",
+)
+
+
+def _column_type(name: str) -> pa.DataType:
+    if name in STRING_COLUMNS:
+        return pa.string()
+    return pa.bool_() if name == "toe_to_rolling" else pa.float64()
+
+
+SCHEMA = pa.schema([(name, _column_type(name)) for name in RESULT_COLUMNS])
+ROW_GROUP_ROWS = 16_384  # rows per Parquet row group
+# Raise when the tables' bytes change (columns, Parquet settings, row groups):
+# finished results of another version are then computed again.
+TABLES_VERSION = 3
+
+
+def _floats(values: np.ndarray) -> pa.Array:
+    """A float column; NaN (a value the stride did not reach) is null: an empty CSV
+    field."""
+    return pa.array(values, pa.float64(), mask=np.isnan(values))
+
+
+def _labels(keys: np.ndarray, label) -> pa.Array:
+    """A string column from integer keys, calling ``label(key)`` once per distinct
+    key (a chunk has a handful)."""
+    uniques, index = np.unique(keys, return_inverse=True)
+    texts = pa.array([label(int(key)) for key in uniques], pa.string())
+    return texts.take(pa.array(index.astype(np.int32).ravel()))
+
+
+def _status_message(status: int, options: StrideOptions) -> str:
+    row = np.zeros(codes.N_OUT)
+    row[codes.STATUS] = status
+    return stride_message(row, options)
+
+
+def results_table(inputs: np.ndarray, out: np.ndarray, options: StrideOptions) -> pa.Table:
+    """The results table (SCHEMA) of strides ``inputs`` (rows of INPUT_COLUMNS) whose
+    kernel output rows are ``out`` (cpod.sim.codes' columns)."""
+    n = len(inputs)
+    status = out[:, codes.STATUS].astype(np.int64)
+    phases = out[:, codes.PHASES].astype(np.int64)
+    columns = [_floats(inputs[:, j]) for j in range(len(INPUT_COLUMNS))]
+    columns.append(pa.array(np.full(n, options.toe_to_rolling, dtype=bool)))
+    columns.append(_labels(status, lambda k: codes.STATUS_NAMES[k]))
+    columns.append(_labels(phases, codes.decode_phases))
+    columns.append(
+        _labels(
+            np.where(status == codes.OK, phases, -1),
+            lambda k: codes.stride_class(codes.decode_phases(k)) if k >= 0 else "",
+        )
+    )
+    columns.extend(_floats(out[:, code]) for code in FLOAT_OUTPUTS.values())
+    # A solver failure's message names its time: one key per failed row.
+    message_keys = np.where(status == codes.ERROR, -1 - np.arange(n), status)
+    columns.append(
+        _labels(
+            message_keys,
+            lambda k: (
+                stride_message(out[-1 - k], options) if k < 0 else _status_message(k, options)
+            ),
+        )
+    )
+    return pa.Table.from_arrays(columns, schema=SCHEMA)
+
+
+def failed_table(inputs: np.ndarray, options: StrideOptions) -> pa.Table:
+    """Rows for strides whose worker failed every time: status error, with a message."""
+    out = np.full((len(inputs), codes.N_OUT), np.nan)
+    out[:, codes.STATUS] = codes.ERROR
+    out[:, codes.PHASES] = 0.0
+    out[:, codes.ERR_CODE] = codes.ERR_WORKER_DIED
+    out[:, codes.ERR_TIME] = 0.0
+    return results_table(inputs, out, options)
+
+
+class TableWriter:
+    """Writes tables, in row order, to temporary strides.parquet and strides.csv in
+    ``folder``; finish() returns their temporary paths and the counts per status."""
+
+    def __init__(self, folder: Path) -> None:
+        self.counts: dict[str, int] = {}
+        self.paths = {PARQUET: temporary_path(folder, PARQUET), CSV: temporary_path(folder, CSV)}
+        self._pending: list[pa.Table] = []
+        self._held = 0
+        self._parquet = pq.ParquetWriter(
+            self.paths[PARQUET],
+            SCHEMA,
+            compression="snappy",
+            # (dictionaries and statistics where they help: the labels, the numbers)
+            use_dictionary=list(STRING_COLUMNS),
+            write_statistics=[n for n in RESULT_COLUMNS if n not in STRING_COLUMNS],
+        )
+        try:
+            self._csv = pa_csv.CSVWriter(str(self.paths[CSV]), SCHEMA)
+        except BaseException:
+            self._parquet.close()
+            raise
+
+    def write(self, table: pa.Table) -> None:
+        """Append the rows of ``table`` (SCHEMA)."""
+        self._csv.write_table(table)
+        for item in table.column("status").value_counts().to_pylist():
+            self.counts[item["values"]] = self.counts.get(item["values"], 0) + item["counts"]
+        self._pending.append(table)
+        self._held += len(table)
+        while self._held >= ROW_GROUP_ROWS:
+            self._write_row_group(ROW_GROUP_ROWS)
+
+    def _write_row_group(self, size: int) -> None:
+        rows = pa.concat_tables(self._pending)
+        # One array per column, so that Parquet's pages depend on the rows alone.
+        block = rows.slice(0, size).combine_chunks()
+        self._parquet.write_table(block, row_group_size=size)
+        rest = rows.slice(size)
+        self._pending, self._held = ([rest] if len(rest) else []), len(rest)
+
+    def finish(self) -> tuple[dict[str, Path], dict[str, int]]:
+        """Write what is left and close both files; returns their temporary paths and
+        the counts per status, sorted by name."""
+        if self._held:
+            self._write_row_group(self._held)
+        self._close()
+        return self.paths, {k: self.counts[k] for k in sorted(self.counts)}
+
+    def _close(self) -> None:
+        try:
+            self._parquet.close()
+        finally:
+            self._csv.close()
+
+    def abort(self) -> None:
+        """Close and remove both temporary files."""
+        try:
+            self._close()
+        finally:
+            for path in self.paths.values():
+                path.unlink(missing_ok=True)
