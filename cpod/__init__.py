@@ -4,24 +4,20 @@ with the half-circular compliant leg of the RHex robot.
     from cpod import Params, simulate_stride
     res = simulate_stride(height=0.36, speed=0.7, angle=35.0)
 
-The compiled core is loaded on first use, so ``import cpod`` stays quick.
+Every name here is loaded on first use, so ``import cpod`` (and the ``cpod``
+command's start, which installs its signal handlers just after it) costs nothing.
 """
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Any
 
-from cpod.params import ParameterError, Params
-
-try:
-    __version__ = version("cpod")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0+unknown"
-
 if TYPE_CHECKING:
+    from cpod.params import ParameterError, Params
     from cpod.sim.options import StrideOptions
     from cpod.sim.stride import HipState, StrideResult, simulate_stride
+
+    __version__: str
 
 __all__ = [
     "HipState",
@@ -34,6 +30,8 @@ __all__ = [
 ]
 
 _LAZY = {
+    "ParameterError": "cpod.params",
+    "Params": "cpod.params",
     "simulate_stride": "cpod.sim.stride",
     "StrideResult": "cpod.sim.stride",
     "HipState": "cpod.sim.stride",
@@ -41,9 +39,27 @@ _LAZY = {
 }
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("cpod")
+    except PackageNotFoundError:  # running from a source tree that is not installed
+        return "0+unknown"
+
+
 def __getattr__(name: str) -> Any:
-    if name in _LAZY:
+    if name == "__version__":
+        value = _version()
+    elif name in _LAZY:
         import importlib
 
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'cpod' has no attribute {name!r}")
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+    else:
+        raise AttributeError(f"module 'cpod' has no attribute {name!r}")
+    globals()[name] = value  # (looked up once)
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,3 +1,6 @@
+"""``python -m cpod``: the cpod command."""
+
 from cpod.cli import main
 
-main()
+if __name__ == "__main__":
+    main()

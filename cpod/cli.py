@@ -1,21 +1,122 @@
 """The ``cpod`` command line.  Thin: each command parses, calls one function, prints.
 
-Every error from bad input is one line on stderr and exit code 2, never a traceback.
+Every exit says why, in one line on stderr, never a traceback: bad input is
+``cpod CMD: error: ...`` and exit code 2; a disk or the workers failing, exit code 1;
+SIGINT (Ctrl-C) or SIGTERM at any moment, ``cpod CMD: interrupted`` and exit code
+130 or 143.  The libraries' warnings are not shown; cpod's own are one line each.
 """
 
 from __future__ import annotations
 
-import json
-import re
+# First, before anything slow to import: a signal during the imports is noted here,
+# and main() reports it.
+import atexit
+import os
+import signal
 import sys
 import warnings
-from pathlib import Path
-from typing import Annotated
+from contextlib import contextmanager, suppress
 
-import typer
+COMMANDS = ("stride", "sweep", "report")
 
-from cpod import __version__
-from cpod.params import ParameterError
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM inside main(): a BaseException, so that neither click nor a
+    library's ``except Exception`` takes it for an error of its own."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+class _Signals:
+    """The handler of SIGINT and SIGTERM.  Inside main() the first signal raises
+    Interrupted; during the imports and the interpreter's exit it is noted (and
+    reported then).  Later signals are ignored: the cleanup the first one started
+    (worker threads finishing their chunks, files removed) runs to its end."""
+
+    def reset(self) -> None:
+        self.signum: int | None = None  # the first signal
+        self.raising = False
+        self.settled = False  # main() has printed its last line on stderr
+
+    __init__ = reset
+
+    def __call__(self, signum: int, frame: object) -> None:
+        if self.signum is None:
+            self.signum = signum
+            if self.raising and not _signal_on_its_way():
+                self.raising = False
+                raise Interrupted(signum)
+
+
+def _signal_on_its_way() -> bool:
+    """An exception a signal caused is being handled (SweepInterrupted: the sweep's own
+    handlers took the first signal, and have just put this module's back)."""
+    error = sys.exc_info()[1]
+    while error is not None and not isinstance(getattr(error, "signum", None), int):
+        error = error.__context__
+    return error is not None
+
+
+_signals = _Signals()
+
+
+def _install_handlers() -> dict:
+    previous = {}
+    try:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, _signals)
+    except ValueError:  # not the main thread: signals are not this thread's to handle
+        pass
+    return previous
+
+
+def _command(args: list[str]) -> str:
+    """``cpod CMD`` for the command the arguments name, for the lines printed."""
+    name = next((a for a in args if not a.startswith("-")), None)
+    return f"cpod {name}" if name in COMMANDS else "cpod"
+
+
+def _say(line: str) -> None:
+    """The last line main() prints on stderr."""
+    _signals.settled = True
+    with suppress(OSError, ValueError):  # (a closed or broken stream: the code still says it)
+        sys.stdout.flush()
+    with suppress(OSError, ValueError):
+        print(line, file=sys.stderr, flush=True)
+
+
+def _at_exit() -> None:
+    """The last exit hook: a signal after main() had returned (the interpreter's exit
+    waiting for threads) still gets its line and exit code; later ones are ignored,
+    not left to kill the process as the interpreter puts the default handlers back."""
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_IGN)
+    if _signals.signum is not None and not _signals.settled:
+        _say(f"{_command(sys.argv[1:])}: interrupted")
+        os._exit(128 + _signals.signum)
+
+
+# The cpod command itself (its console script, or python -m cpod), not a program that
+# imports cpod.cli and keeps its own signal handling and warnings.
+_COMMAND_PROCESS = os.path.basename((getattr(sys, "argv", None) or [""])[0]) == "cpod" or (
+    getattr(getattr(sys.modules.get("__main__"), "__spec__", None), "name", "") == "cpod.__main__"
+)
+if _COMMAND_PROCESS:
+    _install_handlers()
+    atexit.register(_at_exit)
+    if not sys.warnoptions:  # (the user's -W or PYTHONWARNINGS win)
+        warnings.simplefilter("ignore")
+        os.environ["PYTHONWARNINGS"] = "ignore"  # and in worker processes
+
+import re  # noqa: E402
+from collections.abc import Iterator  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Annotated  # noqa: E402
+
+import typer  # noqa: E402
+from typer import Argument, Option  # noqa: E402
 
 app = typer.Typer(
     name="cpod",
@@ -26,21 +127,27 @@ app = typer.Typer(
     rich_markup_mode=None,  # help texts are plain: "[m]" is a unit, not markup
 )
 
-
 _ADDRESS = re.compile(r"^([a-z]+://)?[^\s/:]+:\d+$")
 PLOT_FORMATS = (".png", ".pdf", ".svg")
 
 
-class InputError(Exception):
-    """Bad input from the user: reported as one line, exit code 2."""
+class CommandFailed(Exception):
+    """A command's end: one line ``command: line`` on stderr, and an exit code."""
 
-    def __init__(self, command: str, message: str) -> None:
-        super().__init__(message)
-        self.command = command
+    def __init__(self, command: str, line: str, code: int) -> None:
+        super().__init__(line)
+        self.command, self.line, self.code = command, line, code
+
+
+def InputError(command: str, message: str) -> CommandFailed:  # noqa: N802 (raised like a class)
+    """Bad input from the user: ``command: error: message``, exit code 2."""
+    return CommandFailed(command, f"error: {message}", 2)
 
 
 def _version(value: bool) -> None:
     if value:
+        from cpod import __version__
+
         typer.echo(f"cpod {__version__}")
         raise typer.Exit()
 
@@ -48,10 +155,7 @@ def _version(value: bool) -> None:
 @app.callback()
 def _root(
     version: Annotated[
-        bool,
-        typer.Option(
-            "--version", callback=_version, is_eager=True, help="Show the version and exit."
-        ),
+        bool, Option("--version", callback=_version, is_eager=True, help="Show the version.")
     ] = False,
 ) -> None:
     """Simulate the C-Pod, a one-legged runner with RHex's half-circular compliant leg."""
@@ -59,57 +163,64 @@ def _root(
 
 @app.command()
 def stride(
-    height: Annotated[float, typer.Option(help="Apex hip height [m].")],
-    speed: Annotated[float, typer.Option(help="Apex horizontal speed [m/s].")],
-    angle: Annotated[
-        float, typer.Option(help="Touchdown leg angle [deg]; > 0 puts the contact ahead.")
-    ],
+    height: Annotated[float, Option(help="Apex hip height [m], > 0.")],
+    speed: Annotated[float, Option(help="Apex horizontal speed [m/s].")],
+    angle: Annotated[float, Option(help="Touchdown leg angle [deg]; > 0 puts the contact ahead.")],
     toe_to_rolling: Annotated[
-        bool, typer.Option("--toe-to-rolling", help="Let toe stance switch back to rolling.")
+        bool, Option("--toe-to-rolling", help="Let toe stance switch back to rolling.")
     ] = False,
-    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    as_json: Annotated[bool, Option("--json", help="Print the result as strict JSON.")] = False,
     plot: Annotated[
-        Path | None, typer.Option(help="Draw the stride (Fig. 2 style) to this PNG file.")
+        Path | None,
+        Option(
+            help="Draw the stride (Fig. 2 style) into this .png, .pdf or .svg file, sampled "
+            "every 1 ms: a stride of more than 2,000,000 samples (about 2,000 s) is refused."
+        ),
     ] = None,
-    mass: Annotated[float, typer.Option(help="Body mass [kg].")] = 1.5,
-    r0: Annotated[float, typer.Option("--r0", help="Uncompressed leg radius [m].")] = 0.19,
-    EI: Annotated[float, typer.Option("--EI", help="Leg bending stiffness [N m^2].")] = 2.7859,
-    g: Annotated[float, typer.Option("--g", help="Gravity [m/s^2].")] = 9.81,
-    integrator: Annotated[str, typer.Option(help="fast (compiled) or scipy (solve_ivp).")] = "fast",
+    mass: Annotated[float, Option(help="Body mass [kg].")] = 1.5,
+    r0: Annotated[float, Option("--r0", help="Uncompressed leg radius [m].")] = 0.19,
+    EI: Annotated[float, Option("--EI", help="Leg bending stiffness [N m^2].")] = 2.7859,
+    g: Annotated[float, Option("--g", help="Gravity [m/s^2].")] = 9.81,
+    integrator: Annotated[str, Option(help="fast (compiled) or scipy (solve_ivp).")] = "fast",
 ) -> None:
-    """Simulate one apex-to-apex stride and print what happened."""
-    from cpod.params import Params
+    """Simulate one apex-to-apex stride and print what happened.
+
+    A physical outcome, however extreme the input, is the printed status (exit code
+    0); a value that is not finite or out of range, or whose apex energy, fall time
+    or leg stiffness overflows, is one line on stderr and exit code 2.
+    """
+    from cpod.params import ParameterError, Params
     from cpod.sim.stride import simulate_stride
     from cpod.sim.summary import format_stride
+    from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TrajectoryTooLong
 
+    command = "cpod stride"
     if plot is not None and (plot.suffix.lower() not in PLOT_FORMATS or plot.is_dir()):
         raise InputError(
-            "cpod stride", f"--plot {plot}: give a file name ending in {', '.join(PLOT_FORMATS)}"
+            command, f"--plot {plot}: give a file name ending in {', '.join(PLOT_FORMATS)}"
         )
     try:
         params = Params(mass=mass, r0=r0, EI=EI, g=g)
         result = simulate_stride(
-            height,
-            speed,
-            angle,
-            params,
-            toe_to_rolling,
-            trajectory=plot is not None,
-            integrator=integrator,
+            height, speed, angle, params, toe_to_rolling, plot is not None, integrator=integrator
         )
+    except TrajectoryTooLong as error:
+        too_long = f"{error.samples:.4g} samples 1 ms apart, at most {MAX_TRAJECTORY_SAMPLES:,}"
+        raise InputError(command, f"--plot: the stride is too long to draw: {too_long}") from None
     except ParameterError as error:
-        raise InputError("cpod stride", str(error)) from None
+        raise InputError(command, str(error)) from None
     if plot is not None:
         from cpod.report.stride_plot import save_stride_plot
 
         try:
             save_stride_plot(result, params, plot)
         except OSError as error:
-            raise InputError(
-                "cpod stride", f"--plot {plot}: cannot write: {error.strerror or error}"
-            ) from None
+            why = error.strerror or error
+            raise InputError(command, f"--plot {plot}: cannot write: {why}") from None
     if as_json:
-        typer.echo(json.dumps(result.to_dict(), indent=2))
+        import json
+
+        typer.echo(json.dumps(result.to_dict(), indent=2, allow_nan=False))
     else:
         typer.echo(format_stride(height, speed, angle, result))
         if plot is not None:
@@ -118,160 +229,170 @@ def stride(
 
 @app.command()
 def sweep(
-    config: Annotated[Path, typer.Argument(help="The sweep's YAML config.", show_default=False)],
-    out: Annotated[
-        Path | None, typer.Option(help="Output folder [default: results/<name>].")
-    ] = None,
+    config: Annotated[Path, Argument(help="The sweep's YAML config.", show_default=False)],
+    out: Annotated[Path | None, Option(help="Output folder [default: results/<name>].")] = None,
     workers: Annotated[
-        int | None,
-        typer.Option(
-            help="Worker threads or processes [default: every core; with --address, the "
-            "scheduler's threads]."
-        ),
+        int | None, Option(help="Workers [default: every core; with --address, its threads].")
     ] = None,
     executor: Annotated[
-        str | None,
-        typer.Option(
-            help="thread, process or dask [default: thread; process for the scipy integrator].",
-            show_default=False,
-        ),
+        str | None, Option(help="thread, process or dask [default: thread; scipy: process].")
     ] = None,
     address: Annotated[
-        str | None,
-        typer.Option(help="Dask scheduler, e.g. tcp://HOST:8786 (with --executor dask)."),
+        str | None, Option(help="Dask scheduler, e.g. tcp://HOST:8786 (with --executor dask).")
     ] = None,
     chunk_size: Annotated[
-        int, typer.Option(help="Most strides per chunk of work (the last are smaller).")
-    ] = 8000,  # (runner.DEFAULT_CHUNK_SIZE; not imported here, so that --help stays quick)
-    force: Annotated[
-        bool, typer.Option("--force", help="Replace results of another config.")
-    ] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+        int | None, Option(help="Chunk size, in strides [default: 8000].")
+    ] = None,
+    force: Annotated[bool, Option("--force", help="Replace results of another config.")] = False,
+    quiet: Annotated[bool, Option("--quiet", help="No progress bar.")] = False,
 ) -> None:
-    """Run (or resume) a config-driven sweep of strides into strides.parquet/.csv."""
+    """Run (or resume) a config-driven sweep of strides into strides.parquet/.csv.
+
+    Ends with one summary line.  A bad config or flag, or an output folder that holds
+    another config's results, files cpod did not write or another sweep, is one line
+    and exit code 2; a disk failing or a chunk that keeps failing, one line and exit
+    code 1; Ctrl-C or SIGTERM saves the finished chunks (run the same command again
+    to finish), one line and exit code 130 or 143.
+    """
+    from cpod.sweep import executors, runner
     from cpod.sweep.config import ConfigError, load_config
-    from cpod.sweep.executors import (
-        EXECUTORS,
-        ExecutorUnavailable,
-        ExecutorWarning,
-        default_workers,
-        wait_for_closing_pools,
-    )
-    from cpod.sweep.runner import SweepInterrupted, SweepRefused, SweepSetupError, run_sweep
-    from cpod.sweep.schedule import SweepWorkersFailing
+    from cpod.sweep.folder import FolderRefused
 
     command = "cpod sweep"
-    if executor is not None and executor not in EXECUTORS:
-        raise InputError(
-            command, f"--executor must be one of {', '.join(EXECUTORS)}, got {executor!r}"
-        )
-    if address is not None and executor != "dask":
-        raise InputError(command, "--address needs --executor dask")
-    if address is not None and not _ADDRESS.match(address):
-        raise InputError(command, f"--address must look like tcp://HOST:PORT, got {address!r}")
-    if workers is not None and workers < 1:
-        raise InputError(command, f"--workers must be >= 1, got {workers}")
-    if chunk_size < 1:
-        raise InputError(command, f"--chunk-size must be >= 1, got {chunk_size}")
+    chunk_size = runner.DEFAULT_CHUNK_SIZE if chunk_size is None else chunk_size
+    for bad, problem in (
+        (executor not in (None, *executors.EXECUTORS),
+         f"--executor must be one of {', '.join(executors.EXECUTORS)}, got {executor!r}"),
+        (address is not None and executor != "dask", "--address needs --executor dask"),
+        (address is not None and not _ADDRESS.match(address),
+         f"--address must look like tcp://HOST:PORT, got {address!r}"),
+        (workers is not None and workers < 1, f"--workers must be >= 1, got {workers}"),
+        (chunk_size < 1, f"--chunk-size must be >= 1, got {chunk_size}"),
+    ):  # fmt: skip
+        if bad:
+            raise InputError(command, problem)
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("always", ExecutorWarning)
-            warnings.showwarning = _warning_line(command)
-            loaded = load_config(config)
-            report = run_sweep(
-                loaded,
-                out,
-                workers=workers or default_workers(),
-                executor=executor,
-                address=address,
-                chunk_size=chunk_size,
-                force=force,
-                quiet=quiet,
+            warnings.simplefilter("always", executors.ExecutorWarning)
+            warnings.showwarning = lambda message, *_: typer.echo(
+                f"{command}: warning: {message}", err=True
             )
-    except (ConfigError, SweepRefused, SweepSetupError, ExecutorUnavailable) as error:
+            report = runner.run_sweep(
+                load_config(config), out, workers=workers or executors.default_workers(),
+                executor=executor, address=address, chunk_size=chunk_size, force=force,
+                quiet=quiet,
+            )  # fmt: skip
+    except (
+        ConfigError, FolderRefused, runner.SweepRefused, runner.SweepSetupError,
+        executors.ExecutorUnavailable,
+    ) as error:  # fmt: skip
         raise InputError(command, str(error)) from None
-    except SweepWorkersFailing as error:
-        typer.echo(f"{command}: error: {error}", err=True)
-        raise SystemExit(1) from None
-    except SweepInterrupted as error:
-        typer.echo(f"{command}: {error}", err=True)
-        raise SystemExit(128 + error.signum) from None
+    except runner.SweepWorkersFailing as error:
+        raise CommandFailed(command, f"error: {error}", 1) from None
+    except runner.SweepInterrupted as error:
+        raise CommandFailed(command, str(error), 128 + error.signum) from None
     except OSError as error:  # the disk failed under the sweep (full, gone): what is saved stays
-        where = f"{error.filename}: " if error.filename else ""
-        typer.echo(f"{command}: error: {where}{error.strerror or error}", err=True)
-        raise SystemExit(1) from None
+        raise _disk_failed(command, error) from None
     typer.echo(report.summary())
-    # The pool closes in the background; wait here, where Ctrl-C is still one line,
-    # rather than in the interpreter's exit.
-    wait_for_closing_pools()
 
 
-@app.command()
+@app.command(short_help="Rebuild Table 2, Fig. 3 and a Fig. 2 from sweep results.")
 def report(
     results: Annotated[
         list[Path] | None,
-        typer.Argument(
-            help="Sweep results folders [default: every one under results/].", show_default=False
-        ),
+        Argument(help="Results folders [default: all under results/].", show_default=False),
     ] = None,
     out: Annotated[
         Path | None,
-        typer.Option(help="Where to write [default: each results folder itself]."),
+        Option(help="Where to write [default: each results folder; with several, OUT/<name>]."),
     ] = None,
-    by: Annotated[
-        str | None, typer.Option(help="Split the tables and Fig. 3 by this parameter.")
-    ] = None,
+    by: Annotated[str | None, Option(help="Split the tables and Fig. 3 by this parameter.")] = None,
     groups: Annotated[
-        bool, typer.Option("--groups", help="Fig. 3: one series per stride group too.")
+        bool, Option("--groups", help="Fig. 3: one series per stride group too.")
     ] = False,
 ) -> None:
-    """Rebuild the paper's Table 2 and Fig. 3 (and a Fig. 2) from sweep results."""
-    from cpod.report.report import ReportError, make_report, results_folders
+    """Rebuild the paper's Table 2 and Fig. 3 (and a Fig. 2) from sweep results.
+
+    A folder without results or failing a check is one line and exit code 2; a disk
+    failing, one line and exit code 1.
+    """
+    from cpod.report.report import ReportError, make_reports, results_folders
 
     command = "cpod report"
     folders = list(results) if results else results_folders()
     if not folders:
         raise InputError(command, "no results found under results/ (run cpod sweep first)")
-    for folder in folders:
-        target = out if out is None or len(folders) == 1 else out / folder.name
-        try:
-            made = make_report(folder, target, by=by, groups=groups)
-        except ReportError as error:
-            raise InputError(command, str(error)) from None
-        typer.echo(made.markdown)
-        typer.echo("wrote " + ", ".join(str(p) for p in made.files) + "\n")
+    try:
+        made = make_reports(folders, out, by=by, groups=groups)
+    except ReportError as error:
+        raise InputError(command, str(error)) from None
+    except OSError as error:
+        raise _disk_failed(command, error) from None
+    for one in made:
+        typer.echo(one.markdown)
+        typer.echo("wrote " + ", ".join(str(p) for p in one.files) + "\n")
 
 
-def _warning_line(command: str):
-    """warnings.showwarning for a command: the warning's text alone, one line."""
-
-    def show(message, category, filename, lineno, file=None, line=None) -> None:
-        typer.echo(f"{command}: warning: {message}", err=True)
-
-    return show
+def _disk_failed(command: str, error: OSError) -> CommandFailed:
+    where = f"{error.filename}: " if error.filename else ""
+    return CommandFailed(command, f"error: {where}{error.strerror or error}", 1)
 
 
-def _fail(command: str, message: str) -> None:
-    typer.echo(f"{command}: error: {message}", err=True)
-    raise SystemExit(2)
+def _run(args: list[str]) -> int:
+    """The app on ``args``: its exit code, or CommandFailed for one line."""
+    try:
+        code = app(args=args, prog_name="cpod", standalone_mode=False)
+    except typer.TyperException as error:  # usage errors: bad or missing flags, values
+        if type(error).__name__ == "NoArgsIsHelpError":  # bare `cpod`: the help, as click does
+            error.show()
+            _signals.settled = True
+            return 2
+        path = getattr(getattr(error, "ctx", None), "command_path", "cpod")
+        raise CommandFailed(path, f"error: {error.format_message()}", 2) from None
+    return code if isinstance(code, int) else 0
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Console entry point: run the app, turning every input error into one line."""
+    """Run the ``cpod`` command on ``argv`` (default: the process's arguments); raises
+    SystemExit with the exit code: 0 done, 1 a disk or the workers failed, 2 bad input,
+    128 + the signal's number for SIGINT or SIGTERM (each but 0 after one line)."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    with _quiet_libraries():
+        try:
+            try:  # (a signal in this finally is still inside the outer try)
+                _signals.raising = True
+                if _signals.signum is not None:  # during the imports
+                    raise Interrupted(_signals.signum)
+                code = _run(args)
+            finally:
+                _signals.raising = False
+        except Interrupted as error:
+            _say(f"{_command(args)}: interrupted")
+            code = 128 + error.signum
+        except CommandFailed as error:
+            _say(f"{error.command}: {error.line}")
+            code = error.code
+    raise SystemExit(code)
+
+
+@contextmanager
+def _quiet_libraries() -> Iterator[None]:
+    """While main() runs: no library warnings, nor log records no handler takes
+    (matplotlib's), on stderr.  Within another program, also this module's signal
+    handlers, and that program's own put back after."""
+    import logging
+
+    root, handler = logging.getLogger(), logging.NullHandler()
+    root.addHandler(handler)
+    previous = {}
     try:
-        code = app(args=argv, prog_name="cpod", standalone_mode=False)
-    except typer.Abort:
-        typer.echo("cpod: aborted", err=True)
-        raise SystemExit(130) from None
-    except InputError as error:
-        _fail(error.command, str(error))
-    except typer.TyperException as error:  # usage errors: bad or missing flags, values
-        ctx = getattr(error, "ctx", None)
-        if not error.format_message():  # bare `cpod`: the help was shown
-            raise SystemExit(2) from None
-        _fail(ctx.command_path if ctx is not None else "cpod", error.format_message())
-    raise SystemExit(code if isinstance(code, int) else 0)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main(sys.argv[1:])
+        with warnings.catch_warnings():
+            if not _COMMAND_PROCESS:
+                _signals.reset()
+                previous = _install_handlers()
+                warnings.simplefilter("ignore")
+            yield
+    finally:
+        for signum, handler_before in previous.items():
+            signal.signal(signum, handler_before)
+        root.removeHandler(handler)

@@ -27,11 +27,24 @@ def require_positive_finite(name: str, value: object) -> float:
 
 @dataclass(frozen=True)
 class Params:
-    """Body and leg parameters (SI units).
+    """Body and leg parameters of the C-Pod, by default the paper's RHex values.
 
-    mass: body mass [kg]; r0: radius of the uncompressed leg [m];
-    EI: bending stiffness of the leg's cross-section [N m^2];
-    g: gravitational acceleration [m/s^2].  The leg's arc length is l0 = pi r0.
+    Parameters
+    ----------
+    mass : float
+        Body mass [kg].
+    r0 : float
+        Radius of the uncompressed leg [m]; the leg's arc length is l0 = pi r0.
+    EI : float
+        Bending stiffness of the leg's cross-section [N m^2].
+    g : float
+        Gravitational acceleration [m/s^2].
+
+    Raises
+    ------
+    ParameterError
+        (a ValueError) naming the parameter, if one is not a number, not finite or
+        not > 0.
     """
 
     mass: float = 1.5
@@ -49,6 +62,7 @@ class Params:
         return math.pi * self.r0
 
     def as_dict(self) -> dict[str, float]:
+        """The four parameters by name."""
         return asdict(self)
 
 

@@ -1,5 +1,6 @@
 """Whole strides: outcomes, energy, invariances, the two integrators, trajectories."""
 
+import json
 import math
 
 import numpy as np
@@ -10,6 +11,7 @@ from cpod import ParameterError, Params, simulate_stride
 from cpod.model.dynamics import toe_stance_force
 from cpod.sim import codes
 from cpod.sim.kernel import run_stride, run_strides
+from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TrajectoryTooLong
 
 from .conftest import R0, table2_domain_sample
 
@@ -231,9 +233,9 @@ def test_touchdown_at_zero_angle_takes_the_phase_the_motion_stays_in():
     [
         dict(params=Params(EI=1e300)),
         dict(params=Params(EI=1e-300)),
-        dict(speed=1e308),
-        dict(speed=-1e200),
-        dict(params=Params(r0=1e-300)),
+        dict(speed=1e154),
+        dict(speed=-1e150),
+        dict(params=Params(r0=1e-100)),
         dict(params=Params(mass=1e-300)),
         dict(params=Params(g=1e300)),
         dict(height=1e300),
@@ -245,6 +247,49 @@ def test_no_input_makes_the_kernel_raise(kwargs):
     for ttr in (False, True):
         res = simulate_stride(**args, toe_to_rolling=ttr)
         assert res.status in codes.STATUS_NAMES and res.message
+        json.dumps(res.to_dict(), allow_nan=False)  # strict JSON: non-finite is None
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        (dict(speed=1e308), "apex energy"),
+        (dict(height=1e308), "apex energy"),
+        (dict(params=Params(mass=1e308)), "apex energy"),
+        (dict(params=Params(g=5e-324)), "fall from the apex"),
+        (dict(params=Params(r0=1e-300)), "stiffness"),
+        (dict(params=Params(EI=1e308)), "stiffness"),
+    ],
+)
+def test_inputs_whose_scales_overflow_are_parameter_errors(kwargs, words):
+    args = dict(height=0.36, speed=0.7, angle=35.0)
+    args.update(kwargs)
+    with pytest.raises(ParameterError, match=words):
+        simulate_stride(**args)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(height=1e10),  # a 45,000 s fall: 4.5e7 samples at 1 ms
+        dict(dt=5e-324),
+        dict(dt=1e-7),
+        dict(params=Params(g=1e-300)),
+    ],
+)
+def test_a_trajectory_of_too_many_samples_is_refused_before_it_is_sampled(kwargs):
+    args = dict(height=0.36, speed=0.7, angle=35.0, trajectory=True)
+    args.update(kwargs)
+    with pytest.raises(TrajectoryTooLong, match="dt") as error:
+        simulate_stride(**args)
+    assert isinstance(error.value, ParameterError)
+    assert error.value.samples > MAX_TRAJECTORY_SAMPLES
+
+
+@pytest.mark.parametrize("dt", [0.0, -1e-3, math.nan, math.inf, "x"])
+def test_a_bad_dt_is_a_parameter_error(dt):
+    with pytest.raises(ParameterError, match="dt"):
+        simulate_stride(0.36, 0.7, 35.0, trajectory=True, dt=dt)
 
 
 def test_near_zero_touchdown_angles_behave_as_zero():
@@ -263,8 +308,16 @@ def test_near_zero_touchdown_angles_behave_as_zero():
             assert below.phases.startswith("toe") or (ttr and below.phases.startswith("rolling"))
 
 
-def test_a_long_trajectory_grows_its_buffer():
-    res = simulate_stride(0.36, 0.7, 35.0, trajectory=True, dt=1e-6)
+@pytest.mark.parametrize(
+    "args, status",
+    [
+        (dict(height=0.36, speed=0.7, angle=35.0, t_max=1e300), "ok"),
+        # a fall's stance length is not known before it is sampled: the room grows
+        (dict(height=0.353866, speed=-0.320364, angle=-42.4394), "fall"),
+    ],
+)
+def test_a_finely_sampled_trajectory_is_whole(args, status):
+    res = simulate_stride(**args, trajectory=True, dt=1e-6)
     stance = res.trajectory[res.trajectory.phase != "flight"]
-    assert res.status == "ok" and len(stance) > 200_000
+    assert res.status == status and len(stance) > 100_000
     assert np.all(np.diff(res.trajectory.t.to_numpy()) >= 0)

@@ -11,7 +11,15 @@ import numpy as np
 from cpod.params import ParameterError, Params
 from cpod.sim import codes
 from cpod.sim.options import StrideOptions, check_initial_condition, params_array
-from cpod.sim.trajectory import TRAJECTORY_DT, assemble_trajectory
+from cpod.sim.trajectory import (
+    MAX_TRAJECTORY_SAMPLES,
+    TRAJECTORY_DT,
+    TrajectoryTooLong,
+    assemble_trajectory,
+    check_dt,
+    flight_samples,
+    stance_samples,
+)
 
 if TYPE_CHECKING:  # (pandas is imported only to build a trajectory: it is slow to load)
     import pandas as pd
@@ -19,7 +27,8 @@ if TYPE_CHECKING:  # (pandas is imported only to build a trajectory: it is slow 
 
 @dataclass(frozen=True)
 class HipState:
-    """The hip's time, position and velocity at one instant."""
+    """The hip's time [s], position x, y [m] and velocity vx, vy [m/s] at one instant
+    (x from the apex's, y above the ground)."""
 
     t: float
     x: float
@@ -30,7 +39,45 @@ class HipState:
 
 @dataclass(frozen=True)
 class StrideResult:
-    """One apex-to-apex stride.  Fields that a stride did not reach are NaN/None."""
+    """One apex-to-apex stride, as simulate_stride returns it.
+
+    Quantities the stride did not get to (the next apex of a fall, ...) are NaN, or
+    None for the hip states.
+
+    Attributes
+    ----------
+    status : str
+        How it ended (cpod.sim.codes.STATUS_NAMES): ``ok`` (reached the next apex),
+        ``infeasible``, ``scuff``, ``fall``, ``no_apex``, ``no_liftoff``, ``zeno`` or
+        ``error`` (the solver failed; see ``message``).
+    phases : str
+        The stance phases in order, e.g. ``rolling>toe``; empty without touchdown.
+    stride_class : str or None
+        For an ok stride, Table 2's group: ``rolling_only``, ``toe_only`` or ``both``.
+    E0, E1 : float
+        Mechanical energy ``m v^2 / 2 + m g y`` at the apex and at the next apex [J].
+    PE : float
+        ``100 |E0 - E1| / E0`` [%].
+    apex_height_next : float
+        Hip height at the next apex [m].
+    apex_speed_next : float
+        Horizontal speed at the next apex [m/s].
+    t_stance : float
+        Stance duration, touchdown to liftoff [s].
+    message : str
+        One sentence on how the stride ended.
+    touchdown, liftoff : HipState or None
+        The hip at touchdown and at liftoff (time from the apex).
+    n_switches : int
+        Rolling/toe switches during stance.
+    n_steps : int
+        Integration steps taken in stance.
+    trajectory : pandas.DataFrame or None
+        With ``trajectory=True``: the stride sampled every ``dt`` s and at each phase
+        change, columns ``t`` [s], ``x``, ``y`` [m], ``vx``, ``vy`` [m/s], ``phase``
+        (flight, rolling, toe), ``leg_angle`` [deg], ``r`` (leg radius) [m],
+        ``contact_x`` [m], ``force`` (along the leg) [N].
+    """
 
     status: str
     phases: str
@@ -49,16 +96,17 @@ class StrideResult:
     trajectory: pd.DataFrame | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
-        """JSON-ready fields (NaN as None); the trajectory is left out."""
+        """The fields as strict JSON values (a non-finite float is None), without the
+        trajectory."""
         data = asdict(self)
         data.pop("trajectory")
-        return _nan_to_none(data)
+        return _finite_or_none(data)
 
 
-def _nan_to_none(value: object) -> object:
+def _finite_or_none(value: object) -> object:
     if isinstance(value, dict):
-        return {k: _nan_to_none(v) for k, v in value.items()}
-    if isinstance(value, float) and math.isnan(value):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
 
@@ -134,16 +182,55 @@ def simulate_stride(
     atol: float = 1.0e-12,
     fall_height: float = 0.05,
     t_max: float = 5.0,
-    max_switches: int = 20,
+    max_switches: int = codes.MAX_SWITCHES,
     dt: float = TRAJECTORY_DT,
 ) -> StrideResult:
     """Simulate one apex-to-apex stride of the C-Pod.
 
-    height: apex hip height [m]; speed: apex horizontal speed [m/s]; angle: touchdown
-    leg angle [degrees], > 0 puts the contact ahead of the hip.  With
-    ``trajectory=True`` the result carries the whole stride sampled every ``dt``
-    seconds (and at every phase change).  Bad arguments raise ParameterError (a
-    ValueError); a physical outcome is the result's ``status``.
+    Parameters
+    ----------
+    height : float
+        Apex hip height [m], > 0.
+    speed : float
+        Horizontal speed at the apex [m/s], finite.
+    angle : float
+        Touchdown leg angle [deg], within (-90, 90); > 0 puts the contact ahead of
+        the hip.
+    params : Params, optional
+        Body and leg parameters; by default the paper's RHex values.
+    toe_to_rolling : bool
+        Let toe stance switch back to rolling stance when the leg's arc would pass
+        below the ground (not in the paper).
+    trajectory : bool
+        Also return the stride sampled every ``dt`` s (``StrideResult.trajectory``).
+    integrator : {"fast", "scipy"}
+        The compiled DOP853 path, or scipy's solve_ivp as a cross-check (its
+        trajectory is sampled on the compiled path).
+    rtol, atol : float
+        Tolerances of the adaptive integrator, > 0.
+    fall_height : float
+        Hip height at which the body has fallen, in units of r0, > 0.
+    t_max : float
+        Longest stance [s], > 0; beyond it the status is ``no_liftoff``.
+    max_switches : int
+        More rolling/toe switches than this (>= 0) in one stance is status ``zeno``.
+    dt : float
+        Sampling interval of the trajectory [s], > 0 (used with ``trajectory``).
+
+    Returns
+    -------
+    StrideResult
+        A physical outcome, however extreme, is its ``status``, never an exception.
+
+    Raises
+    ------
+    ParameterError
+        (a ValueError) naming the argument: one that is not a number, not finite or
+        out of range; an apex energy ``m (v^2/2 + g height)``, a fall time
+        ``sqrt(2 height / g)`` or a leg stiffness scale ``EI / r0^3`` that is not a
+        finite float (> 0); with ``trajectory``, a stride that would take more than
+        MAX_TRAJECTORY_SAMPLES samples ``dt`` apart (TrajectoryTooLong, checked
+        before any is taken: give a larger ``dt``).
     """
     from cpod.sim.kernel import run_stride  # compiled on first use, not at import
 
@@ -152,6 +239,9 @@ def simulate_stride(
     options = StrideOptions(
         toe_to_rolling, fall_height, t_max, rtol, atol, integrator, max_switches
     )
+    _check_scales(height, speed, params)
+    if trajectory:
+        dt = check_dt(dt)
     p = params_array(params)
     row = np.empty(codes.N_OUT)
     if integrator == "scipy":
@@ -160,17 +250,43 @@ def simulate_stride(
         run_stride_scipy(height, speed, angle, 0.0, p, options.as_array(), row)
         table = None
         if trajectory:  # the samples come from the compiled path's dense output
-            table = _trajectory(height, speed, angle, p, options, dt, np.empty(codes.N_OUT))
+            fast = np.empty(codes.N_OUT)
+            run_stride(height, speed, angle, 0.0, p, options.as_array(), fast, _NO_TRAJ, 0.0)
+            table = _trajectory(height, speed, angle, p, options, dt, fast)
         return result_from_row(row, height, params, options, table)
-    if not trajectory:
-        run_stride(height, speed, angle, 0.0, p, options.as_array(), row, _NO_TRAJ, 0.0)
-        return result_from_row(row, height, params, options)
-    table = _trajectory(height, speed, angle, p, options, dt, row)
+    run_stride(height, speed, angle, 0.0, p, options.as_array(), row, _NO_TRAJ, 0.0)
+    table = _trajectory(height, speed, angle, p, options, dt, row) if trajectory else None
     return result_from_row(row, height, params, options, table)
 
 
+def _check_scales(height: float, speed: float, params: Params) -> None:
+    """ParameterError if the apex energy, the fall from the apex or the leg's
+    stiffness overflows (or underflows to 0): the stride's numbers would not be finite
+    from the start."""
+    m, g, r0, EI = params.mass, params.g, params.r0, params.EI
+    cube = r0 * r0 * r0  # (not r0**3, which raises on overflow)
+    stiffness = EI / cube if cube > 0.0 else math.inf
+    if not (math.isfinite(stiffness) and stiffness > 0.0):
+        raise ParameterError(
+            f"the leg's stiffness scale EI / r0^3 is not a finite number > 0: "
+            f"EI {EI!r} N m^2, r0 {r0!r} m"
+        )
+    energy = m * (0.5 * speed * speed + g * height)
+    if not math.isfinite(energy):
+        raise ParameterError(
+            f"the apex energy mass (speed^2/2 + g height) overflows: mass {m!r} kg, "
+            f"speed {speed!r} m/s, height {height!r} m, g {g!r} m/s^2"
+        )
+    fall = math.sqrt(2.0 * height / g)
+    if not (math.isfinite(fall) and math.isfinite(speed * fall)):
+        raise ParameterError(
+            f"the fall from the apex, sqrt(2 height / g), overflows: height {height!r} m, "
+            f"g {g!r} m/s^2, speed {speed!r} m/s"
+        )
+
+
 _NO_TRAJ = np.empty((0, codes.N_TRAJ))
-_MAX_TRAJECTORY_ROWS = 16_777_216  # 1 GiB of samples: beyond it, the status says so
+_FIRST_ROWS = 4096  # room for a typical stance when its length is not known
 
 
 def _trajectory(
@@ -182,16 +298,23 @@ def _trajectory(
     dt: float,
     row: np.ndarray,
 ) -> pd.DataFrame:
+    """The stride sampled every ``dt`` s.  ``row`` holds the compiled path's result
+    (run without samples), from which they are counted before any is taken."""
     from cpod.sim.kernel import run_stride
 
-    if not (dt > 0.0 and math.isfinite(dt)):
-        raise ParameterError(f"dt must be > 0, got {dt!r}")
-    # Room for a typical stance; a stance that fills it is run again with more room.
-    rows = 4096
+    opts = options.as_array()
+    n_flight, n_stance = flight_samples(row, dt), stance_samples(row, dt)
+    n_known = n_flight + (0.0 if math.isnan(n_stance) else n_stance)
+    if n_known > MAX_TRAJECTORY_SAMPLES:
+        raise TrajectoryTooLong(n_known, dt)
+    # The stance's samples are known where it lifted off; else the room grows.
+    rows = _FIRST_ROWS if math.isnan(n_stance) else int(n_stance)
     while True:
         buffer = np.empty((rows, codes.N_TRAJ))
-        n = run_stride(height, speed, angle, 0.0, p, options.as_array(), row, buffer, dt)
+        n = run_stride(height, speed, angle, 0.0, p, opts, row, buffer, dt)
         full = row[codes.STATUS] == codes.ERROR and row[codes.ERR_CODE] == codes.ERR_TRAJECTORY_FULL
-        if not full or rows >= _MAX_TRAJECTORY_ROWS:
+        if not full:
             return assemble_trajectory(height, speed, angle, p, row, buffer[:n], dt)
-        rows = min(8 * rows, _MAX_TRAJECTORY_ROWS)
+        if rows >= MAX_TRAJECTORY_SAMPLES:
+            raise TrajectoryTooLong(n_flight + rows, dt)
+        rows = min(8 * rows, MAX_TRAJECTORY_SAMPLES)

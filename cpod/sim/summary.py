@@ -7,12 +7,32 @@ import math
 from cpod.sim.stride import StrideResult
 
 
-def _number(value: float, unit: str, digits: int = 6) -> str:
-    return "-" if value is None or math.isnan(value) else f"{value:.{digits}f} {unit}".rstrip()
+def _fixed(value: float, digits: int = 6) -> str:
+    """Fixed-point with ``digits`` decimals; in exponent notation where that would
+    run to hundreds of digits (an absurd apex)."""
+    return f"{value:.{digits}f}" if abs(value) < 1e9 else f"{value:.{digits}g}"
+
+
+def _number(value: float | None, unit: str, digits: int = 6) -> str:
+    return "-" if value is None or math.isnan(value) else f"{_fixed(value, digits)} {unit}"
 
 
 def format_stride(height: float, speed: float, angle: float, result: StrideResult) -> str:
-    """The summary that ``cpod stride`` prints."""
+    """The summary that ``cpod stride`` prints.
+
+    Parameters
+    ----------
+    height, speed, angle : float
+        The apex state as given [m, m/s, deg].
+    result : StrideResult
+        What simulate_stride returned for it.
+
+    Returns
+    -------
+    str
+        Lines ``apex``, ``status``, ``phases``, then ``touchdown`` and ``liftoff``
+        where the stride got there, ``next apex`` and ``energy`` for an ok stride.
+    """
     lines = [
         f"apex        height {height:g} m, speed {speed:g} m/s, touchdown angle {angle:g} deg",
         f"status      {result.status}: {result.message}",
@@ -21,12 +41,12 @@ def format_stride(height: float, speed: float, angle: float, result: StrideResul
     ]
     if result.touchdown is not None:
         td = result.touchdown
-        lines.append(f"touchdown   t {td.t:.6f} s, x {td.x:.6f} m, y {td.y:.6f} m")
+        lines.append(f"touchdown   t {_fixed(td.t)} s, x {_fixed(td.x)} m, y {_fixed(td.y)} m")
     if result.liftoff is not None:
         lo = result.liftoff
         lines.append(
-            f"liftoff     t {lo.t:.6f} s, x {lo.x:.6f} m, y {lo.y:.6f} m "
-            f"(stance {result.t_stance:.6f} s)"
+            f"liftoff     t {_fixed(lo.t)} s, x {_fixed(lo.x)} m, y {_fixed(lo.y)} m "
+            f"(stance {_fixed(result.t_stance)} s)"
         )
     if result.status == "ok":
         lines += [

@@ -1,6 +1,11 @@
 """A whole stride as a table: flight, the stance samples the kernel recorded on its
 dense output, flight to the next apex, with the leg's angle, radius, contact point
-and force on every row."""
+and force on every row.
+
+The samples are ``dt`` apart (and at every phase change), so their number is the
+stride's duration over ``dt``: at most MAX_TRAJECTORY_SAMPLES, checked before
+anything that size is allocated (an apex of 1e10 m falls for 45,000 s).
+"""
 
 from __future__ import annotations
 
@@ -17,14 +22,68 @@ from cpod.model.dynamics import (
     toe_stance_force,
 )
 from cpod.model.geometry import PI, rolling_contact_x, toe_stance_leg_angle, virtual_leg_angle
+from cpod.params import ParameterError
 from cpod.sim import codes
 
 if TYPE_CHECKING:
     import pandas as pd
 
 TRAJECTORY_DT = 1.0e-3
+# About 2,000 s of stride at the default dt; some 200 MB of table.
+MAX_TRAJECTORY_SAMPLES = 2_000_000
 PHASE_NAMES = {codes.FLIGHT: "flight", codes.ROLLING: "rolling", codes.TOE: "toe"}
 COLUMNS = ("t", "x", "y", "vx", "vy", "phase", "leg_angle", "r", "contact_x", "force")
+
+
+class TrajectoryTooLong(ParameterError):
+    """The stride would take more than MAX_TRAJECTORY_SAMPLES samples ``dt`` apart.
+
+    Attributes
+    ----------
+    samples : float
+        The samples it would take (at least this many; may be inf).
+    dt : float
+        The sampling interval asked for [s].
+    """
+
+    def __init__(self, samples: float, dt: float) -> None:
+        super().__init__(
+            f"dt = {dt:g} s: the stride would take {samples:.4g} trajectory samples, "
+            f"more than {MAX_TRAJECTORY_SAMPLES:,}; give a larger dt"
+        )
+        self.samples, self.dt = samples, dt
+
+
+def check_dt(dt: object) -> float:
+    """``dt`` as a float > 0 and finite, or ParameterError."""
+    try:
+        value = float(dt)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ParameterError(f"dt must be a number, got {dt!r}") from None
+    if isinstance(dt, bool) or not (value > 0.0 and math.isfinite(value)):
+        raise ParameterError(f"dt must be > 0 and finite, got {dt!r}")
+    return value
+
+
+def flight_samples(row: np.ndarray, dt: float) -> float:
+    """How many rows the flight phases of the stride in ``row`` (a kernel output
+    row) take at ``dt``: the fall to touchdown and, for an ok stride, the rise to
+    the next apex.  A float, inf where a time is not finite."""
+    t_td = float(row[codes.T_TOUCHDOWN])
+    if math.isnan(t_td):  # no touchdown: the apex alone
+        return 1.0
+    n = t_td / dt + 1.0
+    if int(row[codes.STATUS]) == codes.OK:
+        t_lo = t_td + float(row[codes.T_STANCE])
+        n += (float(row[codes.T_APEX_NEXT]) - t_lo) / dt + 2.0
+    return n if math.isfinite(n) else math.inf
+
+
+def stance_samples(row: np.ndarray, dt: float) -> float:
+    """How many stance rows the kernel records at ``dt`` (samples and phase ends),
+    where the stride in ``row`` lifted off; NaN where the stance did not end so."""
+    t_stance = float(row[codes.T_STANCE])
+    return t_stance / dt + 2.0 * float(row[codes.N_SWITCHES]) + 4.0
 
 
 @compiled
@@ -82,15 +141,22 @@ def assemble_trajectory(
     stance: np.ndarray,
     dt: float,
 ) -> pd.DataFrame:
-    """The stride's table (COLUMNS; leg_angle in degrees, SI otherwise)."""
+    """The stride's table (COLUMNS; leg_angle in degrees, SI otherwise).
+
+    Raises
+    ------
+    TrajectoryTooLong
+        Its flight phases would take more than MAX_TRAJECTORY_SAMPLES rows.
+    """
     import pandas as pd
 
+    n = flight_samples(row, dt) + len(stance)
+    if n > MAX_TRAJECTORY_SAMPLES:
+        raise TrajectoryTooLong(n, dt)
     r0, EI, g = float(p[1]), float(p[2]), float(p[3])
     t_td = float(row[codes.T_TOUCHDOWN])
-    t_fall = t_td if math.isfinite(t_td) else math.sqrt(2.0 * height / g)
-    t = np.arange(0.0, t_fall, dt)
-    if not math.isfinite(t_td):  # infeasible: the apex only
-        t = np.array([0.0])
+    # no touchdown (infeasible): the apex only
+    t = np.arange(0.0, t_td, dt) if math.isfinite(t_td) else np.array([0.0])
     parts = [_flight_rows(t, 0.0, (0.0, height, speed, 0.0), g, angle, r0)]
     if len(stance):
         legs = np.empty((len(stance), 4))
