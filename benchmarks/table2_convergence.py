@@ -16,9 +16,8 @@ import numpy as np
 
 from cpod.sim import codes
 from cpod.sim.kernel import run_strides
-from cpod.sweep.config import load_config, parse_config
-from cpod.sweep.points import expand_inputs
-from cpod.sweep.runner import stride_options
+from cpod.sweep.config import load_config, parse_config, stride_options
+from cpod.sweep.initial_conditions import expand_inputs
 
 ROOT = Path(__file__).resolve().parents[1]
 
