@@ -13,6 +13,10 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	@# Compile the kernel's machine code once (numba caches it; about 30 s).
+	$(CPOD) stride --height 0.36 --speed 0.7 --angle 35 --plot $(VENV)/warm-up.png > /dev/null
+	$(CPOD) stride --height 0.36 --speed 0.7 --angle 35 --integrator scipy > /dev/null
+	$(CPOD) sweep configs/quick.yaml --out $(VENV)/warm-up --force --quiet > /dev/null
 	touch $(STAMP)
 
 test: $(STAMP)

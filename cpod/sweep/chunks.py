@@ -102,6 +102,7 @@ def save_chunk(folder: Path, start: int, table: pa.Table) -> Path:
         writer.write_table(table)
     data = sink.getvalue()
     path = chunk_path(folder, start, start + len(table), zlib.crc32(data))
+    # keeps: a sweep killed at any moment resumes from every chunk it finished
     write_atomic(path, lambda handle: handle.write(data))
     return path
 

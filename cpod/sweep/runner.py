@@ -157,7 +157,7 @@ def _existing_state(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -
     """'complete' (done, by this build), 'resume' or 'new' (cpod's results there, of
     this config by another build, or of another one with ``force``, are removed)."""
     manifest, previous = read_manifest(out_dir), store.plan()
-    if not force:
+    if not force:  # keeps: a changed config is refused unless --force
         for found, what in ((previous, "partial results"), (manifest, "results")):
             if found is not None and found["config_hash"] != plan["config_hash"]:
                 raise SweepRefused(

@@ -126,7 +126,7 @@ def run_chunks(
                         f"the workers failed {failures_in_a_row} times in a row; last: "
                         f"{type(error).__name__}: {error}"
                     ) from error
-                _retry(chunk, work, give_up)
+                _retry(chunk, work, give_up)  # keeps: failures are rows, not the end
                 continue
             failures_in_a_row = 0
             keep(result)
@@ -135,7 +135,7 @@ def run_chunks(
                 future.cancel()
                 work.appendleft(chunk)
             running.clear()
-            executor = pool.reopen()
+            executor = pool.reopen()  # keeps: a dead worker's chunk is run again
 
 
 def _retry(chunk: tuple[int, int, int], work: deque, give_up: Callable[[int, int], None]) -> None:
