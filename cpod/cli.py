@@ -8,8 +8,7 @@ SIGINT (Ctrl-C) or SIGTERM at any moment, ``cpod CMD: interrupted`` and exit cod
 
 from __future__ import annotations
 
-# First, before anything slow to import: a signal during the imports is noted here,
-# and main() reports it.
+# First, before anything slow to import: from here on a signal stops the command.
 import atexit
 import os
 import signal
@@ -20,92 +19,79 @@ from contextlib import contextmanager, suppress
 COMMANDS = ("stride", "sweep", "report")
 
 
-class Interrupted(BaseException):
-    """SIGINT or SIGTERM inside main(): a BaseException, so that neither click nor a
-    library's ``except Exception`` takes it for an error of its own."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signum)
-        self.signum = signum
-
-
-class _Signals:
-    """The handler of SIGINT and SIGTERM.  Inside main() the first signal raises
-    Interrupted; during the imports and the interpreter's exit it is noted (and
-    reported then).  Later signals are ignored: the cleanup the first one started
-    (worker threads finishing their chunks, files removed) runs to its end."""
-
-    def reset(self) -> None:
-        self.signum: int | None = None  # the first signal
-        self.raising = False
-        self.settled = False  # main() has printed its last line on stderr
-
-    __init__ = reset
-
-    def __call__(self, signum: int, frame: object) -> None:
-        if self.signum is None:
-            self.signum = signum
-            if self.raising and not _signal_on_its_way():
-                self.raising = False
-                raise Interrupted(signum)
-
-
-def _signal_on_its_way() -> bool:
-    """An exception a signal caused is being handled (SweepInterrupted: the sweep's own
-    handlers took the first signal, and have just put this module's back)."""
-    error = sys.exc_info()[1]
-    while error is not None and not isinstance(getattr(error, "signum", None), int):
-        error = error.__context__
-    return error is not None
-
-
-_signals = _Signals()
-
-
-def _install_handlers() -> dict:
-    previous = {}
-    try:
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            previous[signum] = signal.signal(signum, _signals)
-    except ValueError:  # not the main thread: signals are not this thread's to handle
-        pass
-    return previous
-
-
 def _command(args: list[str]) -> str:
     """``cpod CMD`` for the command the arguments name, for the lines printed."""
     name = next((a for a in args if not a.startswith("-")), None)
     return f"cpod {name}" if name in COMMANDS else "cpod"
 
 
+def _stop_now(signum: int, frame: object) -> None:
+    """SIGINT or SIGTERM outside a sweep's chunks (run_sweep notes them there, and
+    saves what is running): nothing cpod writes is ever half-done in place (files are
+    written to a temporary name and renamed), so the command stops at once, with its
+    line.  Raising instead could land inside an import or a library's cleanup."""
+    sweep = sys.modules.get("cpod.sweep.schedule")
+    if sweep is not None and sweep.STOPPED_BY:  # (the sweep took the first: it says so)
+        return
+    for other in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(other, signal.SIG_IGN)
+    with suppress(OSError):
+        os.write(2, f"{_command(sys.argv[1:])}: interrupted\n".encode())
+    os._exit(128 + signum)
+
+
+_LATE: list[int] = []  # a signal after the command's work, before the process ends
+
+
+def _note_late(signum: int, frame: object) -> None:
+    _LATE.append(signum)
+
+
+def _done(ignore: bool = False) -> None:
+    """The command has done its work: a signal from now on is noted (``ignore``: its
+    line was said, ignored) and reported at the very end of the process (_at_exit),
+    since the interpreter's exit puts the default action back for any handler but
+    SIG_IGN, which would end the process without a word."""
+    if _COMMAND_PROCESS:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, signal.SIG_IGN if ignore else _note_late)
+
+
+def _at_exit() -> None:
+    _done(ignore=True)
+    if _LATE:
+        with suppress(OSError):
+            os.write(2, f"{_command(sys.argv[1:])}: interrupted\n".encode())
+        os._exit(128 + _LATE[0])
+
+
 def _say(line: str) -> None:
-    """The last line main() prints on stderr."""
-    _signals.settled = True
+    """The last line the command prints on stderr."""
+    _done(ignore=True)
     with suppress(OSError, ValueError):  # (a closed or broken stream: the code still says it)
         sys.stdout.flush()
     with suppress(OSError, ValueError):
         print(line, file=sys.stderr, flush=True)
 
 
-def _at_exit() -> None:
-    """The last exit hook: a signal after main() had returned (the interpreter's exit
-    waiting for threads) still gets its line and exit code; later ones are ignored,
-    not left to kill the process as the interpreter puts the default handlers back."""
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, signal.SIG_IGN)
-    if _signals.signum is not None and not _signals.settled:
-        _say(f"{_command(sys.argv[1:])}: interrupted")
-        os._exit(128 + _signals.signum)
+def _worker_process() -> bool:
+    """A process multiprocessing started (a dask or pool worker re-importing the
+    console script): it has imported multiprocessing by now, the command has not."""
+    return "multiprocessing" in sys.modules
 
 
-# The cpod command itself (its console script, or python -m cpod), not a program that
-# imports cpod.cli and keeps its own signal handling and warnings.
-_COMMAND_PROCESS = os.path.basename((getattr(sys, "argv", None) or [""])[0]) == "cpod" or (
+# The cpod command itself (its console script, or python -m cpod): not a program that
+# imports cpod.cli and keeps its own signal handling, nor a worker process it started.
+_CPOD = os.path.basename((getattr(sys, "argv", None) or [""])[0]) == "cpod" or (
     getattr(getattr(sys.modules.get("__main__"), "__spec__", None), "name", "") == "cpod.__main__"
 )
+_COMMAND_PROCESS = _CPOD and not _worker_process()
+if _CPOD and _worker_process():  # Ctrl-C reaches the whole group: the command handles it
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 if _COMMAND_PROCESS:
-    _install_handlers()
-    atexit.register(_at_exit)
+    for _signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(_signum, _stop_now)
+    atexit.register(_at_exit)  # (first registered: it runs last)
     if not sys.warnoptions:  # (the user's -W or PYTHONWARNINGS win)
         warnings.simplefilter("ignore")
         os.environ["PYTHONWARNINGS"] = "ignore"  # and in worker processes
@@ -345,7 +331,6 @@ def _run(args: list[str]) -> int:
     except typer.TyperException as error:  # usage errors: bad or missing flags, values
         if type(error).__name__ == "NoArgsIsHelpError":  # bare `cpod`: the help, as click does
             error.show()
-            _signals.settled = True
             return 2
         path = getattr(getattr(error, "ctx", None), "command_path", "cpod")
         raise CommandFailed(path, f"error: {error.format_message()}", 2) from None
@@ -359,40 +344,26 @@ def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else list(argv)
     with _quiet_libraries():
         try:
-            try:  # (a signal in this finally is still inside the outer try)
-                _signals.raising = True
-                if _signals.signum is not None:  # during the imports
-                    raise Interrupted(_signals.signum)
-                code = _run(args)
-            finally:
-                _signals.raising = False
-        except Interrupted as error:
-            _say(f"{_command(args)}: interrupted")
-            code = 128 + error.signum
+            code = _run(args)
         except CommandFailed as error:
             _say(f"{error.command}: {error.line}")
             code = error.code
+    _done()
     raise SystemExit(code)
 
 
 @contextmanager
 def _quiet_libraries() -> Iterator[None]:
     """While main() runs: no library warnings, nor log records no handler takes
-    (matplotlib's), on stderr.  Within another program, also this module's signal
-    handlers, and that program's own put back after."""
+    (matplotlib's), on stderr."""
     import logging
 
     root, handler = logging.getLogger(), logging.NullHandler()
     root.addHandler(handler)
-    previous = {}
     try:
         with warnings.catch_warnings():
             if not _COMMAND_PROCESS:
-                _signals.reset()
-                previous = _install_handlers()
                 warnings.simplefilter("ignore")
             yield
     finally:
-        for signum, handler_before in previous.items():
-            signal.signal(signum, handler_before)
         root.removeHandler(handler)

@@ -285,7 +285,7 @@ def test_files_that_no_report_wrote_are_never_replaced(swept, reported, tmp_path
     ours = copy_of(reported.out_dir, tmp_path / "ours")  # a report's files, but one
     (ours / "table2.md").unlink()
     (ours / "table2.md").write_text("my notes")
-    write_json(ours / "report.json", {"files": ["table2.csv"]})
+    write_json(ours / "report.json", {"made_by": "cpod report", "files": ["table2.csv"]})
     with pytest.raises(ReportError, match="status_counts.csv: not written by cpod report"):
         make_report(swept, ours)
     (ours / "report.json").write_text('{"notes": "mine"}')

@@ -147,13 +147,13 @@ def test_a_solver_failure_is_an_error_row(tmp_path):
     assert table.message.iloc[0].startswith("solver failed at t = ")
 
 
-def crashes_on_row_100(start, inputs, options, folder):
+def crashes_on_row_100(start, inputs, *rest):
     """A worker function that fails on every chunk holding row 100."""
     from cpod.sweep.chunks import run_chunk
 
     if start <= 100 < start + len(inputs):
         raise RuntimeError("this stride crashes its worker")
-    return run_chunk(start, inputs, options, folder)
+    return run_chunk(start, inputs, *rest)
 
 
 def test_a_stride_that_always_fails_its_worker_is_an_error_row(reference, tmp_path, monkeypatch):
@@ -169,7 +169,7 @@ def test_a_stride_that_always_fails_its_worker_is_an_error_row(reference, tmp_pa
     assert table.drop(index=100).equals(expected)
 
 
-def dies_once(start, inputs, options, folder):
+def dies_once(start, inputs, *rest):
     """A worker function whose process dies at its first chunk past row 370, once."""
     from cpod.sweep.chunks import run_chunk
 
@@ -180,7 +180,7 @@ def dies_once(start, inputs, options, folder):
             pass
         else:
             os._exit(1)
-    return run_chunk(start, inputs, options, folder)
+    return run_chunk(start, inputs, *rest)
 
 
 def test_a_dead_worker_process_is_replaced_and_its_chunk_retried(reference, tmp_path, monkeypatch):

@@ -113,6 +113,68 @@ def test_a_foreign_file_among_the_chunks_is_refused(reference, tmp_path):
         run_sweep(config, tmp_path / "o", force=True, quiet=True)
 
 
+@pytest.mark.parametrize(
+    "plant",
+    [
+        "folder named strides.csv",
+        "folder named like a temporary file",
+        "a report.json cpod did not write",
+        "a report.json naming the tables",
+        "a report.json naming the lock",
+        "folder named .cpod.lock",
+        "link named .cpod.lock",
+    ],
+)
+@pytest.mark.parametrize("force", [False, True])
+def test_what_only_looks_like_cpods_is_refused_and_kept(reference, tmp_path, plant, force):
+    config, out = reference
+    folder = copy_of(out, tmp_path)
+    user = tmp_path / "users"
+    user.mkdir()
+    (user / "data.txt").write_text("precious")
+    if plant == "folder named strides.csv":
+        (folder / "strides.csv").unlink()
+        shutil.copytree(user, folder / "strides.csv")
+    elif plant == "folder named like a temporary file":
+        shutil.copytree(user, folder / f".notes.1.{'ab' * 16}.tmp")
+    elif plant.startswith("a report.json"):
+        names = {"cpod did not write": ["data"], "naming the tables": ["strides.csv"],
+                 "naming the lock": [".cpod.lock"]}[plant.split(" ", 2)[2]]  # fmt: skip
+        made_by = {} if "did not write" in plant else {"made_by": "cpod report"}
+        (folder / "report.json").write_text(json.dumps({**made_by, "files": names}))
+        shutil.copytree(user, folder / "data")
+    elif plant == "folder named .cpod.lock":
+        (folder / ".cpod.lock").unlink()
+        shutil.copytree(user, folder / ".cpod.lock")
+    else:
+        (folder / ".cpod.lock").unlink()
+        (folder / ".cpod.lock").symlink_to(tmp_path / "target")
+    before = sorted(p.relative_to(folder) for p in folder.rglob("*"))
+    with pytest.raises(FolderRefused, match="holds files cpod did not write"):
+        run_sweep(config, folder, force=force, quiet=True)
+    assert sorted(p.relative_to(folder) for p in folder.rglob("*")) == before
+    assert not (tmp_path / "target").exists()
+
+
+def test_a_sweep_killed_as_it_starts_its_chunks_is_resumed(reference, tmp_path):
+    """Its chunks folder appears whole, with the plan: one killed before is still a
+    temporary folder of cpod's, removed by the next run."""
+    config, out = reference
+    staging = tmp_path / "o" / f".chunks.1.{'cd' * 16}.tmp"
+    staging.mkdir(parents=True)
+    (staging / "plan.json").write_text("{}")
+    assert run_sweep(config, tmp_path / "o", quiet=True).computed > 0
+    assert not staging.exists() and same_tables(tmp_path / "o", out)
+
+
+def test_an_output_folder_inside_a_sweeps_chunks_is_refused(reference, tmp_path):
+    config, _ = reference
+    (tmp_path / "o" / "chunks").mkdir(parents=True)
+    (tmp_path / "o" / "chunks" / "plan.json").write_text("{}")
+    with pytest.raises(FolderRefused, match="inside the chunks folder of a sweep"):
+        run_sweep(config, tmp_path / "o" / "chunks" / "sub", quiet=True)
+
+
 # --- verify what is read back -------------------------------------------------------
 
 
@@ -150,6 +212,12 @@ def test_damaged_chunks_are_computed_again(reference, tmp_path, monkeypatch):
         path.write_bytes(damaged)
     renamed = chunks[6].with_name(chunks[6].name[:-14] + "00000000.arrow")
     chunks[6].rename(renamed)  # a checksum that is not the file's
+    # a whole chunk of the same rows, from a sweep of another config
+    from cpod.sweep.chunks import read_chunk, save_chunk
+
+    table = read_chunk(chunks[7], config.hash)
+    chunks[7].unlink()
+    save_chunk(folder / "chunks", 700, table, "another config's hash")
     for name in ("manifest.json", *TABLES):
         (folder / name).unlink()
     computed = []
@@ -159,7 +227,7 @@ def test_damaged_chunks_are_computed_again(reference, tmp_path, monkeypatch):
         real(start, inputs, *a)
     )  # fmt: skip
     report = run_sweep(config, folder, workers=1, chunk_size=100, quiet=True)
-    assert sum(computed) == report.computed == 5 * 100
+    assert sum(computed) == report.computed == 6 * 100
     assert same_tables(folder, out)
 
 

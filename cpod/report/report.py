@@ -28,6 +28,8 @@ from cpod.sweep.folder import (
     MANIFEST,
     PARQUET,
     REPORT_RECORD,
+    FolderLock,
+    FolderRefused,
     read_manifest,
     read_report_record,
     write_atomic,
@@ -252,17 +254,36 @@ def make_report(
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise ReportError(f"{out_dir}: cannot write the report there: {error.strerror}") from None
-    recorded = _check_ownership(out_dir, names)
+    _check_ownership(out_dir, names)  # (before writing anything there, the lock included)
+    lock = FolderLock(out_dir)  # (a sweep there would remove a report's temporary files)
     try:
-        # Recorded first: a run killed midway leaves only files that report.json names.
-        write_report_record(out_dir, names)
-    except OSError as error:
-        raise ReportError(f"{out_dir}: cannot write the report there: {error.strerror}") from None
+        lock.acquire()
+    except FolderRefused as error:
+        raise ReportError(str(error)) from None
+    try:
+        recorded = _check_ownership(out_dir, names)
+        try:
+            # Recorded first: a run killed midway leaves only files that report.json names.
+            write_report_record(out_dir, names)
+        except OSError as error:
+            raise ReportError(f"{out_dir}: cannot write the report there: {error}") from None
+        files, markdown = _write_report(strides, manifest, out_dir, by, groups, with_fig2)
+        if not with_fig2 and by is None and "fig2.png" in recorded:
+            # An earlier report's Fig. 2 would pass for a stride of these results.
+            (out_dir / "fig2.png").unlink(missing_ok=True)
+    finally:
+        lock.release()
+    return Report(results_dir, out_dir, files, markdown)
 
-    name = manifest.get("name", results_dir.name)
+
+def _write_report(
+    strides: pd.DataFrame, manifest: dict, out_dir: Path, by: str | None, groups: bool,
+    with_fig2: bool,
+) -> tuple[list[Path], str]:  # fmt: skip
+    name = manifest.get("name", out_dir.name)
+    suffix = "" if by is None else f"-by-{by}"
     if by is None:
-        table = table2(strides)
-        counts = status_counts(strides)
+        table, counts = table2(strides), status_counts(strides)
         markdown = table2_markdown(table, counts, f"Table 2 from {name}")
     else:
         table = split_by(strides, by, table2)
@@ -280,10 +301,7 @@ def make_report(
     files.append(save_fig3(strides, out_dir / f"fig3{suffix}.png", name, by=by, groups=groups))
     if with_fig2:
         files.append(save_fig2(strides, manifest["config"], out_dir / "fig2.png")[0])
-    elif by is None and "fig2.png" in recorded:
-        # An earlier report's Fig. 2 would pass for a stride of these results.
-        (out_dir / "fig2.png").unlink(missing_ok=True)
-    return Report(results_dir, out_dir, files, markdown)
+    return files, markdown
 
 
 def make_reports(

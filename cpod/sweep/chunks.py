@@ -27,6 +27,7 @@ from cpod.sweep.folder import (
     CHUNKS,
     PLAN,
     discard,
+    is_plain_file,
     is_temporary,
     read_json,
     temporary_path,
@@ -36,6 +37,7 @@ from cpod.sweep.folder import (
 from cpod.sweep.tables import SCHEMA, TableWriter, results_table
 
 _CHUNK_NAME = re.compile(r"^rows-(\d{12})-(\d{12})-([0-9a-f]{8})\.arrow$")
+_CONFIG_KEY = "cpod_config_hash"  # in a chunk file's schema metadata
 _PLAN_KEYS = {"config_hash": str, "kernel": str, "tables": str, "n_strides": int}
 
 
@@ -80,14 +82,17 @@ def load_kernel(options: StrideOptions) -> None:
         _LOADED.add(options.integrator)
 
 
-def run_chunk(start: int, inputs: np.ndarray, options: StrideOptions, folder: str) -> ChunkDone:
-    """Simulate the strides ``inputs`` (rows start .. start + len(inputs) of a sweep)
-    and save their results table in the chunk folder ``folder``."""
+def run_chunk(
+    start: int, inputs: np.ndarray, options: StrideOptions, folder: str, config_hash: str
+) -> ChunkDone:
+    """Simulate the strides ``inputs`` (rows start .. start + len(inputs) of the sweep
+    of config ``config_hash``) and save their results table in the chunk folder
+    ``folder``."""
     load_kernel(options)
     cpu = time.thread_time()
     out = _simulate(inputs, options)
     cpu = time.thread_time() - cpu
-    path = save_chunk(Path(folder), start, results_table(inputs, out, options))
+    path = save_chunk(Path(folder), start, results_table(inputs, out, options), config_hash)
     return ChunkDone(start, start + len(inputs), str(path), cpu)
 
 
@@ -95,11 +100,13 @@ def chunk_path(folder: Path, start: int, stop: int, crc: int) -> Path:
     return folder / f"rows-{start:012d}-{stop:012d}-{crc:08x}.arrow"
 
 
-def save_chunk(folder: Path, start: int, table: pa.Table) -> Path:
-    """Save ``table`` (rows start ..) as a chunk file (atomically); returns its path."""
+def save_chunk(folder: Path, start: int, table: pa.Table, config_hash: str) -> Path:
+    """Save ``table`` (rows start .. of the sweep of config ``config_hash``) as a
+    chunk file (atomically); returns its path."""
     sink = pa.BufferOutputStream()
-    with pa.ipc.new_file(sink, SCHEMA) as writer:
-        writer.write_table(table)
+    schema = SCHEMA.with_metadata({_CONFIG_KEY: config_hash})
+    with pa.ipc.new_file(sink, schema) as writer:
+        writer.write_table(table.replace_schema_metadata(schema.metadata))
     data = sink.getvalue()
     path = chunk_path(folder, start, start + len(table), zlib.crc32(data))
     # keeps: a sweep killed at any moment resumes from every chunk it finished
@@ -107,10 +114,10 @@ def save_chunk(folder: Path, start: int, table: pa.Table) -> Path:
     return path
 
 
-def read_chunk(path: Path) -> pa.Table | None:
-    """The table in a chunk file, if the file is whole: its CRC-32 is the one in its
-    name, it is an Arrow IPC file of SCHEMA and holds the rows its name says; else
-    None."""
+def read_chunk(path: Path, config_hash: str) -> pa.Table | None:
+    """The table in a chunk file, if the file is whole and of this config: its
+    CRC-32 is the one in its name, it is an Arrow IPC file of SCHEMA made for config
+    ``config_hash``, and holds the rows its name says; else None."""
     match = _CHUNK_NAME.match(path.name)
     try:
         data = path.read_bytes()
@@ -122,9 +129,12 @@ def read_chunk(path: Path) -> pa.Table | None:
         table = pa.ipc.open_file(pa.py_buffer(data)).read_all()
     except (pa.ArrowException, OSError, ValueError):
         return None
-    if not table.schema.equals(SCHEMA) or len(table) != int(match[2]) - int(match[1]):
+    made_for = (table.schema.metadata or {}).get(_CONFIG_KEY.encode())
+    if not table.schema.equals(SCHEMA) or made_for != config_hash.encode():
         return None
-    return table
+    if len(table) != int(match[2]) - int(match[1]):
+        return None
+    return table.replace_schema_metadata(None)
 
 
 class ChunkStore:
@@ -144,31 +154,27 @@ class ChunkStore:
         return plan
 
     def foreign_files(self) -> list[Path]:
-        """Files in the folder that are not a chunk, the plan or a temporary file."""
-        if not self.dir.is_dir():
-            return []
-        return sorted(
-            path
-            for path in self.dir.iterdir()
-            if not (path.name == PLAN or _CHUNK_NAME.match(path.name) or is_temporary(path.name))
-            or not path.is_file()
-        )
+        """What the folder holds that is not a plan, chunk or temporary plain file."""
+        return foreign_chunk_files(self.dir)
 
     def start(self, plan: dict) -> None:
-        """Begin a new sweep's chunks: cpod's old ones go, the plan is flushed to disk."""
+        """Begin a new sweep's chunks: cpod's old ones go; the folder appears with its
+        plan in it, flushed to disk (keeps: no chunks folder without its plan)."""
         self.remove()
-        self.dir.mkdir(parents=True)
-        write_json(self.dir / PLAN, plan, durable=True)
+        staging = temporary_path(self.dir.parent, CHUNKS)
+        staging.mkdir()
+        write_json(staging / PLAN, plan, durable=True)
+        staging.rename(self.dir)
 
-    def stored(self, n: int) -> dict[int, tuple[int, Path]]:
+    def stored(self, n: int, config_hash: str) -> dict[int, tuple[int, Path]]:
         """The whole chunks stored of rows 0 .. n (start -> (stop, path)), without
         overlaps; a file that fails read_chunk, or a temporary file, is removed."""
         found: dict[int, tuple[int, Path]] = {}
         covered = 0
         for path in sorted(self.dir.iterdir()) if self.dir.is_dir() else ():
             match = _CHUNK_NAME.match(path.name)
-            if is_temporary(path.name) or (match and read_chunk(path) is None):
-                path.unlink(missing_ok=True)
+            if is_temporary(path.name) or (match and read_chunk(path, config_hash) is None):
+                discard([path])
             elif match and covered <= int(match[1]) and int(match[2]) <= n:
                 found[int(match[1])] = (int(match[2]), path)
                 covered = int(match[2])
@@ -177,10 +183,31 @@ class ChunkStore:
     def remove(self) -> None:
         """Remove the folder: renamed aside first, so that a run killed meanwhile
         leaves no chunks without their plan."""
-        if self.dir.exists():
+        if self.dir.is_dir() and not self.dir.is_symlink():
             aside = temporary_path(self.dir.parent, CHUNKS)
             self.dir.rename(aside)
-            discard([aside])
+            remove_chunk_folder(aside)
+
+
+def foreign_chunk_files(folder: Path) -> list[Path]:
+    """What a chunks folder (or one set aside) holds that is not cpod's: anything but
+    plain files named as the plan, a chunk or a temporary file."""
+    if not folder.is_dir():
+        return []
+    return sorted(path for path in folder.iterdir() if not _in_chunk_folder(path))
+
+
+def _in_chunk_folder(path: Path) -> bool:
+    name = path.name
+    ours = name == PLAN or _CHUNK_NAME.match(name) or is_temporary(name)
+    return is_plain_file(path) and bool(ours)
+
+
+def remove_chunk_folder(folder: Path) -> None:
+    """Remove a chunks folder cpod set aside, if it holds only cpod's files."""
+    if not foreign_chunk_files(folder):
+        discard(list(folder.iterdir()))
+        folder.rmdir()
 
 
 def gaps(stored: dict[int, tuple[int, Path]], n: int) -> list[tuple[int, int]]:
@@ -199,8 +226,11 @@ class InRowOrder:
     """Feeds the tables chunk by chunk in row order, whatever order chunks finish in
     (keeps: identical bytes across worker counts, chunk sizes and executors)."""
 
-    def __init__(self, writer: TableWriter, ready: dict[int, tuple[int, Path]]) -> None:
+    def __init__(
+        self, writer: TableWriter, ready: dict[int, tuple[int, Path]], config_hash: str
+    ) -> None:
         self.writer, self.ready, self.next_row = writer, dict(ready), 0
+        self.config_hash = config_hash
 
     def add(self, start: int, stop: int, path: Path) -> None:
         self.ready[start] = (stop, path)
@@ -210,7 +240,7 @@ class InRowOrder:
         """Write the chunks ready from the next row on."""
         while self.next_row in self.ready:
             stop, path = self.ready.pop(self.next_row)
-            table = read_chunk(path)  # (keeps: what is read back is verified)
+            table = read_chunk(path, self.config_hash)  # (keeps: what is read back is verified)
             if table is None:
                 raise OSError(f"{path}: damaged since it was written")
             self.writer.write(table)

@@ -13,7 +13,6 @@ import fcntl
 import json
 import os
 import re
-import shutil
 import uuid
 import zlib
 from collections.abc import Callable
@@ -30,6 +29,11 @@ REPORT_RECORD = "report.json"
 LOCK = ".cpod.lock"
 _TEMPORARY = re.compile(r"^\..+\.\d+\.[0-9a-f]{32}\.tmp$")
 _CRC_TEXT = re.compile(r"^[0-9a-f]{8}$")
+# What `cpod report` writes (with --by PARAM, the -by-PARAM variants)
+REPORT_FILE = re.compile(
+    r"^((table2|status_counts)(-by-[A-Za-z0-9]+)?\.csv|table2(-by-[A-Za-z0-9]+)?\.md"
+    r"|fig3(-by-[A-Za-z0-9]+)?\.png|fig2\.png)$"
+)
 
 
 class FolderRefused(Exception):
@@ -111,12 +115,16 @@ def matches_record(path: Path, record: Any) -> bool:
         return False
 
 
+def is_plain_file(path: Path) -> bool:
+    """A regular file, not a link: cpod makes no folders or links under its names."""
+    return path.is_file() and not path.is_symlink()
+
+
 def discard(paths: list[Path]) -> None:
-    """Remove these files and folders, those that exist."""
+    """Remove those of these paths that are plain files (cpod's never are anything
+    else: a folder or link of the same name is not touched)."""
     for path in paths:
-        if path.is_dir() and not path.is_symlink():
-            shutil.rmtree(path, ignore_errors=True)
-        else:
+        if is_plain_file(path):
             path.unlink(missing_ok=True)
 
 
@@ -161,10 +169,15 @@ def read_manifest(folder: Path) -> dict | None:
 
 def read_report_record(folder: Path) -> list[str] | None:
     """The names of the files ``cpod report`` wrote into ``folder`` (report.json),
-    or None if there is no valid record."""
+    or None if there is no valid record: one cpod report made, naming only files of
+    the names a report writes."""
     record = read_json(folder / REPORT_RECORD)
-    files = record.get("files") if isinstance(record, dict) else None
-    if not isinstance(files, list) or not all(_plain_name(f) for f in files):
+    if not isinstance(record, dict) or record.get("made_by") != "cpod report":
+        return None
+    files = record.get("files")
+    if not isinstance(files, list) or not all(
+        isinstance(name, str) and REPORT_FILE.match(name) for name in files
+    ):
         return None
     return files
 
@@ -173,10 +186,6 @@ def write_report_record(folder: Path, names: list[str]) -> None:
     """Record (adding to what is recorded) the files a report wrote into ``folder``."""
     known = set(read_report_record(folder) or ()) | set(names)
     write_json(folder / REPORT_RECORD, {"made_by": "cpod report", "files": sorted(known)})
-
-
-def _plain_name(name: Any) -> bool:
-    return isinstance(name, str) and name not in ("", ".", "..") and "/" not in name
 
 
 # --- the one-sweep-at-a-time lock ------------------------------------------------------
@@ -191,7 +200,10 @@ class FolderLock:
         self._fd: int | None = None
 
     def acquire(self) -> None:
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:  # (O_NOFOLLOW: a link of that name is not followed out of the folder)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError as error:
+            raise FolderRefused(f"{self.path}: cannot be the sweep's lock: {error}") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

@@ -20,8 +20,10 @@ from cpod.sweep.chunks import (
     ChunkDone,
     ChunkStore,
     InRowOrder,
+    foreign_chunk_files,
     gaps,
     load_kernel,
+    remove_chunk_folder,
     run_chunk,
     save_chunk,
 )
@@ -31,12 +33,14 @@ from cpod.sweep.folder import (
     CHUNKS,
     LOCK,
     MANIFEST,
+    PLAN,
     REPORT_RECORD,
     TABLES,
     FolderLock,
     FolderRefused,
     discard,
     file_record,
+    is_plain_file,
     is_temporary,
     matches_record,
     read_manifest,
@@ -122,7 +126,9 @@ class SweepReport:
 
 
 def _foreign_files(out_dir: Path, store: ChunkStore) -> list[Path]:
-    """What the folder holds that cpod cannot account for (see cpod.sweep.folder)."""
+    """What the folder holds that cpod cannot account for (see cpod.sweep.folder):
+    anything but plain files of the names a valid record gives, and chunk folders
+    holding only cpod's files."""
     if not out_dir.is_dir():
         return []
     manifest, plan = read_manifest(out_dir), store.plan()
@@ -133,16 +139,24 @@ def _foreign_files(out_dir: Path, store: ChunkStore) -> list[Path]:
     known |= set(TABLES) if manifest is not None or plan is not None else set()
     foreign = []
     for path in sorted(out_dir.iterdir()):
-        if path.name == CHUNKS and plan is not None:
-            foreign += store.foreign_files()
-        elif path.name not in known and not is_temporary(path.name):
+        if (path.name == CHUNKS and plan is not None) or _set_aside_chunks(path):
+            foreign += foreign_chunk_files(path)
+        elif not (is_plain_file(path) and (path.name in known or is_temporary(path.name))):
             foreign.append(path)
     return foreign
+
+
+def _set_aside_chunks(path: Path) -> bool:
+    """A chunks folder cpod renamed aside (ChunkStore.start and remove)."""
+    return is_temporary(path.name) and path.name.startswith(f".{CHUNKS}.") and path.is_dir()
 
 
 def _check_folder(out_dir: Path, store: ChunkStore) -> None:
     if out_dir.exists() and not out_dir.is_dir():
         raise SweepSetupError(f"{out_dir}: cannot write results there: not a folder")
+    for parent in out_dir.resolve().parents:  # (a sweep removes its chunks folder whole)
+        if parent.name == CHUNKS and (parent / PLAN).is_file():
+            raise FolderRefused(f"{out_dir}: is inside the chunks folder of a sweep")
     foreign = _foreign_files(out_dir, store)
     if foreign:
         shown = ", ".join(str(path) for path in foreign[:5])
@@ -151,6 +165,15 @@ def _check_folder(out_dir: Path, store: ChunkStore) -> None:
             f"{out_dir}: holds files cpod did not write ({shown}{more}); "
             "move them away or choose another --out"
         )
+
+
+def _remove_leftovers(out_dir: Path) -> None:
+    """A killed run's temporary files and set-aside chunk folders."""
+    for path in out_dir.iterdir():
+        if _set_aside_chunks(path):
+            remove_chunk_folder(path)
+        elif is_temporary(path.name):
+            discard([path])
 
 
 def _existing_state(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -> str:
@@ -176,7 +199,9 @@ def _existing_state(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -
         and all(matches_record(out_dir / name, manifest["outputs"][name]) for name in TABLES)
     ):
         return "complete"
-    replaced = [out_dir / name for name in (MANIFEST, *TABLES)]
+    # (the tables before the manifest, the reports before their record: a run killed
+    # in between leaves nothing unaccounted)
+    replaced = [out_dir / name for name in (*TABLES, MANIFEST)]
     if force:  # (the reports described the results replaced)
         reports = read_report_record(out_dir) or []
         replaced += [out_dir / name for name in (*reports, REPORT_RECORD)]
@@ -299,7 +324,7 @@ def _run_locked(
         "n_strides": n,
         "started": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
     }
-    discard([p for p in out_dir.iterdir() if is_temporary(p.name)])  # a killed run's
+    _remove_leftovers(out_dir)
     state = _existing_state(out_dir, store, plan, force)
     if state == "complete":
         counts = read_manifest(out_dir)["status_counts"]  # type: ignore[index]
@@ -308,14 +333,14 @@ def _run_locked(
         store.start(plan)
     plan = store.plan() or plan
     options = stride_options(config)
-    stored = store.stored(n)
+    stored = store.stored(n, config.hash)
     work = chunks_of(gaps(stored, n), chunk_size, workers)
     computed = sum(stop - start for start, stop, _ in work)
     kind = executor or default_executor(options.integrator)
     pool = Pool(kind, min(workers, max(1, len(work))), address)  # (no idle workers)
     kernel_cpu: list[float] = []
     writer = TableWriter(out_dir)
-    tables = InRowOrder(writer, stored)
+    tables = InRowOrder(writer, stored, config.hash)
     try:
         if work:
             load_kernel(options)  # (threads share it, forked workers inherit it)
@@ -328,12 +353,12 @@ def _run_locked(
 
                 def give_up(start: int, stop: int) -> None:
                     table = failed_table(chunk_inputs(config, start, stop), options)
-                    tables.add(start, stop, save_chunk(store.dir, start, table))
+                    tables.add(start, stop, save_chunk(store.dir, start, table, config.hash))
                     bar.update(stop - start)
 
                 def task(start: int, stop: int) -> tuple:
                     inputs = chunk_inputs(config, start, stop)
-                    return run_chunk, start, inputs, options, str(store.dir)
+                    return run_chunk, start, inputs, options, str(store.dir), config.hash
 
                 try:
                     run_chunks(pool, work, task, keep, give_up, signals.requested)
@@ -343,7 +368,7 @@ def _run_locked(
                     # (threads finish and save the chunks they run; processes are killed)
                     pool.close(kill=signals.requested())
                 if signals.requested():
-                    saved = n - sum(b - a for a, b in gaps(store.stored(n), n))
+                    saved = n - sum(b - a for a, b in gaps(store.stored(n, config.hash), n))
                     raise SweepInterrupted(saved, n, out_dir, int(signals.signum))
         tables.advance()  # (a resumed sweep's stored chunks, if nothing else came)
         if tables.next_row != n:

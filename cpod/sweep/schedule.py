@@ -32,8 +32,13 @@ class SweepWorkersFailing(RuntimeError):
     """Workers fail on everything: a broken installation, not a bad stride."""
 
 
+# The signals a sweep in this process has taken to stop it: the caller's own handler,
+# put back as that sweep ends, knows a later one need not be reported again.
+STOPPED_BY: list[int] = []
+
+
 class StopSignals:
-    """SIGINT and SIGTERM while the chunks run: noted, not raised, and the chunk loop
+    """SIGINT and SIGTERM while a sweep runs: noted, not raised, and the chunk loop
     stops at its next turn.  A raised exception could land inside
     concurrent.futures' locking or a thread's join; noted, more signals while the
     running chunks finish change nothing.  The first signal's number is kept."""
@@ -44,6 +49,7 @@ class StopSignals:
     def __call__(self, signum: int, frame) -> None:
         if self.signum is None:
             self.signum = signum
+            STOPPED_BY.append(signum)
 
     def requested(self) -> bool:
         return self.signum is not None
