@@ -62,7 +62,7 @@ def _left_out(part: str, stack: ExitStack) -> None:
     elif part == "chunk files":
         held: dict[str, object] = {}
 
-        def keep(folder: Path, start: int, table) -> Path:
+        def keep(folder: Path, start: int, table, config_hash: str) -> Path:
             path = folder / f"in-memory-{start}"
             held[str(path)] = table
             return path
@@ -71,7 +71,9 @@ def _left_out(part: str, stack: ExitStack) -> None:
             if hasattr(module, "save_chunk"):
                 stack.enter_context(_patched(module, "save_chunk", keep))
             if hasattr(module, "read_chunk"):
-                stack.enter_context(_patched(module, "read_chunk", lambda p: held.pop(str(p))))
+                stack.enter_context(
+                    _patched(module, "read_chunk", lambda p, _hash: held.pop(str(p)))
+                )
 
 
 VARIANTS = {

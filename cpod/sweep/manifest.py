@@ -91,8 +91,10 @@ def build_manifest(
     chunk_size: int,
     wall_time: float,
     kernel_cpu: float = 0.0,
+    facts: dict | None = None,
 ) -> dict:
-    """manifest.json's content (cpod.sweep.folder.read_manifest checks it back)."""
+    """manifest.json's content (cpod.sweep.folder.read_manifest checks it back);
+    ``facts``: environment(), if already asked."""
     return {
         "name": config.name,
         "source": config.source,
@@ -103,7 +105,7 @@ def build_manifest(
         "outputs": {name: outputs[name] for name in TABLES},  # bytes, crc32
         "kernel_fingerprint": plan["kernel"],
         "tables_fingerprint": plan["tables"],
-        **environment(),
+        **(facts if facts is not None else environment()),
         "executor": executor,
         "chunk_size": chunk_size,
         "started": plan.get("started"),

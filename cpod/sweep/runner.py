@@ -39,7 +39,6 @@ from cpod.sweep.folder import (
     FolderLock,
     FolderRefused,
     discard,
-    file_record,
     is_plain_file,
     is_temporary,
     matches_record,
@@ -48,7 +47,12 @@ from cpod.sweep.folder import (
     write_json,
 )
 from cpod.sweep.initial_conditions import chunk_inputs, count_strides
-from cpod.sweep.manifest import build_manifest, kernel_fingerprint, tables_fingerprint
+from cpod.sweep.manifest import (
+    build_manifest,
+    environment,
+    kernel_fingerprint,
+    tables_fingerprint,
+)
 from cpod.sweep.schedule import (  # (SweepWorkersFailing: raised through run_sweep)
     StopRequested,
     StopSignals,
@@ -339,6 +343,7 @@ def _run_locked(
     kind = executor or default_executor(options.integrator)
     pool = Pool(kind, min(workers, max(1, len(work))), address)  # (no idle workers)
     kernel_cpu: list[float] = []
+    facts: dict = {}  # manifest.environment()
     writer = TableWriter(out_dir)
     tables = InRowOrder(writer, stored, config.hash)
     try:
@@ -347,6 +352,8 @@ def _run_locked(
             with _progress(n, n - computed, quiet) as bar:
 
                 def keep(done: ChunkDone) -> None:
+                    if not facts:  # (asked while the workers compute)
+                        facts.update(environment())
                     tables.add(done.start, done.stop, Path(done.path))
                     kernel_cpu.append(done.kernel_cpu)
                     bar.update(done.stop - done.start)
@@ -373,14 +380,12 @@ def _run_locked(
         tables.advance()  # (a resumed sweep's stored chunks, if nothing else came)
         if tables.next_row != n:
             raise RuntimeError(f"rows {tables.next_row}.. of {n} were never computed")
-        paths, counts = writer.finish()
+        paths, outputs, counts = writer.finish()
     except BaseException:
         pool.close(kill=True)
         writer.abort()
         raise
-    outputs = {}
     for name in TABLES:
-        outputs[name] = file_record(paths[name])
         paths[name].replace(out_dir / name)
     manifest = build_manifest(
         config,
@@ -391,6 +396,7 @@ def _run_locked(
         chunk_size=chunk_size,
         wall_time=time.perf_counter() - started,
         kernel_cpu=math.fsum(kernel_cpu),
+        facts=facts or None,
     )
     # Flushed to disk: a manifest a power cut lost would leave the tables unaccounted.
     write_json(out_dir / MANIFEST, manifest, durable=True)

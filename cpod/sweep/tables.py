@@ -9,6 +9,8 @@ BLOCK_ROWS rows, each one contiguous table.
 
 from __future__ import annotations
 
+import io
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -115,32 +117,61 @@ def failed_table(inputs: np.ndarray, options: StrideOptions) -> pa.Table:
     return results_table(inputs, out, options)
 
 
+class _Crc32File(io.RawIOBase):
+    """A file that keeps zlib's CRC-32 and the size of what is written to it: the
+    manifest's record of a table, taken as it is written rather than read again."""
+
+    def __init__(self, path: Path) -> None:
+        self._file = open(path, "wb", buffering=0)  # noqa: SIM115 (closed by close())
+        self.crc32, self.size = 0, 0
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, data) -> int:
+        view = memoryview(data).cast("B")
+        self.crc32 = zlib.crc32(view, self.crc32)
+        self.size += len(view)
+        self._file.write(view)  # (unbuffered: writes all of it to a regular file)
+        return len(view)
+
+    def close(self) -> None:
+        self._file.close()
+        super().close()
+
+    def record(self) -> dict:
+        return {"bytes": self.size, "crc32": f"{self.crc32:08x}"}
+
+
 class TableWriter:
     """Writes tables, in row order, to temporary strides.parquet and strides.csv in
-    ``folder``; finish() returns their temporary paths and the counts per status."""
+    ``folder``; finish() returns their temporary paths, size and CRC-32 records
+    (cpod.sweep.folder.file_record) and the counts per status."""
 
     def __init__(self, folder: Path) -> None:
         self.counts: dict[str, int] = {}
         self.paths = {PARQUET: temporary_path(folder, PARQUET), CSV: temporary_path(folder, CSV)}
         self._pending: list[pa.Table] = []
         self._held = 0
+        self._files = {name: _Crc32File(path) for name, path in self.paths.items()}
         self._parquet = pq.ParquetWriter(
-            self.paths[PARQUET],
+            self._files[PARQUET],
             SCHEMA,
             compression="snappy",
             # (dictionaries and statistics where they help: the labels, the numbers)
             use_dictionary=list(STRING_COLUMNS),
             write_statistics=[n for n in RESULT_COLUMNS if n not in STRING_COLUMNS],
         )
-        try:
-            self._csv = pa_csv.CSVWriter(str(self.paths[CSV]), SCHEMA)
-        except BaseException:
-            self._parquet.close()
-            raise
+        self._write_csv(SCHEMA.empty_table(), header=True)
+
+    def _write_csv(self, table: pa.Table, header: bool = False) -> None:
+        sink = pa.BufferOutputStream()
+        pa_csv.write_csv(table, sink, pa_csv.WriteOptions(include_header=header))
+        self._files[CSV].write(sink.getvalue())
 
     def write(self, table: pa.Table) -> None:
         """Append the rows of ``table`` (SCHEMA)."""
-        self._csv.write_table(table)
+        self._write_csv(table)
         for item in table.column("status").value_counts().to_pylist():
             self.counts[item["values"]] = self.counts.get(item["values"], 0) + item["counts"]
         self._pending.append(table)
@@ -156,19 +187,21 @@ class TableWriter:
         rest = rows.slice(size)
         self._pending, self._held = ([rest] if len(rest) else []), len(rest)
 
-    def finish(self) -> tuple[dict[str, Path], dict[str, int]]:
-        """Write what is left and close both files; returns their temporary paths and
-        the counts per status, sorted by name."""
+    def finish(self) -> tuple[dict[str, Path], dict[str, dict], dict[str, int]]:
+        """Write what is left and close both files; returns their temporary paths,
+        their records and the counts per status, sorted by name."""
         if self._held:
             self._write_row_group(self._held)
         self._close()
-        return self.paths, {k: self.counts[k] for k in sorted(self.counts)}
+        records = {name: file.record() for name, file in self._files.items()}
+        return self.paths, records, {k: self.counts[k] for k in sorted(self.counts)}
 
     def _close(self) -> None:
         try:
             self._parquet.close()
         finally:
-            self._csv.close()
+            for file in self._files.values():
+                file.close()
 
     def abort(self) -> None:
         """Close and remove both temporary files."""
