@@ -18,7 +18,6 @@ import os
 import statistics
 import sys
 import tempfile
-import types
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
@@ -27,17 +26,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_sweep import sample_config, spread, sweep_run  # noqa: E402
 
 from cpod.sweep import chunks, runner, tables  # noqa: E402
-
-
-class _NoCsv:
-    def __init__(self, path: str, schema) -> None:
-        Path(path).touch()
-
-    def write_table(self, table) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
 
 
 @contextmanager
@@ -52,7 +40,7 @@ def _patched(module, name: str, value) -> Iterator[None]:
 
 def _left_out(part: str, stack: ExitStack) -> None:
     if part == "csv":
-        stack.enter_context(_patched(tables, "pa_csv", types.SimpleNamespace(CSVWriter=_NoCsv)))
+        stack.enter_context(_patched(tables.TableWriter, "_write_csv", lambda *a, **k: None))
     elif part == "parquet":
 
         def no_row_group(self, size: int) -> None:
