@@ -12,7 +12,6 @@ and which build of cpod the chunks belong to.
 
 from __future__ import annotations
 
-import re
 import time
 import zlib
 from pathlib import Path
@@ -24,21 +23,20 @@ import pyarrow as pa
 from cpod.sim import codes
 from cpod.sim.options import StrideOptions
 from cpod.sweep.folder import (
+    CHUNK_NAME,
     CHUNKS,
     PLAN,
     discard,
-    is_plain_file,
     is_temporary,
-    read_json,
+    read_plan,
+    remove_chunk_folder,
     temporary_path,
     write_atomic,
     write_json,
 )
 from cpod.sweep.tables import SCHEMA, TableWriter, results_table
 
-_CHUNK_NAME = re.compile(r"^rows-(\d{12})-(\d{12})-([0-9a-f]{8})\.arrow$")
 _CONFIG_KEY = "cpod_config_hash"  # in a chunk file's schema metadata
-_PLAN_KEYS = {"config_hash": str, "kernel": str, "tables": str, "n_strides": int}
 
 
 class ChunkDone(NamedTuple):
@@ -118,7 +116,7 @@ def read_chunk(path: Path, config_hash: str) -> pa.Table | None:
     """The table in a chunk file, if the file is whole and of this config: its
     CRC-32 is the one in its name, it is an Arrow IPC file of SCHEMA made for config
     ``config_hash``, and holds the rows its name says; else None."""
-    match = _CHUNK_NAME.match(path.name)
+    match = CHUNK_NAME.match(path.name)
     try:
         data = path.read_bytes()
     except OSError:
@@ -144,18 +142,7 @@ class ChunkStore:
         self.dir = out_dir / CHUNKS
 
     def plan(self) -> dict | None:
-        """plan.json, if it is one (its keys of the right types), else None."""
-        plan = read_json(self.dir / PLAN)
-        if not isinstance(plan, dict):
-            return None
-        for key, kind in _PLAN_KEYS.items():
-            if not isinstance(plan.get(key), kind) or isinstance(plan.get(key), bool):
-                return None
-        return plan
-
-    def foreign_files(self) -> list[Path]:
-        """What the folder holds that is not a plan, chunk or temporary plain file."""
-        return foreign_chunk_files(self.dir)
+        return read_plan(self.dir)
 
     def start(self, plan: dict) -> None:
         """Begin a new sweep's chunks: cpod's old ones go; the folder appears with its
@@ -172,7 +159,7 @@ class ChunkStore:
         found: dict[int, tuple[int, Path]] = {}
         covered = 0
         for path in sorted(self.dir.iterdir()) if self.dir.is_dir() else ():
-            match = _CHUNK_NAME.match(path.name)
+            match = CHUNK_NAME.match(path.name)
             if is_temporary(path.name) or (match and read_chunk(path, config_hash) is None):
                 discard([path])
             elif match and covered <= int(match[1]) and int(match[2]) <= n:
@@ -187,27 +174,6 @@ class ChunkStore:
             aside = temporary_path(self.dir.parent, CHUNKS)
             self.dir.rename(aside)
             remove_chunk_folder(aside)
-
-
-def foreign_chunk_files(folder: Path) -> list[Path]:
-    """What a chunks folder (or one set aside) holds that is not cpod's: anything but
-    plain files named as the plan, a chunk or a temporary file."""
-    if not folder.is_dir():
-        return []
-    return sorted(path for path in folder.iterdir() if not _in_chunk_folder(path))
-
-
-def _in_chunk_folder(path: Path) -> bool:
-    name = path.name
-    ours = name == PLAN or _CHUNK_NAME.match(name) or is_temporary(name)
-    return is_plain_file(path) and bool(ours)
-
-
-def remove_chunk_folder(folder: Path) -> None:
-    """Remove a chunks folder cpod set aside, if it holds only cpod's files."""
-    if not foreign_chunk_files(folder):
-        discard(list(folder.iterdir()))
-        folder.rmdir()
 
 
 def gaps(stored: dict[int, tuple[int, Path]], n: int) -> list[tuple[int, int]]:

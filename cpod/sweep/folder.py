@@ -29,6 +29,8 @@ REPORT_RECORD = "report.json"
 LOCK = ".cpod.lock"
 _TEMPORARY = re.compile(r"^\..+\.\d+\.[0-9a-f]{32}\.tmp$")
 _CRC_TEXT = re.compile(r"^[0-9a-f]{8}$")
+CHUNK_NAME = re.compile(r"^rows-(\d{12})-(\d{12})-([0-9a-f]{8})\.arrow$")
+_PLAN_KEYS = {"config_hash": str, "kernel": str, "tables": str, "n_strides": int}
 # What `cpod report` writes (with --by PARAM, the -by-PARAM variants)
 REPORT_FILE = re.compile(
     r"^((table2|status_counts)(-by-[A-Za-z0-9]+)?\.csv|table2(-by-[A-Za-z0-9]+)?\.md"
@@ -217,3 +219,89 @@ class FolderLock:
         if self._fd is not None:
             os.close(self._fd)  # (the file stays: removing it would race the next lock)
             self._fd = None
+
+
+# --- what in a folder is cpod's ---------------------------------------------------------
+
+
+def read_plan(chunks: Path) -> dict | None:
+    """``chunks/plan.json`` if it is a sweep's plan (its keys of the right types)."""
+    plan = read_json(chunks / PLAN)
+    if not isinstance(plan, dict):
+        return None
+    for key, kind in _PLAN_KEYS.items():
+        if not isinstance(plan.get(key), kind) or isinstance(plan.get(key), bool):
+            return None
+    return plan
+
+
+def foreign_chunk_files(folder: Path) -> list[Path]:
+    """What a chunks folder (or one set aside) holds that is not cpod's: anything but
+    plain files named as the plan, a chunk or a temporary file."""
+    if not folder.is_dir():
+        return []
+    return sorted(path for path in folder.iterdir() if not _in_chunk_folder(path))
+
+
+def _in_chunk_folder(path: Path) -> bool:
+    name = path.name
+    ours = name == PLAN or CHUNK_NAME.match(name) or is_temporary(name)
+    return is_plain_file(path) and bool(ours)
+
+
+def remove_chunk_folder(folder: Path) -> None:
+    """Remove a chunks folder cpod set aside, if it holds only cpod's files."""
+    if not foreign_chunk_files(folder):
+        discard(list(folder.iterdir()))
+        folder.rmdir()
+
+
+def foreign_files(out_dir: Path) -> list[Path]:
+    """What the folder holds that cpod cannot account for: anything but plain files
+    of the names a valid record gives, and chunk folders holding only cpod's files."""
+    if not out_dir.is_dir():
+        return []
+    manifest, plan = read_manifest(out_dir), read_plan(out_dir / CHUNKS)
+    reports = read_report_record(out_dir)
+    known = {LOCK, *(reports or ())}
+    known |= {MANIFEST} if manifest is not None else set()
+    known |= {REPORT_RECORD} if reports is not None else set()
+    known |= set(TABLES) if manifest is not None or plan is not None else set()
+    foreign = []
+    for path in sorted(out_dir.iterdir()):
+        if (path.name == CHUNKS and plan is not None) or _set_aside_chunks(path):
+            foreign += foreign_chunk_files(path)
+        elif not (is_plain_file(path) and (path.name in known or is_temporary(path.name))):
+            foreign.append(path)
+    return foreign
+
+
+def _set_aside_chunks(path: Path) -> bool:
+    """A chunks folder cpod renamed aside (ChunkStore.start and remove)."""
+    return is_temporary(path.name) and path.name.startswith(f".{CHUNKS}.") and path.is_dir()
+
+
+def check_folder(out_dir: Path) -> None:
+    """Refuse (FolderRefused) a folder holding what cpod cannot account for."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise FolderRefused(f"{out_dir}: cannot write results there: not a folder")
+    for parent in out_dir.resolve().parents:  # (a sweep removes its chunks folder whole)
+        if parent.name == CHUNKS and (parent / PLAN).is_file():
+            raise FolderRefused(f"{out_dir}: is inside the chunks folder of a sweep")
+    foreign = foreign_files(out_dir)
+    if foreign:
+        shown = ", ".join(str(path) for path in foreign[:5])
+        more = f" and {len(foreign) - 5} more" if len(foreign) > 5 else ""
+        raise FolderRefused(
+            f"{out_dir}: holds files cpod did not write ({shown}{more}); "
+            "move them away or choose another --out"
+        )
+
+
+def remove_leftovers(out_dir: Path) -> None:
+    """A killed run's temporary files and set-aside chunk folders."""
+    for path in out_dir.iterdir():
+        if _set_aside_chunks(path):
+            remove_chunk_folder(path)
+        elif is_temporary(path.name):
+            discard([path])

@@ -20,30 +20,24 @@ from cpod.sweep.chunks import (
     ChunkDone,
     ChunkStore,
     InRowOrder,
-    foreign_chunk_files,
     gaps,
     load_kernel,
-    remove_chunk_folder,
     run_chunk,
     save_chunk,
 )
 from cpod.sweep.config import SweepConfig, stride_options
 from cpod.sweep.executors import EXECUTORS, Pool, default_executor
 from cpod.sweep.folder import (
-    CHUNKS,
-    LOCK,
     MANIFEST,
-    PLAN,
     REPORT_RECORD,
     TABLES,
     FolderLock,
-    FolderRefused,
+    check_folder,
     discard,
-    is_plain_file,
-    is_temporary,
     matches_record,
     read_manifest,
     read_report_record,
+    remove_leftovers,
     write_json,
 )
 from cpod.sweep.initial_conditions import chunk_inputs, count_strides
@@ -127,57 +121,6 @@ class SweepReport:
             f"{self.n_strides} strides ({counts}) in {self.wall_time:.1f} s; "
             f"{self.computed} computed now -> {self.out_dir}"
         )
-
-
-def _foreign_files(out_dir: Path, store: ChunkStore) -> list[Path]:
-    """What the folder holds that cpod cannot account for (see cpod.sweep.folder):
-    anything but plain files of the names a valid record gives, and chunk folders
-    holding only cpod's files."""
-    if not out_dir.is_dir():
-        return []
-    manifest, plan = read_manifest(out_dir), store.plan()
-    reports = read_report_record(out_dir)
-    known = {LOCK, *(reports or ())}
-    known |= {MANIFEST} if manifest is not None else set()
-    known |= {REPORT_RECORD} if reports is not None else set()
-    known |= set(TABLES) if manifest is not None or plan is not None else set()
-    foreign = []
-    for path in sorted(out_dir.iterdir()):
-        if (path.name == CHUNKS and plan is not None) or _set_aside_chunks(path):
-            foreign += foreign_chunk_files(path)
-        elif not (is_plain_file(path) and (path.name in known or is_temporary(path.name))):
-            foreign.append(path)
-    return foreign
-
-
-def _set_aside_chunks(path: Path) -> bool:
-    """A chunks folder cpod renamed aside (ChunkStore.start and remove)."""
-    return is_temporary(path.name) and path.name.startswith(f".{CHUNKS}.") and path.is_dir()
-
-
-def _check_folder(out_dir: Path, store: ChunkStore) -> None:
-    if out_dir.exists() and not out_dir.is_dir():
-        raise SweepSetupError(f"{out_dir}: cannot write results there: not a folder")
-    for parent in out_dir.resolve().parents:  # (a sweep removes its chunks folder whole)
-        if parent.name == CHUNKS and (parent / PLAN).is_file():
-            raise FolderRefused(f"{out_dir}: is inside the chunks folder of a sweep")
-    foreign = _foreign_files(out_dir, store)
-    if foreign:
-        shown = ", ".join(str(path) for path in foreign[:5])
-        more = f" and {len(foreign) - 5} more" if len(foreign) > 5 else ""
-        raise FolderRefused(
-            f"{out_dir}: holds files cpod did not write ({shown}{more}); "
-            "move them away or choose another --out"
-        )
-
-
-def _remove_leftovers(out_dir: Path) -> None:
-    """A killed run's temporary files and set-aside chunk folders."""
-    for path in out_dir.iterdir():
-        if _set_aside_chunks(path):
-            remove_chunk_folder(path)
-        elif is_temporary(path.name):
-            discard([path])
 
 
 def _existing_state(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -> str:
@@ -284,7 +227,7 @@ def run_sweep(
     out_dir = Path(out_dir) if out_dir is not None else Path("results") / config.name
     n = count_strides(config)
     store = ChunkStore(out_dir)
-    _check_folder(out_dir, store)  # (before writing anything there, the lock included)
+    check_folder(out_dir)  # (before writing anything there, the lock included)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:
@@ -320,7 +263,7 @@ def _run_locked(
     started: float,
     signals: StopSignals,
 ) -> SweepReport:
-    _check_folder(out_dir, store)  # (again: the folder may have changed before the lock)
+    check_folder(out_dir)  # (again: the folder may have changed before the lock)
     plan = {
         "config_hash": config.hash,
         "kernel": kernel_fingerprint(),
@@ -328,7 +271,7 @@ def _run_locked(
         "n_strides": n,
         "started": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
     }
-    _remove_leftovers(out_dir)
+    remove_leftovers(out_dir)
     state = _existing_state(out_dir, store, plan, force)
     if state == "complete":
         counts = read_manifest(out_dir)["status_counts"]  # type: ignore[index]
