@@ -175,6 +175,41 @@ def test_an_output_folder_inside_a_sweeps_chunks_is_refused(reference, tmp_path)
         run_sweep(config, tmp_path / "o" / "chunks" / "sub", quiet=True)
 
 
+def test_an_out_through_a_missing_folder_is_checked_where_it_leads(reference, tmp_path):
+    config, _ = reference
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(FolderRefused, match="notes.txt"):
+        run_sweep(config, tmp_path / "new" / "..", quiet=True)
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+@pytest.mark.parametrize("name", ["chunks", f".chunks.1.{'ef' * 16}.tmp"])
+def test_a_link_named_like_a_chunks_folder_is_refused_and_not_followed(reference, tmp_path, name):
+    config, _ = reference
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (victim / "plan.json").write_text("{}")
+    (victim / "rows-000000000000-000000000010-00000000.arrow").write_text("mine")
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / name).symlink_to(victim)
+    with pytest.raises(FolderRefused, match="holds files cpod did not write"):
+        run_sweep(config, tmp_path / "o", quiet=True)
+    assert sorted(p.name for p in victim.iterdir()) == [
+        "plan.json", "rows-000000000000-000000000010-00000000.arrow",
+    ]  # fmt: skip
+
+
+def test_a_report_into_a_sweeps_chunks_is_refused(reference, tmp_path):
+    from cpod.report.report import ReportError, make_report
+
+    _, out = reference
+    (tmp_path / "o" / "chunks").mkdir(parents=True)
+    (tmp_path / "o" / "chunks" / "plan.json").write_text("{}")
+    with pytest.raises(ReportError, match="inside the chunks folder of a sweep"):
+        make_report(out, tmp_path / "o" / "chunks")
+    assert [p.name for p in (tmp_path / "o" / "chunks").iterdir()] == ["plan.json"]
+
+
 # --- verify what is read back -------------------------------------------------------
 
 

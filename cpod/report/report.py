@@ -8,6 +8,7 @@ nothing but files an earlier report wrote (those its folder's report.json names)
 
 from __future__ import annotations
 
+import os
 import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -30,6 +31,7 @@ from cpod.sweep.folder import (
     REPORT_RECORD,
     FolderLock,
     FolderRefused,
+    inside_chunks,
     read_manifest,
     read_report_record,
     write_atomic,
@@ -236,8 +238,24 @@ def make_report(
         folder has no results or they fail a check, ``by`` is not a swept parameter,
         ``out_dir`` cannot be written, or a file there is not a report's.
     """
-    strides, manifest = load_results(results_dir)
     out_dir = results_dir if out_dir is None else out_dir
+    if inside_chunks(Path(os.path.realpath(out_dir))):
+        raise ReportError(f"{out_dir}: is inside the chunks folder of a sweep")
+    # The results are read, and the report written, with no sweep writing them.
+    results_lock = FolderLock(results_dir)
+    try:
+        if read_manifest(results_dir) is not None:  # (a folder of cpod's results)
+            results_lock.acquire(required=False)  # (none where cpod may only read them)
+    except FolderRefused as error:
+        raise ReportError(str(error)) from None
+    try:
+        return _report_locked(results_dir, out_dir, by, groups)
+    finally:
+        results_lock.release()
+
+
+def _report_locked(results_dir: Path, out_dir: Path, by: str | None, groups: bool) -> Report:
+    strides, manifest = load_results(results_dir)
     if by is not None and by not in PARAM_NAMES:
         raise ReportError(f"--by {by}: must be a model parameter ({', '.join(PARAM_NAMES)})")
     values = strides[by].unique() if by is not None else ()
@@ -257,7 +275,8 @@ def make_report(
     _check_ownership(out_dir, names)  # (before writing anything there, the lock included)
     lock = FolderLock(out_dir)  # (a sweep there would remove a report's temporary files)
     try:
-        lock.acquire()
+        if os.path.realpath(out_dir) != os.path.realpath(results_dir):  # (else it is held)
+            lock.acquire()
     except FolderRefused as error:
         raise ReportError(str(error)) from None
     try:

@@ -122,6 +122,10 @@ def is_plain_file(path: Path) -> bool:
     return path.is_file() and not path.is_symlink()
 
 
+def is_plain_folder(path: Path) -> bool:
+    return path.is_dir() and not path.is_symlink()
+
+
 def discard(paths: list[Path]) -> None:
     """Remove those of these paths that are plain files (cpod's never are anything
     else: a folder or link of the same name is not touched)."""
@@ -201,10 +205,15 @@ class FolderLock:
         self.path = folder / LOCK
         self._fd: int | None = None
 
-    def acquire(self) -> None:
+    def acquire(self, required: bool = True) -> None:
+        """Take the lock, or refuse (FolderRefused) if another process holds it; one
+        that cannot be made is refused too where ``required`` (else not taken: a
+        folder cpod may only read)."""
         try:  # (O_NOFOLLOW: a link of that name is not followed out of the folder)
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
         except OSError as error:
+            if not required:
+                return
             raise FolderRefused(f"{self.path}: cannot be the sweep's lock: {error}") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -261,7 +270,9 @@ def foreign_files(out_dir: Path) -> list[Path]:
     of the names a valid record gives, and chunk folders holding only cpod's files."""
     if not out_dir.is_dir():
         return []
-    manifest, plan = read_manifest(out_dir), read_plan(out_dir / CHUNKS)
+    chunks = out_dir / CHUNKS
+    manifest = read_manifest(out_dir)
+    plan = None if chunks.is_symlink() else read_plan(chunks)
     reports = read_report_record(out_dir)
     known = {LOCK, *(reports or ())}
     known |= {MANIFEST} if manifest is not None else set()
@@ -269,7 +280,7 @@ def foreign_files(out_dir: Path) -> list[Path]:
     known |= set(TABLES) if manifest is not None or plan is not None else set()
     foreign = []
     for path in sorted(out_dir.iterdir()):
-        if (path.name == CHUNKS and plan is not None) or _set_aside_chunks(path):
+        if (path == chunks and plan is not None) or _set_aside_chunks(path):
             foreign += foreign_chunk_files(path)
         elif not (is_plain_file(path) and (path.name in known or is_temporary(path.name))):
             foreign.append(path)
@@ -278,16 +289,21 @@ def foreign_files(out_dir: Path) -> list[Path]:
 
 def _set_aside_chunks(path: Path) -> bool:
     """A chunks folder cpod renamed aside (ChunkStore.start and remove)."""
-    return is_temporary(path.name) and path.name.startswith(f".{CHUNKS}.") and path.is_dir()
+    name = path.name
+    return is_temporary(name) and name.startswith(f".{CHUNKS}.") and is_plain_folder(path)
+
+
+def inside_chunks(folder: Path) -> bool:
+    """Whether ``folder`` is, or is inside, a sweep's chunks folder."""
+    return any(p.name == CHUNKS and (p / PLAN).is_file() for p in [folder, *folder.parents])
 
 
 def check_folder(out_dir: Path) -> None:
     """Refuse (FolderRefused) a folder holding what cpod cannot account for."""
     if out_dir.exists() and not out_dir.is_dir():
         raise FolderRefused(f"{out_dir}: cannot write results there: not a folder")
-    for parent in out_dir.resolve().parents:  # (a sweep removes its chunks folder whole)
-        if parent.name == CHUNKS and (parent / PLAN).is_file():
-            raise FolderRefused(f"{out_dir}: is inside the chunks folder of a sweep")
+    if inside_chunks(out_dir):  # (a sweep removes its chunks folder whole)
+        raise FolderRefused(f"{out_dir}: is inside the chunks folder of a sweep")
     foreign = foreign_files(out_dir)
     if foreign:
         shown = ", ".join(str(path) for path in foreign[:5])

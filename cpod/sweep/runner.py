@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import datetime as dt
 import math
+import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from cpod.sweep.chunks import (
@@ -224,7 +225,9 @@ def run_sweep(
     if chunk_size < 1 or workers < 1:
         raise ValueError(f"chunk_size and workers must be >= 1, got {chunk_size}, {workers}")
     started = time.perf_counter()
-    out_dir = Path(out_dir) if out_dir is not None else Path("results") / config.name
+    shown = Path(out_dir) if out_dir is not None else Path("results") / config.name
+    # Where the system will put it (``new/..`` included), checked before anything is made.
+    out_dir = Path(os.path.realpath(shown))
     n = count_strides(config)
     store = ChunkStore(out_dir)
     check_folder(out_dir)  # (before writing anything there, the lock included)
@@ -242,11 +245,13 @@ def run_sweep(
                 config, out_dir, store, n, workers, executor, address, chunk_size, force,
                 quiet, started, signals,
             )  # fmt: skip
+        except SweepInterrupted as stop:  # (said of the folder as the caller named it)
+            raise SweepInterrupted(stop.done, n, shown, stop.signum) from None
         finally:
             lock.release()
         if signals.requested():  # (one that came after the last chunk: all is saved)
-            raise SweepInterrupted(n, n, out_dir, int(signals.signum))
-        return report
+            raise SweepInterrupted(n, n, shown, int(signals.signum))
+        return replace(report, out_dir=shown)
 
 
 def _run_locked(
