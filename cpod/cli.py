@@ -70,8 +70,9 @@ def _say(line: str) -> None:
     _done(ignore=True)
     with suppress(OSError, ValueError):  # (a closed or broken stream: the code still says it)
         sys.stdout.flush()
+    one_line = line.replace("\r", "\\r").replace("\n", "\\n")  # (a file name may hold them)
     with suppress(OSError, ValueError):
-        print(line, file=sys.stderr, flush=True)
+        print(one_line, file=sys.stderr, flush=True)
 
 
 def _worker_process() -> bool:

@@ -320,3 +320,9 @@ def test_cpod_leaves_no_handler_in_a_program_that_calls_main(capsys):
     run_cli(capsys, "--version")
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
     assert os.environ.get("PYTHONWARNINGS") != "ignore"
+
+
+def test_an_error_naming_a_file_with_a_newline_is_still_one_line(capsys, tmp_path):
+    (tmp_path / "odd\nname").write_text("mine")
+    code, _, err = run_cli(capsys, "sweep", str(CONFIGS / "quick.yaml"), "--out", str(tmp_path))
+    assert code == 2 and err.count("\n") == 1 and "odd\\nname" in err

@@ -32,6 +32,7 @@ from cpod.sweep.folder import (
     FolderLock,
     FolderRefused,
     inside_chunks,
+    is_plain_file,
     read_manifest,
     read_report_record,
     write_atomic,
@@ -188,7 +189,8 @@ def _check_ownership(out_dir: Path, names: list[str]) -> list[str]:
     if recorded is None and (record_path.exists() or record_path.is_symlink()):
         raise ReportError(f"{record_path}: not a cpod report record; move it away or use --out")
     recorded = recorded or []
-    for name in names:
+    removed = ["fig2.png"] if "fig2.png" in recorded and "fig2.png" not in names else []
+    for name in [*names, *removed]:  # (an earlier report's Fig. 2 may be removed)
         path = out_dir / name
         if not (path.exists() or path.is_symlink()):
             continue
@@ -197,8 +199,8 @@ def _check_ownership(out_dir: Path, names: list[str]) -> list[str]:
                 f"{path}: not written by cpod report (not in {REPORT_RECORD}); "
                 "move it away or use --out"
             )
-        if path.is_dir() and not path.is_symlink():
-            raise ReportError(f"{path}: a folder, where the report writes a file")
+        if not is_plain_file(path):  # (cpod writes no folders or links)
+            raise ReportError(f"{path}: not a plain file, where the report writes one")
     return recorded
 
 
