@@ -20,8 +20,9 @@ from typing import NamedTuple
 import numpy as np
 import pyarrow as pa
 
+from cpod.params import Params
 from cpod.sim import codes
-from cpod.sim.options import StrideOptions
+from cpod.sim.options import StrideOptions, params_array
 from cpod.sweep.folder import (
     CHUNK_NAME,
     CHUNKS,
@@ -75,7 +76,7 @@ def load_kernel(options: StrideOptions) -> None:
     """Load (or compile) the integrator's code in this process, on one stride of no
     consequence, so that a chunk's kernel time does not count it."""
     if options.integrator not in _LOADED:
-        _simulate(np.array([[0.36, 0.7, 35.0, 1.5, 0.19, 2.7859, 9.81]]), options)
+        _simulate(np.array([[0.36, 0.7, 35.0, *params_array(Params())]]), options)
         pa.array([0.0])  # (pyarrow imports pandas at its first array: once, here)
         _LOADED.add(options.integrator)
 
