@@ -164,10 +164,28 @@ def stride(
             "every 1 ms: a stride of more than 2,000,000 samples (about 2,000 s) is refused."
         ),
     ] = None,
+    model: Annotated[str, Option(help="cpod (the half-circular leg) or slip.")] = "cpod",
     mass: Annotated[float, Option(help="Body mass [kg].")] = 1.5,
-    r0: Annotated[float, Option("--r0", help="Uncompressed leg radius [m].")] = 0.19,
-    EI: Annotated[float, Option("--EI", help="Leg bending stiffness [N m^2].")] = 2.7859,
+    r0: Annotated[
+        float | None, Option("--r0", help="C-Pod: uncompressed leg radius [m]. [default: 0.19]")
+    ] = None,
+    EI: Annotated[
+        float | None,
+        Option("--EI", help="C-Pod: leg bending stiffness [N m^2]. [default: 2.7859]"),
+    ] = None,
+    leg_length: Annotated[
+        float | None, Option(help="SLIP: leg rest length [m]. [default: 0.38]")
+    ] = None,
+    stiffness: Annotated[
+        float | None, Option(help="SLIP: leg stiffness [N/m]. [default: 258.6, 2 EI / (pi r0^3)]")
+    ] = None,
     g: Annotated[float, Option("--g", help="Gravity [m/s^2].")] = 9.81,
+    damping: Annotated[float, Option(help="Leg damping [N s/m], >= 0.")] = 0.0,
+    hip_torque: Annotated[float, Option(help="Hip torque in stance [N m].")] = 0.0,
+    touchdown_angle: Annotated[
+        str,
+        Option(help="C-Pod: --angle is the leg's (leg) or the hip-contact line's (virtual_leg)."),
+    ] = "leg",
     integrator: Annotated[str, Option(help="fast (compiled) or scipy (solve_ivp).")] = "fast",
 ) -> None:
     """Simulate one apex-to-apex stride and print what happened.
@@ -176,7 +194,7 @@ def stride(
     0); a value that is not finite or out of range, or whose apex energy, fall time
     or leg stiffness overflows, is one line on stderr and exit code 2.
     """
-    from cpod.params import ParameterError, Params
+    from cpod.params import ParameterError
     from cpod.sim.stride import simulate_stride
     from cpod.sim.summary import format_stride
     from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TrajectoryTooLong
@@ -186,10 +204,17 @@ def stride(
         raise InputError(
             command, f"--plot {plot}: give a file name ending in {', '.join(PLOT_FORMATS)}"
         )
+    params = _stride_params(model, mass, g, damping, hip_torque, r0, EI, leg_length, stiffness)
     try:
-        params = Params(mass=mass, r0=r0, EI=EI, g=g)
         result = simulate_stride(
-            height, speed, angle, params, toe_to_rolling, plot is not None, integrator=integrator
+            height,
+            speed,
+            angle,
+            params,
+            toe_to_rolling,
+            plot is not None,
+            integrator=integrator,
+            touchdown_angle=touchdown_angle,
         )
     except TrajectoryTooLong as error:
         too_long = f"{error.samples:.4g} samples 1 ms apart, at most {MAX_TRAJECTORY_SAMPLES:,}"
@@ -212,6 +237,33 @@ def stride(
         typer.echo(format_stride(height, speed, angle, result))
         if plot is not None:
             typer.echo(f"plot        {plot}")
+
+
+def _stride_params(model: str, mass: float, g: float, damping: float, torque: float, *leg):
+    """The Params or SlipParams of ``cpod stride``'s flags; InputError for a flag of
+    the other model or a bad value."""
+    from cpod.params import MODEL_PARAMS, ParameterError
+
+    command = "cpod stride"
+    if model not in MODEL_PARAMS:
+        raise InputError(command, f"--model {model}: must be one of {', '.join(MODEL_PARAMS)}")
+    flags = dict(zip(("--r0", "--EI", "--leg-length", "--stiffness"), leg, strict=True))
+    own = ("--r0", "--EI") if model == "cpod" else ("--leg-length", "--stiffness")
+    for flag, value in flags.items():
+        if value is not None and flag not in own:
+            raise InputError(
+                command,
+                f"{flag} is not a parameter of --model {model} (it takes {' and '.join(own)})",
+            )
+    values = {
+        flag.lstrip("-").replace("-", "_"): value
+        for flag, value in flags.items()
+        if value is not None
+    }
+    try:
+        return MODEL_PARAMS[model](mass=mass, g=g, damping=damping, hip_torque=torque, **values)
+    except ParameterError as error:
+        raise InputError(command, str(error)) from None
 
 
 @app.command()

@@ -8,7 +8,7 @@ import pytest
 from cpod.sim import codes
 from cpod.sim.kernel import run_strides
 from cpod.sweep.config import load_config, parse_config, stride_options
-from cpod.sweep.initial_conditions import chunk_inputs, count_strides, expand_inputs
+from cpod.sweep.initial_conditions import N_INPUT, chunk_inputs, count_strides, expand_inputs
 
 CONFIGS = sorted(Path(__file__).resolve().parents[1].joinpath("configs").glob("*.yaml"))
 
@@ -19,7 +19,7 @@ def test_shipped_configs_are_valid(path):
     assert config.name == path.stem
     n = count_strides(config)
     whole = expand_inputs(config)
-    assert whole.shape == (n, 7) and np.all(np.isfinite(whole))
+    assert whole.shape == (n, N_INPUT) and np.all(np.isfinite(whole))
     for start, stop in [(0, min(n, 8000)), (n // 3, n // 3 + 1), (max(n - 8000, 0), n)]:
         assert chunk_inputs(config, start, stop).tobytes() == whole[start:stop].tobytes()
 

@@ -32,7 +32,8 @@ grid:
   angle: {start: -45, stop: 45, num: 13}
   EI: [2.0, 2.7859]
 """
-REPORT_FILES = ["fig2.png", "fig3.png", "status_counts.csv", "table2.csv", "table2.md"]
+REPORT_FILES = ["fig2.png", "fig3.png", "ledger.csv", "status_counts.csv", "table2.csv"]
+REPORT_FILES.append("table2.md")
 
 
 @pytest.fixture(scope="module")
@@ -122,8 +123,8 @@ def test_report_by_a_swept_parameter(swept, reported, tmp_path):
     assert (out / "fig3-by-EI.png").exists()
     assert read_report_record(out) == sorted(
         REPORT_FILES
-        + ["fig3-by-EI.png", "status_counts-by-EI.csv", "table2-by-EI.csv"]
-        + ["table2-by-EI.md"]
+        + ["fig3-by-EI.png", "ledger-by-EI.csv", "status_counts-by-EI.csv"]
+        + ["table2-by-EI.csv", "table2-by-EI.md"]
     )
 
 

@@ -11,16 +11,17 @@ from cpod import ParameterError, Params, simulate_stride
 from cpod.model.dynamics import toe_stance_force
 from cpod.sim import codes
 from cpod.sim.kernel import run_stride, run_strides
+from cpod.sim.options import StrideOptions, params_array
 from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TrajectoryTooLong
 
 from .conftest import R0, table2_domain_sample
 
-P = np.array([1.5, 0.19, 2.7859, 9.81])
+P = params_array(Params())
 NO_TRAJ = np.empty((0, codes.N_TRAJ))
 
 
 def opts(toe_to_rolling=False, rtol=1e-10, atol=1e-12):
-    return np.array([float(toe_to_rolling), 0.05, 5.0, rtol, atol, 20.0])
+    return StrideOptions(toe_to_rolling=toe_to_rolling, rtol=rtol, atol=atol).as_array()
 
 
 @pytest.fixture(scope="module")

@@ -340,9 +340,22 @@ def test_cli_flag_errors(tmp_path, capsys, flags, words):
 
 def test_defaults_are_filled_in_and_the_hash_is_of_the_content():
     config = parse_config(yaml.safe_load(GOOD), "a.yaml")
-    assert config.model == {"toe_to_rolling": False, "fall_height": 0.05, "t_max": 5.0}
+    assert config.model == {
+        "kind": "cpod",
+        "toe_to_rolling": False,
+        "touchdown_angle": "leg",
+        "fall_height": 0.05,
+        "t_max": 5.0,
+    }
     assert config.solver == {"integrator": "fast", "rtol": 1e-10, "atol": 1e-12}
-    assert config.params == {"mass": 1.5, "r0": 0.19, "EI": 2.7859, "g": 9.81}
+    assert config.params == {
+        "mass": 1.5,
+        "r0": 0.19,
+        "EI": 2.7859,
+        "g": 9.81,
+        "damping": 0.0,
+        "hip_torque": 0.0,
+    }
     same = parse_config(yaml.safe_load(GOOD.replace("name: demo", "name: other")), "b.yaml")
     assert same.hash == config.hash  # where results go is not what they are
     other = parse_config(yaml.safe_load(GOOD + "params: {EI: 3.0}\n"), "a.yaml")
@@ -352,7 +365,7 @@ def test_defaults_are_filled_in_and_the_hash_is_of_the_content():
 def test_grid_is_the_cartesian_product_in_config_order():
     config = parse_config(yaml.safe_load(GOOD + "  mass: [1.0, 2.0]\n"), "a.yaml")
     inputs = expand_inputs(config)
-    assert inputs.shape == (3 * 2 * 3 * 2, 7)
+    assert inputs.shape == (3 * 2 * 3 * 2, N_INPUT)
     # the first axis varies slowest, the last fastest
     assert list(inputs[:4, 0]) == [0.19] * 4
     assert list(inputs[:2, 3]) == [1.0, 2.0]

@@ -28,11 +28,37 @@ from cpod.model.stiffness import castigliano_stiffness_trig, leg_force, rest_leg
 
 @compiled
 def stance_acceleration(
-    vc_x: float, vc_y: float, rho_c: float, force: float, mass: float, g: float
+    vc_x: float, vc_y: float, rho_c: float, force: float, torque: float, mass: float, g: float
 ) -> tuple[float, float]:
-    """Section 3: [x'', y''] = -(v_c / rho_c) F / m + [0, -g]."""
+    """Section 3 with the hip torque of TD-SLIP: a = (F u + (tau / rho_c) t) / m - g e_y,
+    u = -v_c / rho_c the unit virtual leg from the contact to the hip and
+    t = (u_y, -u_x) perpendicular to it (docs/model.md, *Hip torque*)."""
     scale = force / (mass * rho_c)
-    return -vc_x * scale, -vc_y * scale - g
+    ax, ay = -vc_x * scale, -vc_y * scale - g
+    if torque != 0.0:  # (skipped, the lossless leg's arithmetic is the paper's exactly)
+        turn = torque / (mass * rho_c * rho_c)
+        ax -= vc_y * turn
+        ay += vc_x * turn
+    return ax, ay
+
+
+@compiled
+def ground_reaction(
+    vc_x: float, vc_y: float, rho_c: float, force: float, torque: float
+) -> tuple[float, float]:
+    """The ground's force on the leg (and so on the body), F u + (tau / rho_c) t [N]:
+    (F_x, F_y), F_y the normal force."""
+    ux, uy = -vc_x / rho_c, -vc_y / rho_c
+    along = torque / rho_c
+    return force * ux + along * uy, force * uy - along * ux
+
+
+@compiled
+def torque_power(
+    vc_x: float, vc_y: float, rho_c: float, torque: float, vx: float, vy: float
+) -> float:
+    """Power of the hip torque on the body, (tau / rho_c) t . v [W] (eq. of W_torque)."""
+    return torque * (vc_x * vy - vc_y * vx) / (rho_c * rho_c)
 
 
 @compiled
@@ -47,20 +73,43 @@ def rolling_leg_shape(
 
 
 @compiled
-def rolling_stance_force(
-    x: float, y: float, x_ctd: float, l_td: float, r0: float, EI: float
-) -> tuple[float, float, float, float]:
-    """Leg force in rolling stance and the virtual leg v_c = contact - hip.
+def rolling_stance_load(
+    x: float,
+    y: float,
+    vx: float,
+    vy: float,
+    x_ctd: float,
+    l_td: float,
+    r0: float,
+    EI: float,
+    damping: float,
+) -> tuple[float, float, float, float, float]:
+    """Leg force in rolling stance, its virtual leg v_c = contact - hip and the
+    deflection rate: (F, v_c,x, v_c,y, rho_c, d delta/dt).
 
-    Returns (F, v_c,x, v_c,y, rho_c): F = k(r, l) (rho_c0(l) - rho_c), eqs. (2)-(3), with the
-    compressed arc's central angle l / r = 2u; the contact lies on the ground below
-    the circle's centre, so v_c = (r sin phi, -y).
+    F = k(r, l) delta + c d delta/dt with delta = rho_c0(l) - rho_c, eqs. (2)-(3), and
+    the compressed arc's central angle l / r = 2u; the contact lies on the ground below
+    the circle's centre, so v_c = (r sin phi, -y).  The rate is computed (through
+    eq. 1) only for a damped leg; it is 0 otherwise.
     """
     u, sin_u, cos_u, r, l, rho_c = rolling_leg_shape(x, y, x_ctd, l_td)
     sin_t, cos_t = double_angle(sin_u, cos_u)
     k = castigliano_stiffness_trig(r, 2.0 * u, sin_t, cos_t, EI)
     force = leg_force(k, rest_leg_length(l, r0), rho_c)
-    return force, rolling_contact_offset(r, sin_u, cos_u), -y, rho_c
+    rate = 0.0
+    if damping != 0.0:
+        rate = rolling_rates_on_arc(x, y, vx, vy, x_ctd, l_td, r0, u, sin_u, cos_u)[0]
+        force += damping * rate
+    return force, rolling_contact_offset(r, sin_u, cos_u), -y, rho_c, rate
+
+
+@compiled
+def rolling_stance_force(
+    x: float, y: float, x_ctd: float, l_td: float, r0: float, EI: float
+) -> tuple[float, float, float, float]:
+    """The undamped leg's (F, v_c,x, v_c,y, rho_c) in rolling stance (rolling_stance_load)."""
+    force, vc_x, vc_y, rho_c, _ = rolling_stance_load(x, y, 0.0, 0.0, x_ctd, l_td, r0, EI, 0.0)
+    return force, vc_x, vc_y, rho_c
 
 
 @compiled
@@ -76,19 +125,35 @@ def toe_leg_shape(
 
 
 @compiled
-def toe_stance_force(
-    x: float, y: float, x_t: float, r0: float, EI: float
-) -> tuple[float, float, float, float]:
-    """Leg force in toe stance, where the leg is a radial spring about the fixed toe.
+def toe_stance_load(
+    x: float, y: float, vx: float, vy: float, x_t: float, r0: float, EI: float, damping: float
+) -> tuple[float, float, float, float, float]:
+    """Leg force in toe stance, where the leg is a radial spring (and damper) about the
+    fixed toe: (F, v_c,x, v_c,y, rho_c, d delta/dt) with v_c = [x_t, 0] - [x, y].
 
-    Returns (F, v_c,x, v_c,y, rho_c) with v_c = [x_t, 0] - [x, y]; the compressed arc is the
-    whole leg, l = l0 = pi r0, of central angle 2s.
+    The compressed arc is the whole leg, l = l0 = pi r0, of central angle 2s, and
+    rho_c0 = 2 r0 is constant, so d delta/dt = -d rho_c/dt.
     """
     l0 = PI * r0
     s, sin_s, cos_s, r, rho_c = toe_leg_shape(x, y, x_t, l0)
     sin_t, cos_t = double_angle(sin_s, cos_s)
     k = castigliano_stiffness_trig(r, 2.0 * s, sin_t, cos_t, EI)
-    return leg_force(k, rest_leg_length(l0, r0), rho_c), x_t - x, -y, rho_c
+    force = leg_force(k, rest_leg_length(l0, r0), rho_c)
+    rate = 0.0
+    if damping != 0.0:
+        dx = x_t - x
+        rate = (dx * vx - y * vy) / rho_c
+        force += damping * rate
+    return force, x_t - x, -y, rho_c, rate
+
+
+@compiled
+def toe_stance_force(
+    x: float, y: float, x_t: float, r0: float, EI: float
+) -> tuple[float, float, float, float]:
+    """The undamped leg's (F, v_c,x, v_c,y, rho_c) in toe stance (toe_stance_load)."""
+    force, vc_x, vc_y, rho_c, _ = toe_stance_load(x, y, 0.0, 0.0, x_t, r0, EI, 0.0)
+    return force, vc_x, vc_y, rho_c
 
 
 @compiled
@@ -96,14 +161,32 @@ def rolling_stance_rates(
     x: float, y: float, vx: float, vy: float, x_ctd: float, l_td: float, r0: float
 ) -> tuple[float, float]:
     """Time derivatives in rolling stance of the deflection delta = rho_c0 - rho_c and
-    of the toe's circle angle psi_T, by implicit differentiation of eq. (1).
+    of the toe's circle angle psi_T, by implicit differentiation of eq. (1)
+    (rolling_rates_on_arc)."""
+    u, s, c = rolling_half_arc(x, y, x_ctd, l_td)
+    return rolling_rates_on_arc(x, y, vx, vy, x_ctd, l_td, r0, u, s, c)
+
+
+@compiled
+def rolling_rates_on_arc(
+    x: float,
+    y: float,
+    vx: float,
+    vy: float,
+    x_ctd: float,
+    l_td: float,
+    r0: float,
+    u: float,
+    s: float,
+    c: float,
+) -> tuple[float, float]:
+    """rolling_stance_rates given the half arc u (and its sine s, cosine c) of eq. (1).
 
     With q = D / y = ratio(u): u' = q' / ratio'(u), ratio'(u) = 2 - N cos u / sin^3 u,
     N = 2u - sin 2u; then r = y / (2 sin^2 u), l = 2 u r, rho_c = y / sin u,
     psi_T = -2u + l0 / r are differentiated directly.
     """
     l0 = PI * r0
-    u, s, c = rolling_half_arc(x, y, x_ctd, l_td)
     d = x - x_ctd + l_td
     q_rate = (vx * y - d * vy) / (y * y)
     u_rate = q_rate / (2.0 - angle_minus_known_sine(2.0 * u, 2.0 * s * c) * c / (s * s * s))

@@ -313,6 +313,14 @@ def toe_position(x_h: float, y_h: float, phi: float, r: float, l0: float) -> tup
 
 
 @compiled
+def leg_angle_of_virtual_leg_angle(phi_c: float) -> float:
+    """The touchdown leg angle phi whose hip-contact line is at phi_c (Table 1): a leg
+    landing on its arc (phi >= 0) has phi_c = phi / 2, one landing on its toe
+    (phi < 0) phi_c = phi; so phi = 2 phi_c for phi_c >= 0, phi_c otherwise."""
+    return 2.0 * phi_c if phi_c >= 0.0 else phi_c
+
+
+@compiled
 def touchdown_height(phi_td: float, r0: float) -> float:
     """Hip height at which the uncompressed leg at angle phi_td meets the ground.
 

@@ -19,11 +19,11 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
-from cpod.params import PARAM_NAMES
 from cpod.report.fig3 import save_fig3
 from cpod.report.representative import representative_stride, save_fig2
-from cpod.report.table2 import split_by, status_counts, table2, table2_markdown
+from cpod.report.table2 import ledger_table, split_by, status_counts, table2, table2_markdown
 from cpod.sim.codes import STATUS_NAMES
+from cpod.sweep.config import IC_NAMES, PARAM_DEFAULTS
 from cpod.sweep.folder import (
     CSV,
     MANIFEST,
@@ -38,9 +38,9 @@ from cpod.sweep.folder import (
     write_atomic,
     write_report_record,
 )
-from cpod.sweep.initial_conditions import INPUT_COLUMNS
+from cpod.sweep.initial_conditions import input_columns
 from cpod.sweep.tables import SCHEMA as STRIDES_SCHEMA
-from cpod.sweep.tables import STRING_COLUMNS
+from cpod.sweep.tables import SCHEMAS, STRING_COLUMNS
 
 
 class ReportError(ValueError):
@@ -58,10 +58,15 @@ class Report:
 
 
 # Never null in a sweep's table (the outputs are, where a stride did not get that far).
-NOT_NULL = (*INPUT_COLUMNS, "toe_to_rolling", *STRING_COLUMNS)
+NOT_NULL = (*input_columns("cpod"), *input_columns("slip"), "toe_to_rolling", *STRING_COLUMNS)
 # What Fig. 2 needs of the manifest's config to simulate a stride again as the sweep did.
 CONFIG_FIELDS = {
-    "model": {"fall_height": (int, float), "t_max": (int, float)},
+    "model": {
+        "kind": (str,),
+        "touchdown_angle": (str,),
+        "fall_height": (int, float),
+        "t_max": (int, float),
+    },
     "solver": {"integrator": (str,), "rtol": (int, float), "atol": (int, float)},
 }
 
@@ -83,10 +88,17 @@ def _read_manifest(results_dir: Path) -> dict:
             value = values.get(key) if isinstance(values, dict) else None
             if not isinstance(value, types) or isinstance(value, bool):
                 raise ReportError(f"{path}: the config has no valid {section}.{key}")
+    if config["model"]["kind"] not in SCHEMAS:
+        raise ReportError(f"{path}: the config has no valid model.kind")
     return manifest
 
 
-def _read_checked(path: Path, record: dict) -> pa.Table:
+def model_kind(manifest: dict) -> str:
+    """The model a (checked) manifest's sweep ran: 'cpod' or 'slip'."""
+    return manifest["config"]["model"]["kind"]
+
+
+def _read_checked(path: Path, record: dict, schema: pa.Schema = STRIDES_SCHEMA) -> pa.Table:
     """The table in ``path`` if its bytes are, to the byte, those the manifest records
     (the size and CRC-32 of file_record); parsed from the bytes checked, so that a file
     replaced meanwhile cannot slip in."""
@@ -107,7 +119,7 @@ def _read_checked(path: Path, record: dict) -> pa.Table:
         return pa_csv.read_csv(
             pa.BufferReader(data),
             convert_options=pa_csv.ConvertOptions(
-                column_types=STRIDES_SCHEMA,
+                column_types=schema,
                 null_values=[""],
                 true_values=["true"],
                 false_values=["false"],
@@ -119,12 +131,12 @@ def _read_checked(path: Path, record: dict) -> pa.Table:
         raise ReportError(f"{path}: cannot be read: {error}".splitlines()[0]) from None
 
 
-def _check_schema(path: Path, table: pa.Table) -> pa.Table:
-    """The table as STRIDES_SCHEMA (dictionary-encoded strings decoded), or refused."""
+def _check_schema(path: Path, table: pa.Table, schema: pa.Schema = STRIDES_SCHEMA) -> pa.Table:
+    """The table as ``schema`` (dictionary-encoded strings decoded), or refused."""
     names = table.column_names
-    if names != STRIDES_SCHEMA.names:
-        missing = [n for n in STRIDES_SCHEMA.names if n not in names]
-        extra = [n for n in names if n not in STRIDES_SCHEMA.names]
+    if names != schema.names:
+        missing = [n for n in schema.names if n not in names]
+        extra = [n for n in names if n not in schema.names]
         what = (
             f"has no {missing[0]!r} column"
             if missing
@@ -133,7 +145,7 @@ def _check_schema(path: Path, table: pa.Table) -> pa.Table:
             else "has its columns in another order"
         )
         raise ReportError(f"{path}: the table {what}")
-    for field in STRIDES_SCHEMA:
+    for field in schema:
         found = table.schema.field(field.name).type
         if pa.types.is_dictionary(found):
             found = found.value_type
@@ -141,7 +153,7 @@ def _check_schema(path: Path, table: pa.Table) -> pa.Table:
             raise ReportError(f"{path}: column {field.name!r} is {found}, not {field.type}")
         if field.name in NOT_NULL and table[field.name].null_count:
             raise ReportError(f"{path}: column {field.name!r} has empty values")
-    return table.cast(STRIDES_SCHEMA)
+    return table.cast(schema)
 
 
 def _check_rows(path: Path, strides: pd.DataFrame, manifest: dict) -> None:
@@ -172,7 +184,8 @@ def load_results(results_dir: Path) -> tuple[pd.DataFrame, dict]:
     if path is None:
         raise ReportError(f"{results_dir}: no {PARQUET} or {CSV} (run cpod sweep first)")
     manifest = _read_manifest(results_dir)
-    table = _check_schema(path, _read_checked(path, manifest["outputs"][path.name]))
+    schema = SCHEMAS[model_kind(manifest)]
+    table = _check_schema(path, _read_checked(path, manifest["outputs"][path.name], schema), schema)
     strides = table.to_pandas()
     _check_rows(path, strides, manifest)
     return strides, manifest
@@ -207,11 +220,12 @@ def _check_ownership(out_dir: Path, names: list[str]) -> list[str]:
 def make_report(
     results_dir: Path, out_dir: Path | None = None, by: str | None = None, groups: bool = False
 ) -> Report:
-    """Write Table 2, the status counts, Fig. 3 and Fig. 2 of one results folder.
+    """Write Table 2, the status counts, the energy ledger, Fig. 3 and Fig. 2 of one
+    results folder (for a SLIP sweep, Table 2 has the one group ``all``).
 
-    The files are table2.csv, table2.md, status_counts.csv, fig3.png and fig2.png
-    (Fig. 2 only if the sweep has an ok stride); with ``by``, table2-by-<by>.csv,
-    table2-by-<by>.md, status_counts-by-<by>.csv and fig3-by-<by>.png, and no Fig. 2.
+    The files are table2.csv, table2.md (with the counts and the ledger),
+    status_counts.csv, ledger.csv, fig3.png and fig2.png (Fig. 2 only if the sweep
+    has an ok stride); with ``by``, the same names with ``-by-<by>``, and no Fig. 2.
     Their names are added to ``out_dir``'s report.json before they are written.
 
     Parameters
@@ -223,8 +237,8 @@ def make_report(
         Where to write, made if missing; by default ``results_dir``.  Any file the
         report replaces there must be one an earlier report wrote (in report.json).
     by : str, optional
-        A model parameter (one of cpod.params.PARAM_NAMES) the sweep varies: the
-        tables and Fig. 3 are split by its values.
+        A parameter of the sweep's model that the sweep varies: the tables and
+        Fig. 3 are split by its values.
     groups : bool
         Fig. 3 gets a series for each stride group too.
 
@@ -258,14 +272,22 @@ def make_report(
 
 def _report_locked(results_dir: Path, out_dir: Path, by: str | None, groups: bool) -> Report:
     strides, manifest = load_results(results_dir)
-    if by is not None and by not in PARAM_NAMES:
-        raise ReportError(f"--by {by}: must be a model parameter ({', '.join(PARAM_NAMES)})")
+    params = input_columns(model_kind(manifest))[len(IC_NAMES) :]
+    if by is not None and by not in params:
+        other = [k for k, names in PARAM_DEFAULTS.items() if by in names]
+        of = f"{model_kind(manifest)}'s" if other else "a model"
+        raise ReportError(f"--by {by}: must be {of} parameter ({', '.join(params)})")
     values = strides[by].unique() if by is not None else ()
     if by is not None and len(values) < 2:
         every = f" (every stride has {by} = {values[0]:g})" if len(values) else ""
         raise ReportError(f"--by {by}: not swept in {results_dir}{every}")
     suffix = "" if by is None else f"-by-{by}"
-    names = [f"table2{suffix}.csv", f"status_counts{suffix}.csv", f"table2{suffix}.md"]
+    names = [
+        f"table2{suffix}.csv",
+        f"status_counts{suffix}.csv",
+        f"ledger{suffix}.csv",
+        f"table2{suffix}.md",
+    ]
     names.append(f"fig3{suffix}.png")
     with_fig2 = by is None and representative_stride(strides) is not None
     if with_fig2:
@@ -302,27 +324,39 @@ def _write_report(
     with_fig2: bool,
 ) -> tuple[list[Path], str]:  # fmt: skip
     name = manifest.get("name", out_dir.name)
+    kind = model_kind(manifest)
     suffix = "" if by is None else f"-by-{by}"
+    title = f"Table 2 from {name}" if kind == "cpod" else f"PE of the SLIP sweep {name}"
+
+    def tables(part: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+        return table2(part, kind), status_counts(part), ledger_table(part, kind)
+
     if by is None:
-        table, counts = table2(strides), status_counts(strides)
-        markdown = table2_markdown(table, counts, f"Table 2 from {name}")
+        table, counts, ledger = tables(strides)
+        markdown = _markdown(table, counts, ledger, title)
     else:
-        table = split_by(strides, by, table2)
+        table = split_by(strides, by, lambda part: table2(part, kind))
         counts = split_by(strides, by, status_counts)
+        ledger = split_by(strides, by, lambda part: ledger_table(part, kind))
         markdown = "".join(
-            table2_markdown(table2(part), status_counts(part), f"Table 2 from {name}, {by} = {v:g}")
-            + "\n"
+            _markdown(*tables(part), f"{title}, {by} = {v:g}") + "\n"
             for v, part in strides.groupby(by, sort=True)
         )
     files = []
-    for stem, frame in ((f"table2{suffix}", table), (f"status_counts{suffix}", counts)):
+    frames = ((f"table2{suffix}", table), (f"status_counts{suffix}", counts))
+    for stem, frame in (*frames, (f"ledger{suffix}", ledger)):
         text = frame.to_csv(index=False, lineterminator="\n")
         files.append(_write_text(out_dir / f"{stem}.csv", text))
     files.append(_write_text(out_dir / f"table2{suffix}.md", markdown))
-    files.append(save_fig3(strides, out_dir / f"fig3{suffix}.png", name, by=by, groups=groups))
+    fig3 = out_dir / f"fig3{suffix}.png"
+    files.append(save_fig3(strides, fig3, name, by=by, groups=groups and kind == "cpod"))
     if with_fig2:
         files.append(save_fig2(strides, manifest["config"], out_dir / "fig2.png")[0])
     return files, markdown
+
+
+def _markdown(table: pd.DataFrame, counts: pd.DataFrame, ledger: pd.DataFrame, title: str) -> str:
+    return table2_markdown(table, counts, title, ledger)
 
 
 def make_reports(

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from cpod.params import Params
+from cpod.params import MODEL_PARAMS
 from cpod.report.stride_plot import save_stride_plot
 
 
@@ -31,8 +31,9 @@ def save_fig2(strides: pd.DataFrame, config: dict, path: Path) -> tuple[Path, pd
     row = representative_stride(strides)
     if row is None:
         return None
-    params = Params(mass=row["mass"], r0=row["r0"], EI=row["EI"], g=row["g"])
     model, solver = config["model"], config["solver"]
+    cls = MODEL_PARAMS[model["kind"]]
+    params = cls(**{name: float(row[name]) for name in cls.__dataclass_fields__})
     result = simulate_stride(
         row["height"],
         row["speed"],
@@ -45,6 +46,7 @@ def save_fig2(strides: pd.DataFrame, config: dict, path: Path) -> tuple[Path, pd
         atol=solver["atol"],
         fall_height=model["fall_height"],
         t_max=model["t_max"],
+        touchdown_angle=model["touchdown_angle"],
     )
     title = (
         f"Representative stride: apex {row['height']:.4g} m, {row['speed']:.4g} m/s, "

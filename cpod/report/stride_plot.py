@@ -1,5 +1,6 @@
 """A Fig. 2-style picture of one stride: the body's path, and leg snapshots in each
-phase drawn as their real circular arcs from hip to toe, labelled I / II / III."""
+phase drawn as their real circular arcs from hip to toe (SLIP's as a straight
+spring), labelled I / II / III."""
 
 from __future__ import annotations
 
@@ -13,11 +14,16 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from cpod.params import Params  # noqa: E402
+from cpod.params import Params, SlipParams  # noqa: E402
 from cpod.sim.stride import StrideResult  # noqa: E402
 
-PHASE_NUMERALS = {"flight": "I", "rolling": "II", "toe": "III"}
-PHASE_COLOURS = {"flight": "tab:blue", "rolling": "tab:orange", "toe": "tab:green"}
+PHASE_NUMERALS = {"flight": "I", "rolling": "II", "toe": "III", "stance": "II"}
+PHASE_COLOURS = {
+    "flight": "tab:blue",
+    "rolling": "tab:orange",
+    "toe": "tab:green",
+    "stance": "tab:orange",
+}
 # PNG metadata without a software version or date, so the same stride gives the same file.
 PNG_METADATA = {"Software": None}
 
@@ -41,6 +47,18 @@ def leg_arc(x_h: float, y_h: float, phi: float, r: float, l0: float, n: int = 60
     return cx + r * np.sin(psi), cy - r * np.cos(psi)
 
 
+def leg_spring(x_h: float, y_h: float, x_f: float, y_f: float, coils: int = 8, n: int = 80):
+    """Points of a straight telescoping leg drawn as a zigzag spring from the hip to the
+    foot (a quarter of its length plain at each end)."""
+    dx, dy = x_f - x_h, y_f - y_h
+    length = math.hypot(dx, dy)
+    s = np.linspace(0.0, 1.0, n)
+    coil = (s > 0.25) & (s < 0.75)
+    wiggle = np.where(coil, 0.06 * length * np.sin(2 * math.pi * coils * (s - 0.25) / 0.5), 0.0)
+    nx, ny = (-dy / length, dx / length) if length > 0 else (0.0, 0.0)
+    return x_h + s * dx + wiggle * nx, y_h + s * dy + wiggle * ny
+
+
 def snapshot_rows(trajectory: pd.DataFrame) -> list[int]:
     """Row indices of the snapshots: flight at the apex, the middle of every stance
     phase (in order), flight at the next apex (or the last row)."""
@@ -57,18 +75,32 @@ def snapshot_rows(trajectory: pd.DataFrame) -> list[int]:
     return rows
 
 
-def draw_stride(ax, result: StrideResult, params: Params, title: str | None = None) -> None:
+def draw_stride(
+    ax, result: StrideResult, params: Params | SlipParams, title: str | None = None
+) -> None:
     """Draw the stride of ``result`` (which must carry its trajectory) onto ``ax``;
     ``title`` goes above the default one."""
     traj = result.trajectory
     if traj is None:
         raise ValueError("the stride has no trajectory: simulate it with trajectory=True")
-    l0 = params.l0
+    slip = isinstance(params, SlipParams)
+    scale = 0.5 * params.leg_length if slip else params.r0  # lengths of the picture
     ax.plot(traj["x"], traj["y"], color="black", lw=1.2, label="hip path")
     for i in snapshot_rows(traj):
         row = traj.iloc[i]
         phase = row["phase"]
-        xs, ys = leg_arc(row["x"], row["y"], math.radians(row["leg_angle"]), row["r"], l0)
+        phi = math.radians(row["leg_angle"])
+        if slip:
+            if phase == "flight":  # the leg at rest length, at the touchdown angle
+                foot = (
+                    row["x"] + params.leg_length * math.sin(phi),
+                    row["y"] - params.leg_length * math.cos(phi),
+                )
+            else:
+                foot = (row["contact_x"], 0.0)
+            xs, ys = leg_spring(row["x"], row["y"], *foot)
+        else:
+            xs, ys = leg_arc(row["x"], row["y"], phi, row["r"], params.l0)
         ax.plot(xs, ys, color=PHASE_COLOURS[phase], lw=2.5)
         ax.plot([row["x"]], [row["y"]], "o", color="black", ms=7)
         if phase != "flight":
@@ -82,25 +114,32 @@ def draw_stride(ax, result: StrideResult, params: Params, title: str | None = No
             fontsize=12,
             weight="bold",
         )
-    x_lo = float(np.nanmin(traj["x"])) - 2 * params.r0
-    x_hi = float(np.nanmax(traj["x"])) + 2 * params.r0
+    x_lo = float(np.nanmin(traj["x"])) - 2 * scale
+    x_hi = float(np.nanmax(traj["x"])) + 2 * scale
     ax.axhline(0.0, color="0.3", lw=1.0)
-    ax.fill_between([x_lo, x_hi], [0, 0], [-0.05 * params.r0] * 2, color="0.85")
+    ax.fill_between([x_lo, x_hi], [0, 0], [-0.05 * scale] * 2, color="0.85")
     ax.set_xlim(x_lo, x_hi)
-    ax.set_ylim(-0.1 * params.r0, float(traj["y"].max()) + 0.4 * params.r0)
+    ax.set_ylim(-0.1 * scale, float(traj["y"].max()) + 0.4 * scale)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     caption = (
         f"{result.status}, phases {result.phases or '-'}"
         + (f", PE = {result.PE:.3g} %" if result.status == "ok" else "")
-        + "   (I flight, II rolling stance, III toe stance)"
+        + (
+            "   (I flight, II stance: SLIP)"
+            if slip
+            else "   (I flight, II rolling stance, III toe stance)"
+        )
     )
     ax.set_title(caption if title is None else f"{title}\n{caption}", fontsize=9)
 
 
 def save_stride_plot(
-    result: StrideResult, params: Params, path: Path | str, title: str | None = None
+    result: StrideResult,
+    params: Params | SlipParams,
+    path: Path | str,
+    title: str | None = None,
 ) -> Path:
     """Write the Fig. 2-style picture of a stride to a PNG file."""
     path = Path(path)

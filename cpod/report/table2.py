@@ -1,4 +1,5 @@
-"""Table 2 of the paper from a sweep's strides: apex-to-apex PE by stride group."""
+"""Table 2 of the paper from a sweep's strides: apex-to-apex PE by stride group (one
+group, all, for SLIP), and the energy ledger by the same groups."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ import pandas as pd
 from cpod.sim.codes import STATUS_NAMES
 
 GROUPS = ("all", "rolling_only", "toe_only", "both")
+MODEL_GROUPS = {"cpod": GROUPS, "slip": ("all",)}
+LEDGER_COLUMNS = ("W_damping", "W_torque", "E_model", "min_normal_force", "max_friction_ratio")
 GROUP_TITLES = {
     "all": "All strides considered",
     "rolling_only": "Strides with only rolling stance",
@@ -34,14 +37,63 @@ def group_stats(pe: pd.Series) -> tuple[int, float, float, float]:
     return n, mean, std, float(pe.max()) if n else math.nan
 
 
-def table2(strides: pd.DataFrame) -> pd.DataFrame:
-    """Table 2 over the ok strides of ``strides`` (a sweep's results table)."""
+def _groups(strides: pd.DataFrame, kind: str):
+    """(group, its ok strides) for each of the model's groups."""
     ok = strides[strides["status"] == "ok"]
+    for group in MODEL_GROUPS[kind]:
+        yield group, ok if group == "all" else ok[ok["stride_class"] == group]
+
+
+def table2(strides: pd.DataFrame, kind: str = "cpod") -> pd.DataFrame:
+    """Table 2 over the ok strides of ``strides`` (a sweep's results table of model
+    ``kind``); the paper's values beside the C-Pod's (none for SLIP)."""
     rows = []
-    for group in GROUPS:
-        pe = ok["PE"] if group == "all" else ok.loc[ok["stride_class"] == group, "PE"]
-        rows.append((group, *group_stats(pe), *PAPER_TABLE2[group]))
+    for group, part in _groups(strides, kind):
+        paper = PAPER_TABLE2[group] if kind == "cpod" else (math.nan,) * 3
+        rows.append((group, *group_stats(part["PE"]), *paper))
     return pd.DataFrame(rows, columns=list(TABLE2_COLUMNS))
+
+
+def ledger_table(strides: pd.DataFrame, kind: str = "cpod") -> pd.DataFrame:
+    """Per group of ok strides: n, then the mean, min and max of each ledger column
+    (W_damping, W_torque, E_model [J], min_normal_force [N], max_friction_ratio)."""
+    rows = []
+    for group, part in _groups(strides, kind):
+        row: dict = {"group": group, "n": len(part)}
+        for name in LEDGER_COLUMNS:
+            values = part[name]
+            row[f"{name}_mean"] = float(values.mean()) if len(part) else math.nan
+            row[f"{name}_min"] = float(values.min()) if len(part) else math.nan
+            row[f"{name}_max"] = float(values.max()) if len(part) else math.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def ledger_markdown(table: pd.DataFrame) -> str:
+    """The ledger table as Markdown: the mean and the max of each column per group
+    (the min of min_normal_force)."""
+    head = " | ".join(f"{name} mean / {_extreme(name)}" for name in LEDGER_COLUMNS)
+    lines = [
+        "Energy ledger of the ok strides [J; N for the normal force]:",
+        "",
+        f"| | n | {head} |",
+        "|---|---:|" + "---:|" * len(LEDGER_COLUMNS),
+    ]
+    for row in table.to_dict("records"):
+        cells = " | ".join(
+            f"{_general(row[f'{name}_mean'])} / {_general(row[f'{name}_{_extreme(name)}'])}"
+            for name in LEDGER_COLUMNS
+        )
+        lines.append(f"| {GROUP_TITLES[row['group']]} | {row['n']} | {cells} |")
+    return "\n".join(lines) + "\n"
+
+
+def _extreme(name: str) -> str:
+    return "min" if name == "min_normal_force" else "max"
+
+
+def _general(value: float) -> str:
+    return "–" if math.isnan(value) else f"{value:.3g}"
 
 
 def status_counts(strides: pd.DataFrame) -> pd.DataFrame:
@@ -75,8 +127,11 @@ def _number(value: float) -> str:
     return "–" if math.isnan(value) else f"{value:.2f}"
 
 
-def table2_markdown(table: pd.DataFrame, counts: pd.DataFrame, title: str) -> str:
-    """Table 2 as Markdown, ours beside the paper's, and the status counts below."""
+def table2_markdown(
+    table: pd.DataFrame, counts: pd.DataFrame, title: str, ledger: pd.DataFrame | None = None
+) -> str:
+    """Table 2 as Markdown, ours beside the paper's, the status counts below (and the
+    energy ledger, if given)."""
     lines = [
         f"### {title}",
         "",
@@ -86,12 +141,12 @@ def table2_markdown(table: pd.DataFrame, counts: pd.DataFrame, title: str) -> st
     for row in table.itertuples(index=False):
         lines.append(
             f"| {GROUP_TITLES[row.group]} | {row.n} | {_cell(row.mean, row.std)} | "
-            f"{_number(row.max)} | {row.paper_mean:.2f} ± {row.paper_std:.2f} | "
-            f"{row.paper_max:.2f} |"
+            f"{_number(row.max)} | {_cell(row.paper_mean, row.paper_std)} | "
+            f"{_number(row.paper_max)} |"
         )
-    toe = table[table.group == "toe_only"].iloc[0]
-    if toe.n:
-        lines += ["", f"Toe-only strides: largest PE {toe['max']:.2g} %."]
+    toe = table[table.group == "toe_only"]
+    if len(toe) and toe.iloc[0].n:
+        lines += ["", f"Toe-only strides: largest PE {toe.iloc[0]['max']:.2g} %."]
     total = int(counts["count"].sum())
     lines += [
         "",
@@ -102,4 +157,5 @@ def table2_markdown(table: pd.DataFrame, counts: pd.DataFrame, title: str) -> st
     ]
     for row in counts.itertuples(index=False):
         lines.append(f"| {row.status} | {row.count} | {row.percent:.1f} |")
-    return "\n".join(lines) + "\n"
+    text = "\n".join(lines) + "\n"
+    return text if ledger is None else f"{text}\n{ledger_markdown(ledger)}"

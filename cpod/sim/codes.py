@@ -6,11 +6,18 @@ phases and statuses live here so that every layer reads the same layout.
 
 from __future__ import annotations
 
-# Phases.
+# Models (the kernel's opts[OPT_MODEL]).
+CPOD = 0
+SLIP = 1
+MODEL_NAMES = ("cpod", "slip")
+
+# Phases: the C-Pod's rolling and toe stance, SLIP's one stance.
 FLIGHT = 0
 ROLLING = 1
 TOE = 2
-PHASE_TOKENS = {ROLLING: "rolling", TOE: "toe"}
+SLIP_STANCE = 3
+PHASE_TOKENS = {ROLLING: "rolling", TOE: "toe", SLIP_STANCE: "stance"}
+PHASE_BASE = 4  # the phase code's digits, one per stance phase
 
 # Stride outcomes (a physical outcome is a status, never an exception).
 OK = 0
@@ -44,7 +51,7 @@ MAX_STEPS = 200_000
 
 # Columns of the kernel's output row.
 STATUS = 0
-PHASES = 1  # base-3 digits, first phase least significant: 1 rolling, 2 toe
+PHASES = 1  # base-4 digits, first phase least significant: 1 rolling, 2 toe, 3 stance
 N_SWITCHES = 2
 E0 = 3
 E1 = 4
@@ -66,7 +73,12 @@ X_APEX_NEXT = 19
 ERR_CODE = 20
 ERR_TIME = 21
 N_STEPS = 22
-N_OUT = 23
+W_DAMPING = 23  # energy ledger of the stance [J]: dissipated by the damper
+W_TORQUE = 24  # work of the hip torque [J]
+E_MODEL = 25  # E1 - E0 + W_damping - W_torque: the model's own energy error [J]
+MIN_NORMAL_FORCE = 26  # smallest vertical ground reaction in stance [N]
+MAX_FRICTION_RATIO = 27  # largest |F_x / F_y| in stance
+N_OUT = 28
 
 # Options vector given to the kernel (floats, so a sweep passes one array).
 OPT_TOE_TO_ROLLING = 0
@@ -75,7 +87,9 @@ OPT_T_MAX = 2
 OPT_RTOL = 3
 OPT_ATOL = 4
 OPT_MAX_SWITCHES = 5  # more rolling/toe switches than this in one stance: zeno
-N_OPT = 6
+OPT_MODEL = 6  # CPOD or SLIP
+OPT_VIRTUAL_LEG_ANGLE = 7  # 1: the touchdown angle is the hip-contact line's
+N_OPT = 8
 
 # Trajectory buffer columns.
 # (x_ref and c are the phase's contact data: x_c,td and l_td rolling, x_t toe.)
@@ -88,16 +102,17 @@ FAILED = 4
 
 
 def decode_phases(code: int) -> str:
-    """'rolling>toe'-style string from the base-3 phase code."""
+    """'rolling>toe'-style string from the base-4 phase code."""
     tokens = []
     while code > 0:
-        tokens.append(PHASE_TOKENS[code % 3])
-        code //= 3
+        tokens.append(PHASE_TOKENS[code % PHASE_BASE])
+        code //= PHASE_BASE
     return ">".join(tokens)
 
 
 def stride_class(phases: str) -> str:
-    """Table 2's groups: rolling_only, toe_only or both ('' when there was no stance)."""
+    """Table 2's groups: rolling_only, toe_only or both ('' when there was no stance,
+    and for SLIP, whose one stance phase has no group of its own)."""
     tokens = set(phases.split(">")) - {""}
     if tokens == {"rolling"}:
         return "rolling_only"

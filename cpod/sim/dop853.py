@@ -28,7 +28,11 @@ SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
 ERROR_EXPONENT = -1.0 / 8.0  # error estimator of order 7
-N_STATE = 4
+N_STATE = 6  # (xi, y, vx, vy) and the energy ledger's two integrals
+# The step size is controlled on the motion alone; the ledger rides along as a
+# quadrature (as CVODES's quadratures without error control), so a lossless stride
+# takes the steps it took before the ledger existed.
+N_CONTROLLED = 4
 
 
 # Rows of the one scratch array a stride's integration works in (allocated once per
@@ -46,7 +50,9 @@ ROW_CROSSED = ROW_TMP + 6
 ROW_SCALE = ROW_TMP + 7
 ROW_Y1 = ROW_TMP + 8
 ROW_STATE = ROW_TMP + 9
-N_ROWS = ROW_TMP + 10
+ROW_REACTION = ROW_TMP + 10  # the ground reaction (F_x, F_y) at the last step's end
+ROW_GROUND = ROW_TMP + 11  # the stance's smallest F_y and largest |F_x / F_y| so far
+N_ROWS = ROW_TMP + 12
 
 
 @compiled
@@ -58,10 +64,10 @@ def new_workspace() -> np.ndarray:
 @compiled
 def rms_norm(v: np.ndarray, scale: np.ndarray) -> float:
     total = 0.0
-    for i in range(v.shape[0]):
+    for i in range(N_CONTROLLED):
         w = v[i] / scale[i]
         total += w * w
-    return math.sqrt(total / v.shape[0])
+    return math.sqrt(total / N_CONTROLLED)
 
 
 @compiled
@@ -78,8 +84,9 @@ def initial_step(
     y1: np.ndarray,
     work: np.ndarray,
 ) -> float:
-    """First step size by Hairer's heuristic (as scipy's select_initial_step)."""
-    n = y0.shape[0]
+    """First step size by Hairer's heuristic (as scipy's select_initial_step), on the
+    controlled components."""
+    n = N_CONTROLLED
     for i in range(n):
         scale[i] = atol + abs(y0[i]) * rtol
     d0 = rms_norm(y0, scale)
@@ -103,7 +110,8 @@ def initial_step(
 def _stage(
     phase: int, c: float, p: np.ndarray, y: np.ndarray, h: float, K: np.ndarray, row: int
 ) -> None:
-    """Stage ``row``: K[row] = f(y + h sum_j A[row, j] K[j]), in scalars."""
+    """Stage ``row``: K[row] = f(y + h sum_j A[row, j] K[j]), in scalars (f depends on
+    the motion alone, not on the ledger)."""
     s0 = s1 = s2 = s3 = 0.0
     for j in range(row):
         a = A[row, j]
@@ -111,7 +119,7 @@ def _stage(
         s1 += a * K[j, 1]
         s2 += a * K[j, 2]
         s3 += a * K[j, 3]
-    K[row, 0], K[row, 1], K[row, 2], K[row, 3] = stance_derivatives(
+    K[row, 0], K[row, 1], K[row, 2], K[row, 3], K[row, 4], K[row, 5], _, _ = stance_derivatives(
         phase, c, p, y[0] + h * s0, y[1] + h * s1, y[2] + h * s2, y[3] + h * s3
     )
 
@@ -128,10 +136,11 @@ def attempt_step(
     atol: float,
     K: np.ndarray,
     y_new: np.ndarray,
-    tmp: np.ndarray,
+    reaction: np.ndarray,
 ) -> float:
-    """One DOP853 step of size h from (y, f): writes y_new, its derivative in K[12],
-    and returns the scaled error norm (< 1 means the step is accepted)."""
+    """One DOP853 step of size h from (y, f): writes y_new, its derivative in K[12]
+    and the ground reaction there in reaction[:2], and returns the scaled error norm
+    of the motion (< 1 means the step is accepted)."""
     for i in range(N_STATE):
         K[0, i] = f[i]
     for s in range(1, N_STAGES):
@@ -141,12 +150,13 @@ def attempt_step(
         for j in range(N_STAGES):
             acc += B[j] * K[j, i]
         y_new[i] = y[i] + h * acc
-    K[N_STAGES, 0], K[N_STAGES, 1], K[N_STAGES, 2], K[N_STAGES, 3] = stance_derivatives(
-        phase, c, p, y_new[0], y_new[1], y_new[2], y_new[3]
-    )
+    f_new = stance_derivatives(phase, c, p, y_new[0], y_new[1], y_new[2], y_new[3])
+    for i in range(N_STATE):
+        K[N_STAGES, i] = f_new[i]
+    reaction[0], reaction[1] = f_new[6], f_new[7]
     err5 = 0.0
     err3 = 0.0
-    for i in range(N_STATE):
+    for i in range(N_CONTROLLED):
         e5 = 0.0
         e3 = 0.0
         for j in range(N_STAGES + 1):
@@ -157,7 +167,7 @@ def attempt_step(
         err3 += (e3 / scale) ** 2
     if err5 == 0.0 and err3 == 0.0:
         return 0.0
-    return abs(h) * err5 / math.sqrt((err5 + 0.01 * err3) * N_STATE)
+    return abs(h) * err5 / math.sqrt((err5 + 0.01 * err3) * N_CONTROLLED)
 
 
 @compiled

@@ -27,8 +27,10 @@ from cpod.sim.dop853 import (
     ROW_F0,
     ROW_G_NEW,
     ROW_G_OLD,
+    ROW_GROUND,
     ROW_K,
     ROW_RATE0,
+    ROW_REACTION,
     ROW_SCALE,
     ROW_TMP,
     ROW_Y1,
@@ -46,7 +48,9 @@ from cpod.sim.stance import (
     as_seen,
     guard_crossed,
     guard_direction,
+    note_ground_reaction,
     phase_guard,
+    stance_ground_reaction,
     stance_guard_rate,
     stance_guards,
     stance_rhs,
@@ -101,7 +105,9 @@ def integrate_stance(
     """Integrate stance ``phase`` from (t0, y) until a guard fires or t_end.
 
     Bit k of ``zero_at_start`` marks guard k as zero by construction at t0 (see
-    cpod.sim.stance.phase_guard).  ``work`` is scratch space from new_workspace.
+    cpod.sim.stance.phase_guard).  ``work`` is scratch space from new_workspace; its
+    ROW_GROUND keeps the extremes of the ground reaction at the phase's start, at
+    every accepted step and where the phase ends (note_ground_reaction).
 
     ``y`` is overwritten with the state at the end.  Returns (what, t, steps, n_traj,
     error) where ``what`` is the guard index that fired, REACHED_END or FAILED (then
@@ -117,6 +123,8 @@ def integrate_stance(
     g_new = work[ROW_G_NEW, :N_GUARDS]
     rate0 = work[ROW_RATE0, :N_GUARDS]
     crossed = work[ROW_CROSSED, :N_GUARDS]
+    reaction = work[ROW_REACTION]
+    ground = work[ROW_GROUND]
     n = y.shape[0]
     recording = traj_dt > 0.0
     stance_rhs(phase, c, p, y, f)
@@ -127,6 +135,8 @@ def integrate_stance(
         g_old[k] = phase_guard(phase, k, c, r0, fall_y, y, 0.0, zero_at_start, rate0[k])
     if recording:
         n_traj = record_sample(traj, n_traj, t0, x_ref, y, phase, c)
+    fx, fy = stance_ground_reaction(phase, c, p, y)
+    note_ground_reaction(ground, fx, fy, p[5])
     h_abs = initial_step(
         phase, c, p, y, f, t_end - t0, rtol, atol, work[ROW_SCALE], work[ROW_Y1], tmp
     )
@@ -145,7 +155,7 @@ def integrate_stance(
                 return FAILED, t, steps, n_traj, ERR_STEP_TOO_SMALL
             t_new = min(t + h_abs, t_end)
             h = t_new - t
-            err = attempt_step(phase, c, p, y, f, h, rtol, atol, K, y_new, tmp)
+            err = attempt_step(phase, c, p, y, f, h, rtol, atol, K, y_new, reaction)
             if not math.isfinite(err):
                 # An unusable trial point (no leg configuration there): shrink.
                 h_abs *= 0.25
@@ -202,11 +212,14 @@ def integrate_stance(
             dense_state(F, y, x_fire, tmp)
             for i in range(n):
                 y[i] = tmp[i]
+            fx, fy = stance_ground_reaction(phase, c, p, y)
+            note_ground_reaction(ground, fx, fy, p[5])
             if recording:
                 n_traj = record_sample(traj, n_traj, t_stop, x_ref, y, phase, c)
                 if n_traj < 0:
                     return FAILED, t_stop, steps, n_traj, ERR_TRAJECTORY_FULL
             return fired, t_stop, steps, n_traj, 0
+        note_ground_reaction(ground, reaction[0], reaction[1], p[5])
         for i in range(n):
             y[i] = y_new[i]
             f[i] = K[12, i]

@@ -3,23 +3,26 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass
 
 import numpy as np
 
-from cpod.params import ParameterError, Params, require_positive_finite
+from cpod.params import ParameterError, Params, SlipParams, require_positive_finite
 from cpod.sim import codes
 
 INTEGRATORS = ("fast", "scipy")
+TOUCHDOWN_ANGLES = ("leg", "virtual_leg")
 
 
 @dataclass(frozen=True)
 class StrideOptions:
     """toe_to_rolling: let toe stance switch back to rolling when the arc would pass
-    below the ground (not in the paper); fall_height: hip height, in units of r0, at
-    which the body has fallen; t_max: longest stance [s]; rtol, atol: tolerances of
-    the adaptive integrator; integrator: 'fast' (compiled) or 'scipy' (solve_ivp);
-    max_switches: more rolling/toe switches than this in one stance is status zeno."""
+    below the ground (not in the paper); fall_height: hip height, in units of r0 (SLIP:
+    of leg_length / 2), at which the body has fallen; t_max: longest stance [s]; rtol,
+    atol: tolerances of the adaptive integrator; integrator: 'fast' (compiled) or
+    'scipy' (solve_ivp); max_switches: more rolling/toe switches than this in one
+    stance is status zeno; touchdown_angle: 'leg' (the paper's phi) or 'virtual_leg'
+    (the angle of the hip-contact line, C-Pod only); model: 'cpod' or 'slip'."""
 
     toe_to_rolling: bool = False
     fall_height: float = 0.05
@@ -28,6 +31,8 @@ class StrideOptions:
     atol: float = 1.0e-12
     integrator: str = "fast"
     max_switches: int = codes.MAX_SWITCHES
+    touchdown_angle: str = "leg"
+    model: str = "cpod"
 
     def __post_init__(self) -> None:
         if not isinstance(self.toe_to_rolling, bool | np.bool_):
@@ -44,10 +49,15 @@ class StrideOptions:
             raise ParameterError(
                 f"max_switches must be a whole number >= 0, got {self.max_switches!r}"
             )
-        if self.integrator not in INTEGRATORS:
-            raise ParameterError(
-                f"integrator must be one of {', '.join(INTEGRATORS)}, got {self.integrator!r}"
-            )
+        for name, choices in (
+            ("integrator", INTEGRATORS),
+            ("touchdown_angle", TOUCHDOWN_ANGLES),
+            ("model", codes.MODEL_NAMES),
+        ):
+            if getattr(self, name) not in choices:
+                raise ParameterError(
+                    f"{name} must be one of {', '.join(choices)}, got {getattr(self, name)!r}"
+                )
 
     def as_array(self) -> np.ndarray:
         opts = np.empty(codes.N_OPT)
@@ -57,11 +67,19 @@ class StrideOptions:
         opts[codes.OPT_RTOL] = self.rtol
         opts[codes.OPT_ATOL] = self.atol
         opts[codes.OPT_MAX_SWITCHES] = self.max_switches
+        opts[codes.OPT_MODEL] = codes.MODEL_NAMES.index(self.model)
+        opts[codes.OPT_VIRTUAL_LEG_ANGLE] = 1.0 if self.touchdown_angle == "virtual_leg" else 0.0
         return opts
 
 
-def params_array(params: Params) -> np.ndarray:
-    return np.array([params.mass, params.r0, params.EI, params.g])
+def params_array(params: Params | SlipParams) -> np.ndarray:
+    """The kernel's parameter vector: the fields in order (cpod.sim.stance's p)."""
+    return np.array(astuple(params), dtype=float)
+
+
+def model_of(params: Params | SlipParams) -> str:
+    """The model kind a parameter set is for: 'cpod' or 'slip'."""
+    return "slip" if isinstance(params, SlipParams) else "cpod"
 
 
 def check_initial_condition(height: object, speed: object, angle: object) -> tuple[float, ...]:

@@ -12,12 +12,22 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from cpod.sim import codes
-from cpod.sim.hybrid import append_phase, begin_stride, end_of_stance_phase
+from cpod.sim.dop853 import N_CONTROLLED, N_STATE
+from cpod.sim.hybrid import (
+    append_phase,
+    begin_stride,
+    end_of_stance_phase,
+    fall_level,
+    switch_guard_active,
+)
+from cpod.sim.kernel import check_layout
 from cpod.sim.stance import (
     GUARD_SWITCH,
     N_GUARDS,
     guard_direction,
+    note_ground_reaction,
     phase_guard,
+    stance_ground_reaction,
     stance_guard_rate,
     stance_rhs,
 )
@@ -61,27 +71,35 @@ def _integrate_stance_scipy(
     s: np.ndarray,
     rtol: float,
     atol: float,
+    ground: np.ndarray,
 ) -> tuple[int, float, int, int]:
-    """One stance phase by solve_ivp: (what, t, steps, error) as integrate_stance."""
+    """One stance phase by solve_ivp: (what, t, steps, error) as integrate_stance.
+
+    The energy ledger is integrated (and error-controlled, unlike the compiled path)
+    only where the model has damping or a hip torque; it is 0 otherwise."""
+    n = N_STATE if (p[4] != 0.0 or p[5] != 0.0) else N_CONTROLLED
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        out = np.empty(4)
+        out = np.empty(N_STATE)
         stance_rhs(phase, c, p, y, out)
-        return out
+        return out[:n]
 
     events, which = _stance_events(
         phase, c, float(p[1]), fall_y, switch_active, zero_at_start, t0, s.copy()
     )
-    sol = solve_ivp(rhs, (t0, t_end), s, method="DOP853", rtol=rtol, atol=atol, events=events)
+    sol = solve_ivp(rhs, (t0, t_end), s[:n], method="DOP853", rtol=rtol, atol=atol, events=events)
     steps = len(sol.t) - 1
+    # the ground reaction at the start, at every step and where the phase ends
+    for state in sol.y.T:
+        note_ground_reaction(ground, *stance_ground_reaction(phase, c, p, state), p[5])
     if sol.status == -1:
         return codes.FAILED, float(sol.t[-1]), steps, codes.ERR_STEP_TOO_SMALL
     if sol.status == 0:
-        s[:] = sol.y[:, -1]
+        s[:n] = sol.y[:, -1]
         return codes.REACHED_END, float(sol.t[-1]), steps, 0
     fired = min((float(te[0]), k) for te, k in zip(sol.t_events, which, strict=True) if len(te))
     index = which.index(fired[1])
-    s[:] = sol.y_events[index][0]
+    s[:n] = sol.y_events[index][0]
     return fired[1], fired[0], steps, 0
 
 
@@ -95,11 +113,12 @@ def run_stride_scipy(
     out: np.ndarray,
 ) -> None:
     """cpod.sim.kernel.run_stride with solve_ivp for the stance phases."""
-    toe_to_rolling = bool(opts[codes.OPT_TOE_TO_ROLLING] != 0.0)
-    fall_y = float(opts[codes.OPT_FALL_HEIGHT] * p[1])
-    s = np.empty(4)
+    check_layout(p, opts, out)
+    fall_y = float(fall_level(p, opts))
+    s = np.empty(N_STATE)
+    ground = np.empty(3)
     going, phase, c, x_ref, t, n_sw, zero_at_start = begin_stride(
-        height, speed, angle_deg, x0, p, opts, out, s
+        height, speed, angle_deg, x0, p, opts, out, s, ground
     )
     if not going:
         return
@@ -109,7 +128,7 @@ def run_stride_scipy(
     steps = 0
     while True:
         code, n_tokens, last = append_phase(code, n_tokens, last, phase)
-        switch_active = phase == codes.ROLLING or toe_to_rolling
+        switch_active = bool(switch_guard_active(phase, opts))
         what, t, n, err = _integrate_stance_scipy(
             phase,
             c,
@@ -122,10 +141,11 @@ def run_stride_scipy(
             s,
             float(opts[codes.OPT_RTOL]),
             float(opts[codes.OPT_ATOL]),
+            ground,
         )
         steps += n
         done, phase, c, x_ref, n_sw, zero_at_start = end_of_stance_phase(
-            what, err, t, t_td, phase, c, s, x_ref, p, opts, n_sw, code, steps, out
+            what, err, t, t_td, phase, c, s, x_ref, p, opts, n_sw, code, steps, ground, out
         )
         if done:
             break

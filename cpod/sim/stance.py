@@ -1,16 +1,22 @@
 """The stance phases as an ODE: right-hand side and guard functions.
 
-During stance the state is (xi, y, vx, vy), xi = x - x_ref, where x_ref is the
-touchdown contact x_c,td (rolling stance) or the toe x_t (toe stance).  Measuring x
+During stance the state is (xi, y, vx, vy, W_damping, W_torque), xi = x - x_ref, where
+x_ref is the touchdown contact x_c,td (rolling stance), the toe x_t (toe stance) or
+the foot (SLIP); the last two are the energy ledger's integrals.  Measuring x
 from the contact makes every stance computation independent of where the stride
 started, and keeps the tolerance scale (atol + rtol |xi|) the same for every stride.
-The phase's only other datum, ``c``, is l_td in rolling stance (unused in toe stance).
+The phase's only other datum, ``c``, is l_td in rolling stance (unused otherwise).
+``p`` holds the model's parameters in the kernel's order: (mass, r0, EI, g, damping,
+hip_torque) for the C-Pod, (mass, leg_length, stiffness, g, damping, hip_torque) for
+SLIP; the phase says which.
 
 Guards, each a function of the state that the event locator drives to zero:
-  0  liftoff   rolling: delta = rho_c0 - rho_c falls to 0;  toe: 2 r0 - rho_c falls to 0
+  0  liftoff   rolling: delta = rho_c0 - rho_c falls to 0;  toe: 2 r0 - rho_c falls to 0;
+               SLIP: leg_length - rho falls to 0
   1  switch    rolling: psi_T falls to 0 (l = l0, on to the toe);
                toe: psi_T rises to 0 (arc would pass below ground; only with toe_to_rolling)
-  2  fall      y - fall_height r0 falls to 0
+               SLIP: none
+  2  fall      y - fall_height r0 falls to 0 (SLIP: fall_height leg_length / 2)
 
 A guard that is zero by construction where a phase starts (liftoff at touchdown, the
 switch guard after a switch) is only zero to rounding there, and a root finder may
@@ -27,15 +33,18 @@ import numpy as np
 
 from cpod.model._jit import compiled
 from cpod.model.dynamics import (
+    ground_reaction,
     rolling_guard_values,
-    rolling_stance_force,
+    rolling_stance_load,
     rolling_stance_rates,
     stance_acceleration,
-    toe_stance_force,
+    toe_stance_load,
     toe_stance_rates,
     toe_stance_toe_circle_angle,
+    torque_power,
 )
-from cpod.sim.codes import ROLLING
+from cpod.model.slip import slip_leg_length_rate, slip_stance_load
+from cpod.sim.codes import ROLLING, SLIP_STANCE, TOE
 
 N_GUARDS = 3
 GUARD_LIFTOFF = 0
@@ -44,34 +53,85 @@ GUARD_FALL = 2
 
 
 @compiled
+def stance_load(
+    phase: int, c: float, p: np.ndarray, xi: float, y: float, vx: float, vy: float
+) -> tuple[float, float, float, float, float]:
+    """The phase's leg force, virtual leg and deflection rate at (xi, y, vx, vy):
+    (F, v_c,x, v_c,y, rho_c, d delta/dt), the model's only part in the dynamics."""
+    if phase == ROLLING:
+        return rolling_stance_load(xi, y, vx, vy, 0.0, c, p[1], p[2], p[4])
+    if phase == TOE:
+        return toe_stance_load(xi, y, vx, vy, 0.0, p[1], p[2], p[4])
+    return slip_stance_load(xi, y, vx, vy, p[1], p[2], p[4])
+
+
+@compiled
 def stance_derivatives(
     phase: int, c: float, p: np.ndarray, xi: float, y: float, vx: float, vy: float
-) -> tuple[float, float, float, float]:
-    """d/dt (xi, y, vx, vy) in stance; p = (mass, r0, EI, g).  Scalars in and out:
-    the integrator's inner loop creates no array views (each costs reference
-    counting)."""
-    mass, r0, EI, g = p[0], p[1], p[2], p[3]
-    if phase == ROLLING:
-        force, vc_x, vc_y, rho_c = rolling_stance_force(xi, y, 0.0, c, r0, EI)
-    else:
-        force, vc_x, vc_y, rho_c = toe_stance_force(xi, y, 0.0, r0, EI)
-    ax, ay = stance_acceleration(vc_x, vc_y, rho_c, force, mass, g)
-    return vx, vy, ax, ay
+) -> tuple[float, float, float, float, float, float, float, float]:
+    """d/dt (xi, y, vx, vy, W_damping, W_torque) in stance, then the ground reaction
+    (F_x, F_y) there.  Scalars in and out: the integrator's inner loop creates no array
+    views (each costs reference counting)."""
+    mass, g, damping, torque = p[0], p[3], p[4], p[5]
+    force, vc_x, vc_y, rho_c, rate = stance_load(phase, c, p, xi, y, vx, vy)
+    ax, ay = stance_acceleration(vc_x, vc_y, rho_c, force, torque, mass, g)
+    fx, fy = ground_reaction(vc_x, vc_y, rho_c, force, torque)
+    power = torque_power(vc_x, vc_y, rho_c, torque, vx, vy) if torque != 0.0 else 0.0
+    return vx, vy, ax, ay, damping * rate * rate, power, fx, fy
 
 
 @compiled
 def stance_rhs(phase: int, c: float, p: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:
-    """d/dt (xi, y, vx, vy) in stance, into ``out`` (stance_derivatives on arrays)."""
-    out[0], out[1], out[2], out[3] = stance_derivatives(phase, c, p, s[0], s[1], s[2], s[3])
+    """d/dt of the stance state into ``out[:6]`` (stance_derivatives on arrays)."""
+    out[0], out[1], out[2], out[3], out[4], out[5], _, _ = stance_derivatives(
+        phase, c, p, s[0], s[1], s[2], s[3]
+    )
+
+
+@compiled
+def stance_ground_reaction(
+    phase: int, c: float, p: np.ndarray, s: np.ndarray
+) -> tuple[float, float]:
+    """The ground reaction (F_x, F_y) [N] at stance state ``s``."""
+    d = stance_derivatives(phase, c, p, s[0], s[1], s[2], s[3])
+    return d[6], d[7]
+
+
+@compiled
+def note_ground_reaction(ground: np.ndarray, fx: float, fy: float, torque: float) -> None:
+    """Keep the smallest normal force F_y in ground[0] and the largest |F_x / F_y| in
+    ground[1]; ground[2] is the last F_y noted.
+
+    Without torque F_x / F_y = u_x / u_y is the virtual leg's slope whatever the
+    force (so the lossless leg's F = 0 at liftoff is no singularity).  With a torque
+    F_x does not vanish with F_y: where F_y changes sign the ratio is unbounded, inf.
+    """
+    if fy < ground[0]:
+        ground[0] = fy
+    crossed = torque != 0.0 and ground[2] * fy < 0.0
+    ground[2] = fy
+    if crossed:
+        ratio = math.inf
+    elif fy != 0.0:
+        ratio = abs(fx / fy)
+    elif fx != 0.0:
+        ratio = math.inf
+    else:
+        return
+    if ratio > ground[1]:
+        ground[1] = ratio
 
 
 @compiled
 def stance_guard_values(
     phase: int, c: float, r0: float, fall_y: float, xi: float, y: float
 ) -> tuple[float, float, float]:
-    """The three guards (see the module docstring) at hip position (xi, y)."""
+    """The three guards (see the module docstring) at hip position (xi, y); ``r0`` is
+    p[1] (SLIP: the leg length)."""
     if phase == ROLLING:
         liftoff, switch = rolling_guard_values(xi, y, 0.0, c, r0)
+    elif phase == SLIP_STANCE:
+        liftoff, switch = r0 - math.sqrt(xi * xi + y * y), 1.0
     else:
         liftoff = 2.0 * r0 - math.hypot(xi, y)
         switch = toe_stance_toe_circle_angle(xi, y, 0.0, r0)
@@ -117,6 +177,8 @@ def stance_guard_rate(phase: int, k: int, c: float, r0: float, s: np.ndarray) ->
     if phase == ROLLING:
         deflection_rate, psi_rate = rolling_stance_rates(s[0], s[1], s[2], s[3], 0.0, c, r0)
         return deflection_rate if k == GUARD_LIFTOFF else psi_rate
+    if phase == SLIP_STANCE:
+        return -slip_leg_length_rate(s[0], s[1], s[2], s[3])[1] if k == GUARD_LIFTOFF else 0.0
     rho_rate, psi_rate = toe_stance_rates(s[0], s[1], s[2], s[3], 0.0, r0)
     return -rho_rate if k == GUARD_LIFTOFF else psi_rate
 

@@ -8,9 +8,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cpod.params import ParameterError, Params
+from cpod.params import ParameterError, Params, SlipParams
 from cpod.sim import codes
-from cpod.sim.options import StrideOptions, check_initial_condition, params_array
+from cpod.sim.options import StrideOptions, check_initial_condition, model_of, params_array
 from cpod.sim.trajectory import (
     MAX_TRAJECTORY_SAMPLES,
     TRAJECTORY_DT,
@@ -58,6 +58,22 @@ class StrideResult:
         Mechanical energy ``m v^2 / 2 + m g y`` at the apex and at the next apex [J].
     PE : float
         ``100 |E0 - E1| / E0`` [%].
+    W_damping : float
+        Energy the damper dissipated in stance, the integral of ``c delta'^2`` [J]
+        (>= 0; 0 without damping).
+    W_torque : float
+        Work of the hip torque in stance, the integral of ``(tau / rho_c) t . v``
+        [J] (0 without torque).
+    E_model : float
+        ``E1 - E0 + W_damping - W_torque`` [J]: the energy the model itself makes or
+        loses (the rolling stance's, docs/model.md); 0 to integration accuracy for
+        toe stance and SLIP.
+    min_normal_force : float
+        Smallest vertical ground reaction during stance [N]; negative where the
+        ground would have had to pull.
+    max_friction_ratio : float
+        Largest ``|F_x / F_y|`` of the ground reaction during stance (the friction
+        coefficient the stance needs where F_y > 0).
     apex_height_next : float
         Hip height at the next apex [m].
     apex_speed_next : float
@@ -85,6 +101,11 @@ class StrideResult:
     E0: float
     E1: float
     PE: float
+    W_damping: float
+    W_torque: float
+    E_model: float
+    min_normal_force: float
+    max_friction_ratio: float
     apex_height_next: float
     apex_speed_next: float
     t_stance: float
@@ -142,7 +163,7 @@ def stride_message(row: np.ndarray, options: StrideOptions) -> str:
 def result_from_row(
     row: np.ndarray,
     height: float,
-    params: Params,
+    params: Params | SlipParams,
     options: StrideOptions,
     trajectory: pd.DataFrame | None = None,
 ) -> StrideResult:
@@ -157,6 +178,11 @@ def result_from_row(
         E0=float(row[codes.E0]),
         E1=float(row[codes.E1]),
         PE=float(row[codes.PE]),
+        W_damping=float(row[codes.W_DAMPING]),
+        W_torque=float(row[codes.W_TORQUE]),
+        E_model=float(row[codes.E_MODEL]),
+        min_normal_force=float(row[codes.MIN_NORMAL_FORCE]),
+        max_friction_ratio=float(row[codes.MAX_FRICTION_RATIO]),
         apex_height_next=float(row[codes.APEX_HEIGHT_NEXT]),
         apex_speed_next=float(row[codes.APEX_SPEED_NEXT]),
         t_stance=float(row[codes.T_STANCE]),
@@ -173,10 +199,11 @@ def simulate_stride(
     height: float,
     speed: float,
     angle: float,
-    params: Params | None = None,
+    params: Params | SlipParams | None = None,
     toe_to_rolling: bool = False,
     trajectory: bool = False,
     *,
+    touchdown_angle: str = "leg",
     integrator: str = "fast",
     rtol: float = 1.0e-10,
     atol: float = 1.0e-12,
@@ -185,7 +212,7 @@ def simulate_stride(
     max_switches: int = codes.MAX_SWITCHES,
     dt: float = TRAJECTORY_DT,
 ) -> StrideResult:
-    """Simulate one apex-to-apex stride of the C-Pod.
+    """Simulate one apex-to-apex stride of the C-Pod (or of SLIP).
 
     Parameters
     ----------
@@ -194,22 +221,28 @@ def simulate_stride(
     speed : float
         Horizontal speed at the apex [m/s], finite.
     angle : float
-        Touchdown leg angle [deg], within (-90, 90); > 0 puts the contact ahead of
-        the hip.
-    params : Params, optional
-        Body and leg parameters; by default the paper's RHex values.
+        Touchdown angle [deg], within (-90, 90), from the vertical; > 0 puts the
+        contact ahead of the hip.
+    params : Params or SlipParams, optional
+        The model, by its parameters' type: the C-Pod (Params, by default the
+        paper's RHex values) or SLIP (SlipParams).
     toe_to_rolling : bool
         Let toe stance switch back to rolling stance when the leg's arc would pass
-        below the ground (not in the paper).
+        below the ground (not in the paper; C-Pod only).
     trajectory : bool
         Also return the stride sampled every ``dt`` s (``StrideResult.trajectory``).
+    touchdown_angle : {"leg", "virtual_leg"}
+        How ``angle`` is read for the C-Pod: the paper's leg angle phi, or the
+        angle of the hip-contact line at touchdown (phi / 2 on the arc, phi on the
+        toe).  SLIP's leg is its own virtual leg.
     integrator : {"fast", "scipy"}
         The compiled DOP853 path, or scipy's solve_ivp as a cross-check (its
         trajectory is sampled on the compiled path).
     rtol, atol : float
         Tolerances of the adaptive integrator, > 0.
     fall_height : float
-        Hip height at which the body has fallen, in units of r0, > 0.
+        Hip height at which the body has fallen, in units of r0 (SLIP: of
+        leg_length / 2), > 0.
     t_max : float
         Longest stance [s], > 0; beyond it the status is ``no_liftoff``.
     max_switches : int
@@ -236,8 +269,18 @@ def simulate_stride(
 
     height, speed, angle = check_initial_condition(height, speed, angle)
     params = Params() if params is None else params
+    if not isinstance(params, Params | SlipParams):
+        raise ParameterError(f"params must be Params or SlipParams, got {type(params).__name__}")
     options = StrideOptions(
-        toe_to_rolling, fall_height, t_max, rtol, atol, integrator, max_switches
+        toe_to_rolling,
+        fall_height,
+        t_max,
+        rtol,
+        atol,
+        integrator,
+        max_switches,
+        touchdown_angle,
+        model_of(params),
     )
     _check_scales(height, speed, params)
     if trajectory:
@@ -259,18 +302,20 @@ def simulate_stride(
     return result_from_row(row, height, params, options, table)
 
 
-def _check_scales(height: float, speed: float, params: Params) -> None:
+def _check_scales(height: float, speed: float, params: Params | SlipParams) -> None:
     """ParameterError if the apex energy, the fall from the apex or the leg's
     stiffness overflows (or underflows to 0): the stride's numbers would not be finite
     from the start."""
-    m, g, r0, EI = params.mass, params.g, params.r0, params.EI
-    cube = r0 * r0 * r0  # (not r0**3, which raises on overflow)
-    stiffness = EI / cube if cube > 0.0 else math.inf
-    if not (math.isfinite(stiffness) and stiffness > 0.0):
-        raise ParameterError(
-            f"the leg's stiffness scale EI / r0^3 is not a finite number > 0: "
-            f"EI {EI!r} N m^2, r0 {r0!r} m"
-        )
+    m, g = params.mass, params.g
+    if isinstance(params, Params):
+        r0, EI = params.r0, params.EI
+        cube = r0 * r0 * r0  # (not r0**3, which raises on overflow)
+        stiffness = EI / cube if cube > 0.0 else math.inf
+        if not (math.isfinite(stiffness) and stiffness > 0.0):
+            raise ParameterError(
+                f"the leg's stiffness scale EI / r0^3 is not a finite number > 0: "
+                f"EI {EI!r} N m^2, r0 {r0!r} m"
+            )
     energy = m * (0.5 * speed * speed + g * height)
     if not math.isfinite(energy):
         raise ParameterError(
@@ -314,7 +359,7 @@ def _trajectory(
         n = run_stride(height, speed, angle, 0.0, p, opts, row, buffer, dt)
         full = row[codes.STATUS] == codes.ERROR and row[codes.ERR_CODE] == codes.ERR_TRAJECTORY_FULL
         if not full:
-            return assemble_trajectory(height, speed, angle, p, row, buffer[:n], dt)
+            return assemble_trajectory(height, speed, angle, p, opts, row, buffer[:n], dt)
         if rows >= MAX_TRAJECTORY_SAMPLES:
             raise TrajectoryTooLong(n_flight + rows, dt)
         rows = min(8 * rows, MAX_TRAJECTORY_SAMPLES)

@@ -55,4 +55,11 @@ def format_stride(height: float, speed: float, angle: float, result: StrideResul
             f"energy      E0 {_number(result.E0, 'J')}, E1 {_number(result.E1, 'J')}, "
             f"PE {result.PE:.6g} %",
         ]
+    if result.liftoff is not None or result.status == "ok":
+        lines += [
+            f"ledger      W_damping {_number(result.W_damping, 'J')}, "
+            f"W_torque {_number(result.W_torque, 'J')}, E_model {result.E_model:.3g} J",
+            f"ground      min normal force {_number(result.min_normal_force, 'N')}, "
+            f"max |Fx/Fy| {result.max_friction_ratio:.6g}",
+        ]
     return "\n".join(lines)

@@ -15,15 +15,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cpod.model._jit import compiled
-from cpod.model.dynamics import (
-    rolling_leg_shape,
-    rolling_stance_force,
-    toe_leg_shape,
-    toe_stance_force,
-)
+from cpod.model.dynamics import rolling_leg_shape, toe_leg_shape
 from cpod.model.geometry import PI, rolling_contact_x, toe_stance_leg_angle, virtual_leg_angle
 from cpod.params import ParameterError
 from cpod.sim import codes
+from cpod.sim.hybrid import touchdown_leg_angle
+from cpod.sim.stance import stance_load
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -31,7 +28,7 @@ if TYPE_CHECKING:
 TRAJECTORY_DT = 1.0e-3
 # About 2,000 s of stride at the default dt; some 200 MB of table.
 MAX_TRAJECTORY_SAMPLES = 2_000_000
-PHASE_NAMES = {codes.FLIGHT: "flight", codes.ROLLING: "rolling", codes.TOE: "toe"}
+PHASE_NAMES = {codes.FLIGHT: "flight", **codes.PHASE_TOKENS}
 COLUMNS = ("t", "x", "y", "vx", "vy", "phase", "leg_angle", "r", "contact_x", "force")
 
 
@@ -87,24 +84,31 @@ def stance_samples(row: np.ndarray, dt: float) -> float:
 
 
 @compiled
-def stance_leg_columns(rows: np.ndarray, r0: float, EI: float, out: np.ndarray) -> None:
-    """Leg angle [rad], radius, contact x and leg force for recorded stance rows."""
+def stance_leg_columns(rows: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
+    """Leg angle [rad], radius (NaN for SLIP's straight leg), contact x and leg force
+    (spring and damper) for recorded stance rows; p as cpod.sim.stance's."""
+    r0 = p[1]
     l0 = PI * r0
     for i in range(rows.shape[0]):
         x, y = rows[i, codes.TRAJ_X], rows[i, codes.TRAJ_Y]
+        vx, vy = rows[i, codes.TRAJ_VX], rows[i, codes.TRAJ_VY]
         x_ref, c = rows[i, codes.TRAJ_X_REF], rows[i, codes.TRAJ_C]
-        if rows[i, codes.TRAJ_PHASE] == codes.ROLLING:
+        phase = int(rows[i, codes.TRAJ_PHASE])
+        if phase == codes.ROLLING:
             u, _, _, r, l, _ = rolling_leg_shape(x, y, x_ref, c)
             out[i, 0] = PI - 2.0 * u
             out[i, 1] = r
             out[i, 2] = rolling_contact_x(l, c, x_ref)
-            out[i, 3] = rolling_stance_force(x, y, x_ref, c, r0, EI)[0]
-        else:
+        elif phase == codes.TOE:
             s, _, _, r, _ = toe_leg_shape(x, y, x_ref, l0)
             out[i, 0] = toe_stance_leg_angle(virtual_leg_angle(x, y, x_ref, 0.0), s)
             out[i, 1] = r
             out[i, 2] = x_ref
-            out[i, 3] = toe_stance_force(x, y, x_ref, r0, EI)[0]
+        else:
+            out[i, 0] = virtual_leg_angle(x, y, x_ref, 0.0)
+            out[i, 1] = math.nan
+            out[i, 2] = x_ref
+        out[i, 3] = stance_load(phase, c, p, x - x_ref, y, vx, vy)[0]
 
 
 def _flight(t: np.ndarray, t0: float, x0: float, y0: float, vx: float, vy0: float, g: float):
@@ -137,6 +141,7 @@ def assemble_trajectory(
     speed: float,
     angle: float,
     p: np.ndarray,
+    opts: np.ndarray,
     row: np.ndarray,
     stance: np.ndarray,
     dt: float,
@@ -153,14 +158,18 @@ def assemble_trajectory(
     n = flight_samples(row, dt) + len(stance)
     if n > MAX_TRAJECTORY_SAMPLES:
         raise TrajectoryTooLong(n, dt)
-    r0, EI, g = float(p[1]), float(p[2]), float(p[3])
+    g = float(p[3])
+    # in flight the leg is at rest: radius r0 (SLIP's straight leg has none), at the
+    # touchdown leg angle (with the virtual-leg reading, not the angle given)
+    r0 = float(p[1]) if opts[codes.OPT_MODEL] == codes.CPOD else math.nan
+    angle = math.degrees(touchdown_leg_angle(angle, opts))
     t_td = float(row[codes.T_TOUCHDOWN])
     # no touchdown (infeasible): the apex only
     t = np.arange(0.0, t_td, dt) if math.isfinite(t_td) else np.array([0.0])
     parts = [_flight_rows(t, 0.0, (0.0, height, speed, 0.0), g, angle, r0)]
     if len(stance):
         legs = np.empty((len(stance), 4))
-        stance_leg_columns(stance, r0, EI, legs)
+        stance_leg_columns(stance, p, legs)
         parts.append(
             pd.DataFrame(
                 {

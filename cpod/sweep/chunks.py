@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 import pyarrow as pa
 
-from cpod.params import Params
+from cpod.params import MODEL_PARAMS
 from cpod.sim import codes
 from cpod.sim.options import StrideOptions, params_array
 from cpod.sweep.folder import (
@@ -35,7 +35,7 @@ from cpod.sweep.folder import (
     write_atomic,
     write_json,
 )
-from cpod.sweep.tables import SCHEMA, TableWriter, results_table
+from cpod.sweep.tables import SCHEMAS, TableWriter, results_table
 
 _CONFIG_KEY = "cpod_config_hash"  # in a chunk file's schema metadata
 
@@ -58,7 +58,7 @@ def _simulate(inputs: np.ndarray, options: StrideOptions) -> np.ndarray:
     """The kernel's output rows (cpod.sim.codes) of strides ``inputs``."""
     out = np.empty((len(inputs), codes.N_OUT))
     ics = np.ascontiguousarray(inputs[:, :3])
-    params = np.ascontiguousarray(inputs[:, 3:7])
+    params = np.ascontiguousarray(inputs[:, 3:])
     opts = options.as_array()
     if options.integrator == "scipy":
         from cpod.sim.scipy_path import run_stride_scipy
@@ -76,7 +76,8 @@ def load_kernel(options: StrideOptions) -> None:
     """Load (or compile) the integrator's code in this process, on one stride of no
     consequence, so that a chunk's kernel time does not count it."""
     if options.integrator not in _LOADED:
-        _simulate(np.array([[0.36, 0.7, 35.0, *params_array(Params())]]), options)
+        params = MODEL_PARAMS[options.model]()
+        _simulate(np.array([[0.36, 0.7, 35.0, *params_array(params)]]), options)
         pa.array([0.0])  # (pyarrow imports pandas at its first array: once, here)
         _LOADED.add(options.integrator)
 
@@ -103,7 +104,7 @@ def save_chunk(folder: Path, start: int, table: pa.Table, config_hash: str) -> P
     """Save ``table`` (rows start .. of the sweep of config ``config_hash``) as a
     chunk file (atomically); returns its path."""
     sink = pa.BufferOutputStream()
-    schema = SCHEMA.with_metadata({_CONFIG_KEY: config_hash})
+    schema = table.schema.with_metadata({_CONFIG_KEY: config_hash})
     with pa.ipc.new_file(sink, schema) as writer:
         writer.write_table(table.replace_schema_metadata(schema.metadata))
     data = sink.getvalue()
@@ -115,8 +116,9 @@ def save_chunk(folder: Path, start: int, table: pa.Table, config_hash: str) -> P
 
 def read_chunk(path: Path, config_hash: str) -> pa.Table | None:
     """The table in a chunk file, if the file is whole and of this config: its
-    CRC-32 is the one in its name, it is an Arrow IPC file of SCHEMA made for config
-    ``config_hash``, and holds the rows its name says; else None."""
+    CRC-32 is the one in its name, it is an Arrow IPC file of a results schema
+    (SCHEMAS: the config says which) made for config ``config_hash``, and holds the
+    rows its name says; else None."""
     match = CHUNK_NAME.match(path.name)
     try:
         data = path.read_bytes()
@@ -129,7 +131,10 @@ def read_chunk(path: Path, config_hash: str) -> pa.Table | None:
     except (pa.ArrowException, OSError, ValueError):
         return None
     made_for = (table.schema.metadata or {}).get(_CONFIG_KEY.encode())
-    if not table.schema.equals(SCHEMA) or made_for != config_hash.encode():
+    plain = table.schema.remove_metadata()
+    if not any(plain.equals(schema) for schema in SCHEMAS.values()):
+        return None
+    if made_for != config_hash.encode():
         return None
     if len(table) != int(match[2]) - int(match[1]):
         return None

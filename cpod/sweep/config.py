@@ -14,19 +14,28 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cpod.params import PARAM_NAMES, Params
-from cpod.sim.options import INTEGRATORS, StrideOptions
+from cpod.params import MODEL_PARAMS, PARAM_NAMES
+from cpod.sim.codes import MODEL_NAMES
+from cpod.sim.options import INTEGRATORS, TOUCHDOWN_ANGLES, StrideOptions
 from cpod.sweep.config_yaml import Refused, read_yaml
 
 IC_NAMES = ("height", "speed", "angle")
 AXIS_NAMES = IC_NAMES + PARAM_NAMES
 SAMPLE_METHODS = ("random", "lhs", "sobol")
-SCALES = ("r0",)
+SCALES = {"cpod": "r0", "slip": "leg_length"}  # the length unit of each model
 SCALED_NAMES = ("height", "speed")  # lengths and speeds, in units of r0 (and r0 per s)
 TOP_KEYS = ("name", "params", "model", "solver", "grid", "sample", "points")
-MODEL_DEFAULTS = {"toe_to_rolling": False, "fall_height": 0.05, "t_max": 5.0}
+MODEL_DEFAULTS = {
+    "kind": "cpod",
+    "toe_to_rolling": False,
+    "touchdown_angle": "leg",
+    "fall_height": 0.05,
+    "t_max": 5.0,
+}
+CPOD_ONLY = {"toe_to_rolling": False, "touchdown_angle": "leg"}  # SLIP: only these values
 SOLVER_DEFAULTS = {"integrator": "fast", "rtol": 1.0e-10, "atol": 1.0e-12}
-PARAM_DEFAULTS = Params().as_dict()
+PARAM_DEFAULTS = {kind: cls().as_dict() for kind, cls in MODEL_PARAMS.items()}
+MODEL_LABELS = {"cpod": "the C-Pod", "slip": "SLIP"}
 # A sweep's results are one table: beyond this many strides, split the sweep.
 MAX_STRIDES = 100_000_000
 MAX_SEED = 2**64 - 1
@@ -64,6 +73,16 @@ class SweepConfig:
     @property
     def model(self) -> dict[str, Any]:
         return self.resolved["model"]
+
+    @property
+    def kind(self) -> str:
+        """The model: 'cpod' or 'slip'."""
+        return self.resolved["model"]["kind"]
+
+    @property
+    def axis_names(self) -> tuple[str, ...]:
+        """The names a grid axis, a sampled range or a point may set."""
+        return IC_NAMES + tuple(PARAM_DEFAULTS[self.kind])
 
     @property
     def solver(self) -> dict[str, Any]:
@@ -155,9 +174,9 @@ def _count(key: str, count: int, what: str = "strides") -> int:
     return count
 
 
-def _scale(key: str, name: str, scale: Any) -> str | None:
+def _scale(key: str, name: str, scale: Any, kind: str) -> str | None:
     if scale is not None:
-        _choice(_join(key, "scale"), scale, SCALES)
+        _choice(_join(key, "scale"), scale, (SCALES[kind],))
         if name not in SCALED_NAMES:
             raise Refused(_join(key, "scale"), f"only {' and '.join(SCALED_NAMES)} can be scaled")
     return scale
@@ -168,7 +187,7 @@ def _apart(key: str, start: float, stop: float) -> None:
         raise Refused(key, "start and stop are too far apart: stop - start overflows")
 
 
-def _axis(key: str, name: str, spec: Any) -> dict:
+def _axis(key: str, name: str, spec: Any, kind: str) -> dict:
     """One grid axis in canonical form: {"values": [...]} or {"start", "stop", "num"},
     plus "scale" (null or "r0")."""
     if isinstance(spec, list):
@@ -183,7 +202,7 @@ def _axis(key: str, name: str, spec: Any) -> dict:
     _mapping(key, spec, ("start", "stop", "num", "step", "scale"), ("start", "stop"))
     start = _number(_join(key, "start"), spec["start"])
     stop = _number(_join(key, "stop"), spec["stop"])
-    scale = _scale(key, name, spec.get("scale"))
+    scale = _scale(key, name, spec.get("scale"), kind)
     _apart(key, start, stop)
     if ("num" in spec) == ("step" in spec):
         raise Refused(key, "give exactly one of num or step")
@@ -204,26 +223,42 @@ def _axis(key: str, name: str, spec: Any) -> dict:
     return {"start": start, "stop": stop, "num": num, "scale": scale}
 
 
-def _grid(grid: Any) -> dict:
-    _mapping("grid", grid, AXIS_NAMES, IC_NAMES, "missing: a grid needs height, speed and angle")
-    axes = {name: _axis(_join("grid", name), name, spec) for name, spec in grid.items()}
+def _refuse_other_model(key: str, value: Any, kind: str) -> None:
+    """A parameter of the other model, by name, in a mapping of parameters."""
+    for k in value if isinstance(value, dict) else ():
+        other = next((o for o in PARAM_DEFAULTS if o != kind and k in PARAM_DEFAULTS[o]), None)
+        if other is not None and k not in PARAM_DEFAULTS[kind]:
+            problem = f"is a parameter of {MODEL_LABELS[other]}, not of model.kind {kind}"
+            raise Refused(_join(key, k), f"{problem} ({', '.join(PARAM_DEFAULTS[kind])})")
+
+
+def _names(key: str, value: Any, kind: str, missing: str) -> dict:
+    """A mapping of the initial conditions and the model's parameters."""
+    _refuse_other_model(key, value, kind)
+    return _mapping(key, value, IC_NAMES + tuple(PARAM_DEFAULTS[kind]), IC_NAMES, missing)
+
+
+def _grid(grid: Any, kind: str) -> dict:
+    _names("grid", grid, kind, "missing: a grid needs height, speed and angle")
+    axes = {name: _axis(_join("grid", name), name, spec, kind) for name, spec in grid.items()}
     _count("grid", math.prod(a["num"] if "num" in a else len(a["values"]) for a in axes.values()))
     return axes
 
 
-def _sample(sample: Any) -> dict:
+def _sample(sample: Any, kind: str) -> dict:
     _mapping("sample", sample, ("method", "n", "seed", "ranges"), ("method", "n", "ranges"))
     method = _choice("sample.method", sample["method"], SAMPLE_METHODS)
     n = _count("sample.n", _whole("sample.n", sample["n"], 1))
     seed = _whole("sample.seed", sample.get("seed", 0), 0, MAX_SEED)
     missing = "missing: sample height, speed and angle"
-    ranges = _mapping("sample.ranges", sample["ranges"], AXIS_NAMES, IC_NAMES, missing)
+    ranges = _names("sample.ranges", sample["ranges"], kind, missing)
     resolved = {}
     for name, spec in ranges.items():
         key = _join("sample.ranges", name)
         if isinstance(spec, dict):
             _mapping(key, spec, ("start", "stop", "scale"), ("start", "stop"))
-            low, high, scale = spec["start"], spec["stop"], _scale(key, name, spec.get("scale"))
+            low, high = spec["start"], spec["stop"]
+            scale = _scale(key, name, spec.get("scale"), kind)
         elif isinstance(spec, list) and len(spec) == 2:
             (low, high), scale = spec, None
         else:
@@ -236,33 +271,54 @@ def _sample(sample: Any) -> dict:
     return {"method": method, "n": n, "seed": seed, "ranges": resolved}
 
 
-def _points(points: Any) -> list[dict]:
+def _points(points: Any, kind: str) -> list[dict]:
     if not isinstance(points, list) or not points:
         raise Refused("points", "must be a non-empty list of {height, speed, angle} mappings")
     resolved = []
     for i, point in enumerate(points):
         key = _join("points", i)
-        _mapping(key, point, AXIS_NAMES, IC_NAMES)
+        _names(key, point, kind, "missing")
         # ranges are checked once expanded, with the params the point does not set
         resolved.append({k: _number(_join(key, k), v) for k, v in point.items()})
     return resolved
 
 
 def _section(data: dict, section: str, defaults: dict) -> dict:
-    """params, model or solver, defaults filled in (absent or null: all defaults)."""
-    given = {} if data.get(section) is None else data[section]
+    """model, solver or the params of model ``section`` ('cpod' or 'slip'), defaults
+    filled in (absent or null: all defaults)."""
+    name = "params" if section in PARAM_DEFAULTS else section
+    given = {} if data.get(name) is None else data[name]
     resolved = dict(defaults)
-    for k, v in _mapping(section, given, tuple(defaults)).items():
-        key = _join(section, k)
+    if name == "params":
+        _refuse_other_model(name, given, section)
+    for k, v in _mapping(name, given, tuple(defaults)).items():
+        key = _join(name, k)
         if k == "toe_to_rolling":
             if not isinstance(v, bool):
                 raise Refused(key, f"must be true or false, got {_shown(v)}")
             resolved[k] = v
-        elif k == "integrator":
-            resolved[k] = _choice(key, v, INTEGRATORS)
+        elif k in CHOICES:
+            resolved[k] = _choice(key, v, CHOICES[k])
+        elif k == "damping":
+            resolved[k] = _number(key, v)
+            if resolved[k] < 0.0:
+                raise Refused(key, f"must be >= 0, got {_shown(v)}")
         else:
-            resolved[k] = _number(key, v, positive=True)
+            resolved[k] = _number(key, v, positive=k != "hip_torque")
     return resolved
+
+
+CHOICES = {"integrator": INTEGRATORS, "kind": MODEL_NAMES, "touchdown_angle": TOUCHDOWN_ANGLES}
+
+
+def _model(data: dict) -> dict:
+    """The model section; C-Pod options other than their defaults refused for SLIP."""
+    model = _section(data, "model", MODEL_DEFAULTS)
+    if model["kind"] == "slip":
+        for k, default in CPOD_ONLY.items():
+            if model[k] != default:
+                raise Refused(_join("model", k), "is a C-Pod option: SLIP has one stance phase")
+    return model
 
 
 def _resolve(data: Any, default_name: str) -> dict:
@@ -271,10 +327,12 @@ def _resolve(data: Any, default_name: str) -> dict:
     if not isinstance(name, str) or not _NAME.match(name):
         rule = "must be a plain folder name (up to 100 letters, digits and . _ + -)"
         raise Refused("name", f"{rule}, got {_shown(name)}")
+    model = _model(data)
+    kind = model["kind"]
     resolved = {
         "name": name,
-        "params": _section(data, "params", PARAM_DEFAULTS),
-        "model": _section(data, "model", MODEL_DEFAULTS),
+        "params": _section(data, kind, PARAM_DEFAULTS[kind]),
+        "model": model,
         "solver": _section(data, "solver", SOLVER_DEFAULTS),
     }
     kinds = [k for k in ("grid", "sample", "points") if k in data]
@@ -283,10 +341,12 @@ def _resolve(data: Any, default_name: str) -> dict:
     if len(kinds) > 1:
         both = " and ".join(kinds)
         raise Refused(kinds[1], f"give only one of grid, sample or points, not {both}")
-    kind = kinds[0]
-    resolved[kind] = {"grid": _grid, "sample": _sample, "points": _points}[kind](data[kind])
-    if kind != "points":  # params that are axes (or sampled) are resolved per stride
-        for axis in resolved["grid"] if kind == "grid" else resolved["sample"]["ranges"]:
+    given = kinds[0]
+    resolved[given] = {"grid": _grid, "sample": _sample, "points": _points}[given](
+        data[given], kind
+    )
+    if given != "points":  # params that are axes (or sampled) are resolved per stride
+        for axis in resolved["grid"] if given == "grid" else resolved["sample"]["ranges"]:
             resolved["params"].pop(axis, None)
     return resolved
 
@@ -340,4 +400,5 @@ def load_config(path: str | Path) -> SweepConfig:
 
 def stride_options(config: SweepConfig) -> StrideOptions:
     """The model and solver options every stride of the config runs with."""
-    return StrideOptions(**config.model, **config.solver)
+    model = {k: v for k, v in config.model.items() if k != "kind"}
+    return StrideOptions(**model, **config.solver, model=config.kind)

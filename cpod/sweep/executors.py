@@ -1,9 +1,6 @@
-"""The executors a sweep runs on, all behind the concurrent.futures interface: the
-standard library's thread pool (the default for the compiled integrator, which runs
-without the interpreter lock, so threads use every core) and process pool (for the
-scipy integrator, which holds the lock, and on request: a dead worker process costs
-only its chunk), and dask.distributed (an existing scheduler, or a LocalCluster
-started and closed here).
+"""The executors a sweep runs on, behind concurrent.futures: threads (the compiled
+integrator runs without the interpreter lock), processes (scipy's holds it; a dead
+worker costs only its chunk) and dask.distributed (a scheduler, or a LocalCluster).
 """
 
 from __future__ import annotations
@@ -40,10 +37,8 @@ def default_workers() -> int:
 
 
 def _worker_setup(parent: int) -> None:
-    """A worker process's initializer.  Ctrl-C is the parent's to handle; and a
-    worker exits once its parent is gone (keeps: no worker outlives the sweep, even
-    a parent killed with SIGKILL), watched by a thread, since a chunk in the kernel
-    may run for minutes."""
+    """A worker process's initializer: Ctrl-C is the parent's; a thread watches for the
+    parent's end (keeps: no worker outlives the sweep, even one killed with SIGKILL)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
@@ -56,8 +51,7 @@ def _worker_setup(parent: int) -> None:
 
 
 class Pool:
-    """Opens an executor of one ``kind``, replaces a process pool broken by a dead
-    worker, and closes what it opened."""
+    """Opens an executor of one ``kind``, replaces a broken process pool, closes it."""
 
     def __init__(self, kind: str, workers: int, address: str | None = None) -> None:
         if kind not in EXECUTORS:
@@ -72,8 +66,7 @@ class Pool:
         if self.kind == "thread":
             self.executor = ThreadPoolExecutor(self.workers, thread_name_prefix="cpod-strides")
         elif self.kind == "process":
-            # fork shares the loaded kernel at no cost, but is safe only while this
-            # process runs no other thread.
+            # (fork shares the loaded kernel, but is safe only with no other thread)
             alone = threading.active_count() == 1
             self._children_before = set(multiprocessing.active_children())
             self.executor = ProcessPoolExecutor(
@@ -118,18 +111,15 @@ class Pool:
         return self._client.get_executor(pure=False)
 
     def reopen(self) -> Executor:
-        """A fresh process pool after a worker died (dask reschedules by itself, and
-        a thread does not die)."""
+        """A fresh process pool after a worker died (dask reschedules; threads do not die)."""
         if self.kind != "process":
             return self.executor  # type: ignore[return-value]
         self.close(kill=True)
         return self.open()
 
     def close(self, kill: bool = False) -> None:
-        """Close what was opened.  ``kill``: a process pool's workers are killed
-        rather than let finish their chunks.  A thread cannot be stopped: the chunks
-        running are waited for (they save their files), so no thread of the sweep
-        writes in its folder after it ends."""
+        """Close what was opened; ``kill``: kill a process pool's workers mid-chunk.
+        Threads are waited for (they save their chunks): none writes after the sweep."""
         executor, self.executor = self.executor, None
         if isinstance(executor, ProcessPoolExecutor) and kill:
             # (the children started since the pool opened: its workers)
@@ -137,11 +127,10 @@ class Pool:
                 child.kill()
         if isinstance(executor, ThreadPoolExecutor | ProcessPoolExecutor):
             executor.shutdown(wait=True, cancel_futures=True)
-        client, cluster, self._client, self._cluster = self._client, self._cluster, None, None
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        opened, self._client, self._cluster = (self._client, self._cluster), None, None
+        for dask in opened:  # (the client first)
+            if dask is not None:
+                dask.close()
 
     def describe(self) -> str:
         """What ran the sweep, for its manifest: "thread pool, 2 threads"."""

@@ -1,10 +1,7 @@
-"""An output folder and the files cpod keeps in it: atomic writes, checksums, the
-manifest and report records, ownership and the one-sweep-at-a-time lock.
+"""An output folder and cpod's files in it: atomic writes, checksums, records, the lock.
 
-cpod writes into or deletes from a folder only what it can account for: the files a
-valid ``manifest.json`` (a finished sweep), ``chunks/plan.json`` (a sweep in
-progress) or ``report.json`` (a report) names, and its own temporary and lock files.
-Anything else in the folder makes a sweep refuse, with or without ``--force``.
+cpod writes or deletes only what a valid manifest.json, chunks/plan.json or report.json
+names, and its own temporary and lock files: anything else makes a sweep refuse.
 """
 
 from __future__ import annotations
@@ -31,18 +28,18 @@ _TEMPORARY = re.compile(r"^\..+\.\d+\.[0-9a-f]{32}\.tmp$")
 _CRC_TEXT = re.compile(r"^[0-9a-f]{8}$")
 CHUNK_NAME = re.compile(r"^rows-(\d{12})-(\d{12})-([0-9a-f]{8})\.arrow$")
 _PLAN_KEYS = {"config_hash": str, "kernel": str, "tables": str, "n_strides": int}
+_MANIFEST_KEYS = {"config_hash": str, "config": dict, "kernel_fingerprint": str}
+_MANIFEST_KEYS |= {"n_strides": int, "status_counts": dict, "outputs": dict}
+_RECORD_KEYS = {"bytes": int, "crc32": str}  # (file_record)
 # What `cpod report` writes (with --by PARAM, the -by-PARAM variants)
 REPORT_FILE = re.compile(
-    r"^((table2|status_counts)(-by-[A-Za-z0-9]+)?\.csv|table2(-by-[A-Za-z0-9]+)?\.md"
-    r"|fig3(-by-[A-Za-z0-9]+)?\.png|fig2\.png)$"
+    r"^((table2|status_counts|ledger)(-by-[A-Za-z0-9_]+)?\.csv|table2(-by-[A-Za-z0-9_]+)?\.md"
+    r"|fig3(-by-[A-Za-z0-9_]+)?\.png|fig2\.png)$"
 )
 
 
 class FolderRefused(Exception):
     """The folder holds what cpod cannot account for, or is in use (one line)."""
-
-
-# --- writing and checking files -------------------------------------------------------
 
 
 def temporary_path(folder: Path, stem: str) -> Path:
@@ -55,18 +52,9 @@ def is_temporary(name: str) -> bool:
     return bool(_TEMPORARY.match(name))
 
 
-def _fsync_dir(folder: Path) -> None:
-    fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def write_atomic(path: Path, write: Callable[[BinaryIO], object], durable: bool = False) -> None:
-    """``write(file)`` to a temporary file beside ``path``, then rename it to ``path``:
-    a reader sees the old file or the whole new one, whenever the process is killed.
-    ``durable``: flushed to disk first too, so that a power cut cannot lose it."""
+    """``write(file)`` to a temporary file, renamed to ``path``: a reader sees the old
+    file or the whole new one.  ``durable``: flushed to disk first (a power cut)."""
     tmp = temporary_path(path.parent, path.name)
     try:
         with open(tmp, "wb") as handle:
@@ -78,7 +66,11 @@ def write_atomic(path: Path, write: Callable[[BinaryIO], object], durable: bool 
     finally:
         tmp.unlink(missing_ok=True)
     if durable:
-        _fsync_dir(path.parent)
+        fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
 
 def write_json(path: Path, data: dict, durable: bool = False) -> None:
@@ -122,70 +114,43 @@ def is_plain_file(path: Path) -> bool:
     return path.is_file() and not path.is_symlink()
 
 
-def is_plain_folder(path: Path) -> bool:
-    return path.is_dir() and not path.is_symlink()
-
-
 def discard(paths: list[Path]) -> None:
-    """Remove those of these paths that are plain files (cpod's never are anything
-    else: a folder or link of the same name is not touched)."""
+    """Remove those of ``paths`` that are plain files (a folder or link is not touched)."""
     for path in paths:
         if is_plain_file(path):
             path.unlink(missing_ok=True)
 
 
-# --- the records that say what is cpod's ----------------------------------------------
-
-
-def _is_record(value: Any) -> bool:
-    return (
-        isinstance(value, dict)
-        and isinstance(value.get("bytes"), int)
-        and not isinstance(value.get("bytes"), bool)
-        and isinstance(value.get("crc32"), str)
-        and bool(_CRC_TEXT.match(value["crc32"]))
-    )
-
-
 def read_manifest(folder: Path) -> dict | None:
-    """``folder``'s manifest.json if it is a whole cpod manifest (its own schema: the
-    config, its hash, the row count, per-status counts summing to it, and a record of
-    each table), else None."""
-    manifest = read_json(folder / MANIFEST)
-    if not isinstance(manifest, dict):
+    """``folder``'s manifest.json if it is a whole cpod manifest, else None."""
+    manifest = _typed(read_json(folder / MANIFEST), _MANIFEST_KEYS)
+    if manifest is None:
         return None
-    n = manifest.get("n_strides")
-    counts = manifest.get("status_counts")
-    outputs = manifest.get("outputs")
+    counts = manifest["status_counts"]
+    records = [_typed(manifest["outputs"].get(name), _RECORD_KEYS) for name in TABLES]
     ok = (
-        isinstance(manifest.get("config_hash"), str)
-        and isinstance(manifest.get("config"), dict)
-        and isinstance(manifest.get("kernel_fingerprint"), str)
-        and isinstance(n, int)
-        and not isinstance(n, bool)
-        and n >= 0
-        and isinstance(counts, dict)
+        manifest["n_strides"] >= 0
         and all(isinstance(k, str) and type(v) is int and v >= 0 for k, v in counts.items())
-        and sum(counts.values()) == n
-        and isinstance(outputs, dict)
-        and all(_is_record(outputs.get(name)) for name in TABLES)
+        and sum(counts.values()) == manifest["n_strides"]
+        and all(record is not None and _CRC_TEXT.match(record["crc32"]) for record in records)
     )
     return manifest if ok else None
 
 
+def _typed(value: Any, keys: dict[str, type]) -> dict | None:
+    """``value`` if it is a dict with these keys, of these types (JSON's: no bool for int)."""
+    ok = isinstance(value, dict) and all(type(value.get(k)) is t for k, t in keys.items())
+    return value if ok else None
+
+
 def read_report_record(folder: Path) -> list[str] | None:
-    """The names of the files ``cpod report`` wrote into ``folder`` (report.json),
-    or None if there is no valid record: one cpod report made, naming only files of
-    the names a report writes."""
+    """The files ``cpod report`` wrote into ``folder`` per a valid report.json, or None."""
     record = read_json(folder / REPORT_RECORD)
     if not isinstance(record, dict) or record.get("made_by") != "cpod report":
         return None
     files = record.get("files")
-    if not isinstance(files, list) or not all(
-        isinstance(name, str) and REPORT_FILE.match(name) for name in files
-    ):
-        return None
-    return files
+    names = isinstance(files, list) and all(isinstance(name, str) for name in files)
+    return files if names and all(REPORT_FILE.match(name) for name in files) else None
 
 
 def write_report_record(folder: Path, names: list[str]) -> None:
@@ -194,21 +159,16 @@ def write_report_record(folder: Path, names: list[str]) -> None:
     write_json(folder / REPORT_RECORD, {"made_by": "cpod report", "files": sorted(known)})
 
 
-# --- the one-sweep-at-a-time lock ------------------------------------------------------
-
-
 class FolderLock:
-    """An exclusive lock on ``folder/.cpod.lock`` (flock): the system drops it when
-    the process ends however it ends, so a killed sweep never leaves it stale."""
+    """An exclusive flock on ``folder/.cpod.lock``: the system drops it when the process
+    ends however it ends, so a killed sweep never leaves it stale."""
 
     def __init__(self, folder: Path) -> None:
         self.path = folder / LOCK
         self._fd: int | None = None
 
     def acquire(self, required: bool = True) -> None:
-        """Take the lock, or refuse (FolderRefused) if another process holds it; one
-        that cannot be made is refused too where ``required`` (else not taken: a
-        folder cpod may only read)."""
+        """Take the lock, or refuse: held elsewhere, or cannot be made and ``required``."""
         try:  # (O_NOFOLLOW: a link of that name is not followed out of the folder)
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
         except OSError as error:
@@ -230,32 +190,21 @@ class FolderLock:
             self._fd = None
 
 
-# --- what in a folder is cpod's ---------------------------------------------------------
-
-
 def read_plan(chunks: Path) -> dict | None:
     """``chunks/plan.json`` if it is a sweep's plan (its keys of the right types)."""
-    plan = read_json(chunks / PLAN)
-    if not isinstance(plan, dict):
-        return None
-    for key, kind in _PLAN_KEYS.items():
-        if not isinstance(plan.get(key), kind) or isinstance(plan.get(key), bool):
-            return None
-    return plan
+    return _typed(read_json(chunks / PLAN), _PLAN_KEYS)
 
 
 def foreign_chunk_files(folder: Path) -> list[Path]:
-    """What a chunks folder (or one set aside) holds that is not cpod's: anything but
-    plain files named as the plan, a chunk or a temporary file."""
+    """What a chunks folder (or one set aside) holds that is not cpod's."""
     if not folder.is_dir():
         return []
-    return sorted(path for path in folder.iterdir() if not _in_chunk_folder(path))
 
+    def ours(path: Path) -> bool:
+        name = path.name
+        return name == PLAN or bool(CHUNK_NAME.match(name)) or is_temporary(name)
 
-def _in_chunk_folder(path: Path) -> bool:
-    name = path.name
-    ours = name == PLAN or CHUNK_NAME.match(name) or is_temporary(name)
-    return is_plain_file(path) and bool(ours)
+    return sorted(path for path in folder.iterdir() if not (is_plain_file(path) and ours(path)))
 
 
 def remove_chunk_folder(folder: Path) -> None:
@@ -266,8 +215,7 @@ def remove_chunk_folder(folder: Path) -> None:
 
 
 def foreign_files(out_dir: Path) -> list[Path]:
-    """What the folder holds that cpod cannot account for: anything but plain files
-    of the names a valid record gives, and chunk folders holding only cpod's files."""
+    """What ``out_dir`` holds that cpod cannot account for: no valid record names it."""
     if not out_dir.is_dir():
         return []
     chunks = out_dir / CHUNKS
@@ -290,7 +238,8 @@ def foreign_files(out_dir: Path) -> list[Path]:
 def _set_aside_chunks(path: Path) -> bool:
     """A chunks folder cpod renamed aside (ChunkStore.start and remove)."""
     name = path.name
-    return is_temporary(name) and name.startswith(f".{CHUNKS}.") and is_plain_folder(path)
+    set_aside = is_temporary(name) and name.startswith(f".{CHUNKS}.")
+    return set_aside and path.is_dir() and not path.is_symlink()
 
 
 def inside_chunks(folder: Path) -> bool:
@@ -304,8 +253,7 @@ def check_folder(out_dir: Path) -> None:
         raise FolderRefused(f"{out_dir}: cannot write results there: not a folder")
     if inside_chunks(out_dir):  # (a sweep removes its chunks folder whole)
         raise FolderRefused(f"{out_dir}: is inside the chunks folder of a sweep")
-    foreign = foreign_files(out_dir)
-    if foreign:
+    if foreign := foreign_files(out_dir):
         shown = ", ".join(str(path) for path in foreign[:5])
         more = f" and {len(foreign) - 5} more" if len(foreign) > 5 else ""
         raise FolderRefused(

@@ -1,7 +1,9 @@
 """A validated config expanded into the strides to simulate, in the config's order.
 Each stride is one float64 row of N_INPUT values: height [m], speed [m/s], angle
-[deg], then mass, r0, EI, g, so that a block of rows is all a worker needs.  A grid
-is never built whole: chunk_inputs computes its rows from their indices."""
+[deg], then the model's parameters in the kernel's order (mass, r0, EI, g, damping,
+hip_torque; SLIP: mass, leg_length, stiffness, g, damping, hip_torque), so that a
+block of rows is all a worker needs.  A grid is never built whole: chunk_inputs
+computes its rows from their indices."""
 
 from __future__ import annotations
 
@@ -15,12 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-from cpod.params import PARAM_NAMES
-from cpod.sweep.config import IC_NAMES, ConfigError, SweepConfig
+from cpod.sweep.config import IC_NAMES, PARAM_DEFAULTS, SCALES, ConfigError, SweepConfig
 
-INPUT_COLUMNS = IC_NAMES + PARAM_NAMES
+
+def input_columns(kind: str) -> tuple[str, ...]:
+    """The names of an input row's values for model ``kind``."""
+    return IC_NAMES + tuple(PARAM_DEFAULTS[kind])
+
+
+INPUT_COLUMNS = input_columns("cpod")
 N_INPUT = len(INPUT_COLUMNS)
-_COLUMN = {name: j for j, name in enumerate(INPUT_COLUMNS)}
 _E0_RULE = "the energy E0 = m (v^2/2 + g h) of a stride must be finite and > 0"
 _LOCK = threading.RLock()  # several workers may ask for a config's arrays at once
 
@@ -58,21 +64,27 @@ def _grid_axes(config: SweepConfig) -> dict[str, np.ndarray]:
     return {k: _cached(config, f"axis {k}", partial(axis_values, a)) for k, a in grid.items()}
 
 
+def _column(config: SweepConfig) -> dict[str, int]:
+    return {name: j for j, name in enumerate(input_columns(config.kind))}
+
+
 def _with_params(config: SweepConfig, n: int, varied) -> np.ndarray:
     """An (n, N_INPUT) array holding the params' values in the columns not ``varied``."""
     inputs = np.empty((n, N_INPUT))
-    for name in INPUT_COLUMNS:
+    for name, j in _column(config).items():
         if name not in varied:
-            inputs[:, _COLUMN[name]] = config.params[name]
+            inputs[:, j] = config.params[name]
     return inputs
 
 
-def _scaled(inputs: np.ndarray, spec: dict[str, dict]) -> np.ndarray:
-    """The columns whose axis or range has scale r0 multiplied by each row's r0."""
+def _scaled(config: SweepConfig, inputs: np.ndarray, spec: dict[str, dict]) -> np.ndarray:
+    """The columns whose axis or range has a scale (r0, SLIP's leg_length) multiplied
+    by each row's value of it."""
+    column = _column(config)
     for name, axis in spec.items():
-        if axis["scale"] == "r0":
+        if axis["scale"] is not None:
             with np.errstate(over="ignore", under="ignore"):  # refused when checked
-                inputs[:, _COLUMN[name]] *= inputs[:, _COLUMN["r0"]]
+                inputs[:, column[name]] *= inputs[:, column[axis["scale"]]]
     return inputs
 
 
@@ -90,16 +102,17 @@ def _sample(config: SweepConfig) -> np.ndarray:
         with warnings.catch_warnings():  # a Sobol' sample of any size is still a sample
             warnings.simplefilter("ignore", UserWarning)
             unit = qmc.Sobol(d=d, scramble=True, rng=s["seed"]).random(n)
+    column = _column(config)
     for j, (name, span) in enumerate(ranges.items()):
-        inputs[:, _COLUMN[name]] = span["start"] + unit[:, j] * (span["stop"] - span["start"])
+        inputs[:, column[name]] = span["start"] + unit[:, j] * (span["stop"] - span["start"])
     del unit
-    return _scaled(inputs, ranges)
+    return _scaled(config, inputs, ranges)
 
 
 def _points(config: SweepConfig) -> np.ndarray:
     points = config.resolved["points"]
     inputs = np.empty((len(points), N_INPUT))
-    for j, name in enumerate(INPUT_COLUMNS):
+    for j, name in enumerate(input_columns(config.kind)):
         default = config.params.get(name, math.nan)
         inputs[:, j] = [p.get(name, default) for p in points]
     return inputs
@@ -117,9 +130,10 @@ def chunk_inputs(config: SweepConfig, start: int, stop: int) -> np.ndarray:
     out = _with_params(config, stop - start, axes)
     # C order over the axes as written: the first axis varies slowest
     index = np.unravel_index(np.arange(start, stop), tuple(len(v) for v in axes.values()))
+    column = _column(config)
     for (name, values), ix in zip(axes.items(), index, strict=True):
-        out[:, _COLUMN[name]] = values[ix]
-    return _scaled(out, config.resolved["grid"])
+        out[:, column[name]] = values[ix]
+    return _scaled(config, out, config.resolved["grid"])
 
 
 def expand_inputs(config: SweepConfig) -> np.ndarray:
@@ -171,13 +185,15 @@ def _energy(inputs: dict[str, np.ndarray]) -> np.ndarray:
         return 0.5 * m * (v * v + 0.0) + m * g * h
 
 
-def _first_bad(name: str, values: np.ndarray, scaled: bool = False) -> tuple[int, str] | None:
+def _first_bad(name: str, values: np.ndarray, scaled: str = "") -> tuple[int, str] | None:
     """The first value of ``name`` (or of "E0") a stride must not receive, and why
     (None if all are fine)."""
     if name == "angle":
         bad, rule = ~((values > -90.0) & (values < 90.0)), "angle must be within (-90, 90) degrees"
-    elif name == "speed":
+    elif name in ("speed", "hip_torque"):
         bad, rule = ~np.isfinite(values), ""
+    elif name == "damping":
+        bad, rule = ~((values >= 0.0) & (values < math.inf)), "damping must be >= 0"
     else:
         bad, rule = ~((values > 0.0) & (values < math.inf)), f"{name} must be > 0"
     if not bad.any():
@@ -187,8 +203,10 @@ def _first_bad(name: str, values: np.ndarray, scaled: bool = False) -> tuple[int
     if name == "E0":
         return i, f"{_E0_RULE}, got {value!r} J"
     rule = rule if math.isfinite(value) else f"{name} must be finite"
-    unit = {"height": " m", "speed": " m/s"}.get(name, "")
-    return i, f"{rule}, got {value!r}{unit}{' once scaled by r0' if scaled else ''}"
+    unit = {"height": " m", "speed": " m/s", "damping": " N s/m", "hip_torque": " N m"}.get(
+        name, ""
+    )
+    return i, f"{rule}, got {value!r}{unit}{f' once scaled by {scaled}' if scaled else ''}"
 
 
 def check_inputs(config: SweepConfig) -> None:
@@ -202,8 +220,9 @@ def check_inputs(config: SweepConfig) -> None:
         n, d = r["sample"]["n"], len(r["sample"]["ranges"])
         need = 8 * n * (max(3 * d, d + N_INPUT) + 3)
         _check_memory(config, "sample.n", need, f"{n:,} sampled strides")
-    columns = dict(zip(INPUT_COLUMNS, expand_inputs(config).T, strict=True))
-    for name in PARAM_NAMES + IC_NAMES + ("E0",):
+    names = input_columns(config.kind)
+    columns = dict(zip(names, expand_inputs(config).T, strict=True))
+    for name in names[len(IC_NAMES) :] + IC_NAMES + ("E0",):
         values = _energy(columns) if name == "E0" else columns[name]
         found = _first_bad(name, values)
         if found is not None:
@@ -227,15 +246,17 @@ def _check_grid(config: SweepConfig) -> None:
         _check_memory(config, f"grid.{largest}.num", 24 * total, f"{total:,} axis values")
     axes = _grid_axes(config)
     received = {k: np.array([v]) for k, v in config.params.items()} | axes
-    r0 = np.array([received["r0"].min(), received["r0"].max()])  # unscaled, checked first
-    for name in PARAM_NAMES + IC_NAMES:
+    unit = received[SCALES[config.kind]]
+    r0 = np.array([unit.min(), unit.max()])  # unscaled, checked first
+    names = input_columns(config.kind)
+    for name in names[len(IC_NAMES) :] + IC_NAMES:
         if name not in axes:
             continue
         found = _first_bad(name, axes[name])
-        if found is None and grid[name]["scale"] == "r0":
+        if found is None and grid[name]["scale"] is not None:
             with np.errstate(over="ignore", under="ignore"):
                 received[name] = np.concatenate([axes[name] * r0[0], axes[name] * r0[-1]])
-            found = _first_bad(name, received[name], scaled=True)
+            found = _first_bad(name, received[name], scaled=grid[name]["scale"])
         if found is not None:
             raise ConfigError(config.source, f"grid.{name}", found[1])
     # the inputs of the highest E0, then of the lowest

@@ -6,6 +6,7 @@ import datetime as dt
 import platform
 import subprocess
 import sys
+from contextlib import suppress
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from cpod.sweep.tables import TABLES_VERSION
 
 PACKAGES = ("numpy", "numba", "llvmlite", "scipy", "pandas", "pyarrow", "dask", "distributed")
 PACKAGES += ("matplotlib", "tqdm", "pyyaml", "typer")
+CPOD_PACKAGE = Path(__file__).resolve().parents[1]
 
 
 def kernel_fingerprint() -> str:
@@ -26,19 +28,14 @@ def kernel_fingerprint() -> str:
 
 
 def tables_fingerprint() -> str:
-    """What the tables' bytes depend on besides the rows: their layout and Parquet
-    settings (TABLES_VERSION) and pyarrow, which writes them."""
+    """What the tables' bytes depend on besides the rows: TABLES_VERSION and pyarrow."""
     import pyarrow
 
     return f"tables {TABLES_VERSION}, pyarrow {pyarrow.__version__}"
 
 
-CPOD_PACKAGE = Path(__file__).resolve().parents[1]
-
-
 def git_commit(package: Path = CPOD_PACKAGE) -> dict | None:
-    """The commit of the cpod source tree (``package``), if it is in a git checkout,
-    and whether any of its files differ from that commit (one git call)."""
+    """The git commit of cpod's sources (``package``), and whether they differ from it."""
     try:
         status = subprocess.run(
             # (--no-optional-locks: never take the index lock from under the user's git)
@@ -59,23 +56,17 @@ def git_commit(package: Path = CPOD_PACKAGE) -> dict | None:
     return {"commit": heads[0], "cpod_sources_modified": modified}
 
 
-def _versions() -> dict[str, str]:
-    found = {}
-    for name in PACKAGES:
-        try:
-            found[name] = version(name)
-        except PackageNotFoundError:
-            continue
-    return found
-
-
 def environment() -> dict:
     """What ran the sweep: cpod, git, Python, packages, host."""
+    packages = {}
+    for name in PACKAGES:
+        with suppress(PackageNotFoundError):
+            packages[name] = version(name)
     return {
         "cpod_version": __version__,
         "git": git_commit(),
         "python": sys.version.split()[0],
-        "packages": _versions(),
+        "packages": packages,
         "host": platform.node(),
         "platform": platform.platform(),
     }
@@ -93,8 +84,7 @@ def build_manifest(
     kernel_cpu: float = 0.0,
     facts: dict | None = None,
 ) -> dict:
-    """manifest.json's content (cpod.sweep.folder.read_manifest checks it back);
-    ``facts``: environment(), if already asked."""
+    """manifest.json's content (read_manifest checks it); ``facts``: environment()."""
     return {
         "name": config.name,
         "source": config.source,
@@ -111,7 +101,6 @@ def build_manifest(
         "started": plan.get("started"),
         "finished": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "wall_time_last_run_s": round(wall_time, 3),
-        # (the kernel CPU time of the strides computed in that run, summed over the
-        # workers: against wall time x workers, what the sweep itself cost)
+        # (summed over the workers: against wall time x workers, the sweep's own cost)
         "kernel_cpu_last_run_s": round(kernel_cpu, 3),
     }

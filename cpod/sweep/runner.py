@@ -1,10 +1,8 @@
 """run_sweep: a config's strides, in chunks, on an executor, into the results tables.
 
-The path a sweep takes: the config (cpod.sweep.config) gives the strides
-(initial_conditions); the output folder is checked and locked (folder); the strides
-not yet saved are cut into chunks and run on an executor (executors, schedule),
-each worker saving its chunk file (chunks); the chunks go, in row order, into
-strides.parquet and strides.csv (tables); last comes manifest.json (manifest).
+The folder is checked and locked (folder), the strides not yet saved run in chunks
+(executors, schedule) saved as files (chunks), which go in row order into the tables
+(tables); last comes manifest.json (manifest).
 """
 
 from __future__ import annotations
@@ -14,7 +12,9 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass, replace
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 from cpod.sweep.chunks import (
@@ -42,12 +42,7 @@ from cpod.sweep.folder import (
     write_json,
 )
 from cpod.sweep.initial_conditions import chunk_inputs, count_strides
-from cpod.sweep.manifest import (
-    build_manifest,
-    environment,
-    kernel_fingerprint,
-    tables_fingerprint,
-)
+from cpod.sweep.manifest import build_manifest, environment, kernel_fingerprint, tables_fingerprint
 from cpod.sweep.schedule import (  # (SweepWorkersFailing: raised through run_sweep)
     StopRequested,
     StopSignals,
@@ -56,7 +51,7 @@ from cpod.sweep.schedule import (  # (SweepWorkersFailing: raised through run_sw
     run_chunks,
     stop_signals_noted,
 )
-from cpod.sweep.tables import TableWriter, failed_table
+from cpod.sweep.tables import SCHEMAS, TableWriter, failed_table
 
 __all__ = ["SweepInterrupted", "SweepRefused", "SweepSetupError", "SweepWorkersFailing"]
 __all__ += ["DEFAULT_CHUNK_SIZE", "SweepReport", "run_sweep"]
@@ -85,34 +80,15 @@ class SweepInterrupted(Exception):
 
 @dataclass(frozen=True)
 class SweepReport:
-    """What run_sweep did.
-
-    Attributes
-    ----------
-    out_dir : Path
-        The output folder.
-    n_strides : int
-        Strides in the config.
-    computed : int
-        Strides computed by this run (the rest were saved by an earlier one).
-    status_counts : dict of str to int
-        Strides per status.
-    wall_time : float
-        Seconds this run took.
-    up_to_date : bool
-        Whether the results were already complete (nothing was run).
-    kernel_cpu : float
-        CPU seconds the strides computed now took in the stride kernel, summed over
-        the workers: their own cost, without the sweep's.
-    """
+    """What run_sweep did."""
 
     out_dir: Path
-    n_strides: int
-    computed: int
-    status_counts: dict[str, int]
-    wall_time: float
-    up_to_date: bool
-    kernel_cpu: float = 0.0
+    n_strides: int  # strides in the config
+    computed: int  # by this run (the rest were saved by an earlier one)
+    status_counts: dict[str, int]  # strides per status
+    wall_time: float  # seconds this run took
+    up_to_date: bool  # the results were already complete (nothing was run)
+    kernel_cpu: float = 0.0  # CPU s the strides computed now took in the kernel, all workers
 
     def summary(self) -> str:
         counts = ", ".join(f"{k} {v}" for k, v in self.status_counts.items())
@@ -135,18 +111,16 @@ def _existing_state(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -
                     f"{out_dir}: holds {what} of a different config; they are left "
                     "untouched (use --force to replace them)"
                 )
-    same_build = {"kernel": plan["kernel"], "tables": plan["tables"]}
-    if previous is not None and not force:
-        if {key: previous[key] for key in same_build} == same_build:
-            return "resume"
-    elif (
-        manifest is not None
-        and not force
-        and manifest.get("kernel_fingerprint") == plan["kernel"]
-        and manifest.get("tables_fingerprint") == plan["tables"]
-        and all(matches_record(out_dir / name, manifest["outputs"][name]) for name in TABLES)
-    ):
-        return "complete"
+        if previous is not None:
+            if all(previous[key] == plan[key] for key in ("kernel", "tables")):
+                return "resume"
+        elif (
+            manifest is not None
+            and manifest.get("kernel_fingerprint") == plan["kernel"]
+            and manifest.get("tables_fingerprint") == plan["tables"]
+            and all(matches_record(out_dir / name, manifest["outputs"][name]) for name in TABLES)
+        ):
+            return "complete"
     # (the tables before the manifest, the reports before their record: a run killed
     # in between leaves nothing unaccounted)
     replaced = [out_dir / name for name in (*TABLES, MANIFEST)]
@@ -161,15 +135,24 @@ def _progress(total: int, initial: int, quiet: bool):
     from tqdm import tqdm
 
     tqdm.monitor_interval = 0  # no monitor thread: the process pool may fork
-    return tqdm(
-        total=total,
-        initial=initial,
-        unit="stride",
-        unit_scale=True,
-        dynamic_ncols=True,
-        file=sys.stderr,
-        disable=True if quiet else (None if sys.stderr.isatty() else True),
-    )
+    disable = True if quiet else (None if sys.stderr.isatty() else True)
+    style = {"unit": "stride", "unit_scale": True, "dynamic_ncols": True, "file": sys.stderr}
+    return tqdm(total=total, initial=initial, disable=disable, **style)
+
+
+@contextmanager
+def _locked(out_dir: Path, shown: Path, n: int) -> Iterator[StopSignals]:
+    """The folder locked, and SIGINT and SIGTERM noted: the sweep stops at its next
+    turn, and cleaning up is never cut short (keeps: nothing finished is lost)."""
+    with stop_signals_noted() as signals:
+        lock = FolderLock(out_dir)
+        lock.acquire()  # keeps: one sweep per folder at a time
+        try:
+            yield signals
+        finally:
+            lock.release()
+        if signals.requested():  # (one that came after the last chunk: all is saved)
+            raise SweepInterrupted(n, n, shown, int(signals.signum))
 
 
 def run_sweep(
@@ -192,8 +175,8 @@ def run_sweep(
     out_dir : Path, optional
         The output folder; by default ``results/<config name>``.
     workers : int
-        Worker threads or processes (at most one per chunk are started); on a dask
-        scheduler at ``address``, at least as many as it has threads.
+        Worker threads or processes (at most one per chunk); with ``address``, at
+        least as many as the dask scheduler has threads.
     executor : {"thread", "process", "dask"}, optional
         By default threads, or processes for the scipy integrator.
     address : str, optional
@@ -235,119 +218,83 @@ def run_sweep(
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise SweepSetupError(f"{out_dir}: cannot write results there: {error}") from None
-    # Signals are noted from here on, and the sweep stops at its next turn: cleaning
-    # up, whatever it is doing, is never cut short (keeps: nothing finished is lost).
-    with stop_signals_noted() as signals:
-        lock = FolderLock(out_dir)
-        lock.acquire()  # keeps: one sweep per folder at a time
+    with _locked(out_dir, shown, n) as signals:
+        check_folder(out_dir)  # (again: the folder may have changed before the lock)
+        builds = {"kernel": kernel_fingerprint(), "tables": tables_fingerprint()}
+        now = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+        plan = {"config_hash": config.hash, **builds, "n_strides": n, "started": now}
+        remove_leftovers(out_dir)
+        state = _existing_state(out_dir, store, plan, force)
+        if state == "complete":
+            counts = read_manifest(out_dir)["status_counts"]  # type: ignore[index]
+            return SweepReport(shown, n, 0, counts, 0.0, True)
+        if state == "new":
+            store.start(plan)
+        plan = store.plan() or plan
+        options = stride_options(config)
+        stored = store.stored(n, config.hash)
+        work = chunks_of(gaps(stored, n), chunk_size, workers)
+        computed = sum(stop - start for start, stop, _ in work)
+        kind = executor or default_executor(options.integrator)
+        pool = Pool(kind, min(workers, max(1, len(work))), address)  # (no idle workers)
+        kernel_cpu: list[float] = []
+        facts: dict = {}  # manifest.environment()
+        writer = TableWriter(out_dir, SCHEMAS[config.kind])
+        tables = InRowOrder(writer, stored, config.hash)
         try:
-            report = _run_locked(
-                config, out_dir, store, n, workers, executor, address, chunk_size, force,
-                quiet, started, signals,
-            )  # fmt: skip
-        except SweepInterrupted as stop:  # (said of the folder as the caller named it)
-            raise SweepInterrupted(stop.done, n, shown, stop.signum) from None
-        finally:
-            lock.release()
-        if signals.requested():  # (one that came after the last chunk: all is saved)
-            raise SweepInterrupted(n, n, shown, int(signals.signum))
-        return replace(report, out_dir=shown)
+            if work:
+                load_kernel(options)  # (threads share it, forked workers inherit it)
+                with _progress(n, n - computed, quiet) as bar:
 
+                    def keep(done: ChunkDone) -> None:
+                        if not facts:  # (asked while the workers compute)
+                            facts.update(environment())
+                        tables.add(done.start, done.stop, Path(done.path))
+                        kernel_cpu.append(done.kernel_cpu)
+                        bar.update(done.stop - done.start)
 
-def _run_locked(
-    config: SweepConfig,
-    out_dir: Path,
-    store: ChunkStore,
-    n: int,
-    workers: int,
-    executor: str | None,
-    address: str | None,
-    chunk_size: int,
-    force: bool,
-    quiet: bool,
-    started: float,
-    signals: StopSignals,
-) -> SweepReport:
-    check_folder(out_dir)  # (again: the folder may have changed before the lock)
-    plan = {
-        "config_hash": config.hash,
-        "kernel": kernel_fingerprint(),
-        "tables": tables_fingerprint(),
-        "n_strides": n,
-        "started": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-    }
-    remove_leftovers(out_dir)
-    state = _existing_state(out_dir, store, plan, force)
-    if state == "complete":
-        counts = read_manifest(out_dir)["status_counts"]  # type: ignore[index]
-        return SweepReport(out_dir, n, 0, counts, 0.0, True)
-    if state == "new":
-        store.start(plan)
-    plan = store.plan() or plan
-    options = stride_options(config)
-    stored = store.stored(n, config.hash)
-    work = chunks_of(gaps(stored, n), chunk_size, workers)
-    computed = sum(stop - start for start, stop, _ in work)
-    kind = executor or default_executor(options.integrator)
-    pool = Pool(kind, min(workers, max(1, len(work))), address)  # (no idle workers)
-    kernel_cpu: list[float] = []
-    facts: dict = {}  # manifest.environment()
-    writer = TableWriter(out_dir)
-    tables = InRowOrder(writer, stored, config.hash)
-    try:
-        if work:
-            load_kernel(options)  # (threads share it, forked workers inherit it)
-            with _progress(n, n - computed, quiet) as bar:
+                    def give_up(start: int, stop: int) -> None:
+                        table = failed_table(chunk_inputs(config, start, stop), options)
+                        tables.add(start, stop, save_chunk(store.dir, start, table, config.hash))
+                        bar.update(stop - start)
 
-                def keep(done: ChunkDone) -> None:
-                    if not facts:  # (asked while the workers compute)
-                        facts.update(environment())
-                    tables.add(done.start, done.stop, Path(done.path))
-                    kernel_cpu.append(done.kernel_cpu)
-                    bar.update(done.stop - done.start)
+                    def task(start: int, stop: int) -> tuple:
+                        inputs = chunk_inputs(config, start, stop)
+                        return run_chunk, start, inputs, options, str(store.dir), config.hash
 
-                def give_up(start: int, stop: int) -> None:
-                    table = failed_table(chunk_inputs(config, start, stop), options)
-                    tables.add(start, stop, save_chunk(store.dir, start, table, config.hash))
-                    bar.update(stop - start)
-
-                def task(start: int, stop: int) -> tuple:
-                    inputs = chunk_inputs(config, start, stop)
-                    return run_chunk, start, inputs, options, str(store.dir), config.hash
-
-                try:
-                    run_chunks(pool, work, task, keep, give_up, signals.requested)
-                except StopRequested:
-                    pass
-                finally:
-                    # (threads finish and save the chunks they run; processes are killed)
-                    pool.close(kill=signals.requested())
-                if signals.requested():
-                    saved = n - sum(b - a for a, b in gaps(store.stored(n, config.hash), n))
-                    raise SweepInterrupted(saved, n, out_dir, int(signals.signum))
-        tables.advance()  # (a resumed sweep's stored chunks, if nothing else came)
-        if tables.next_row != n:
-            raise RuntimeError(f"rows {tables.next_row}.. of {n} were never computed")
-        paths, outputs, counts = writer.finish()
-    except BaseException:
-        pool.close(kill=True)
-        writer.abort()
-        raise
-    for name in TABLES:
-        paths[name].replace(out_dir / name)
-    manifest = build_manifest(
-        config,
-        plan,
-        counts,
-        outputs,
-        executor=pool.describe(),
-        chunk_size=chunk_size,
-        wall_time=time.perf_counter() - started,
-        kernel_cpu=math.fsum(kernel_cpu),
-        facts=facts or None,
-    )
-    # Flushed to disk: a manifest a power cut lost would leave the tables unaccounted.
-    write_json(out_dir / MANIFEST, manifest, durable=True)
-    store.remove()
-    wall = time.perf_counter() - started
-    return SweepReport(out_dir, n, computed, counts, wall, False, math.fsum(kernel_cpu))
+                    try:
+                        run_chunks(pool, work, task, keep, give_up, signals.requested)
+                    except StopRequested:
+                        pass
+                    finally:
+                        # (threads finish and save the chunks they run; processes are killed)
+                        pool.close(kill=signals.requested())
+                    if signals.requested():
+                        saved = n - sum(b - a for a, b in gaps(store.stored(n, config.hash), n))
+                        raise SweepInterrupted(saved, n, shown, int(signals.signum))
+            tables.advance()  # (a resumed sweep's stored chunks, if nothing else came)
+            if tables.next_row != n:
+                raise RuntimeError(f"rows {tables.next_row}.. of {n} were never computed")
+            paths, outputs, counts = writer.finish()
+        except BaseException:
+            pool.close(kill=True)
+            writer.abort()
+            raise
+        for name in TABLES:
+            paths[name].replace(out_dir / name)
+        manifest = build_manifest(
+            config,
+            plan,
+            counts,
+            outputs,
+            executor=pool.describe(),
+            chunk_size=chunk_size,
+            wall_time=time.perf_counter() - started,
+            kernel_cpu=math.fsum(kernel_cpu),
+            facts=facts or None,
+        )
+        # Flushed to disk: a manifest a power cut lost would leave the tables unaccounted.
+        write_json(out_dir / MANIFEST, manifest, durable=True)
+        store.remove()
+        wall = time.perf_counter() - started
+        return SweepReport(shown, n, computed, counts, wall, False, math.fsum(kernel_cpu))

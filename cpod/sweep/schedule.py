@@ -1,10 +1,7 @@
-"""The loop that runs a sweep's chunks on an executor (cpod.sweep.executors).
-
-Written once against concurrent.futures (submit / wait), so the thread pool, the
-process pool and dask.distributed share it.  At most a few chunks per worker are in
-flight: memory stays bounded, and a stop loses at most the chunks then running.
-A chunk that fails (a dead worker, a lost dask worker) is tried again, then split,
-so that only a stride that always fails ends up an error row.
+"""The loop that runs a sweep's chunks on any executor (concurrent.futures' submit and
+wait: thread pool, process pool, dask.distributed).  A few chunks per worker are in
+flight: memory stays bounded, and a stop loses at most the chunks then running.  A
+failed chunk is tried again, then split: only a stride that always fails is an error row.
 """
 
 from __future__ import annotations
@@ -14,7 +11,7 @@ from collections import deque
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from typing import Any
 
 from cpod.sweep.executors import Pool
@@ -32,16 +29,15 @@ class SweepWorkersFailing(RuntimeError):
     """Workers fail on everything: a broken installation, not a bad stride."""
 
 
-# The signals a sweep in this process has taken to stop it: the caller's own handler,
-# put back as that sweep ends, knows a later one need not be reported again.
+# The signals sweeps in this process took: the caller's handler, put back as a sweep
+# ends, knows a later one need not be reported again.
 STOPPED_BY: list[int] = []
 
 
 class StopSignals:
-    """SIGINT and SIGTERM while a sweep runs: noted, not raised, and the chunk loop
-    stops at its next turn.  A raised exception could land inside
-    concurrent.futures' locking or a thread's join; noted, more signals while the
-    running chunks finish change nothing.  The first signal's number is kept."""
+    """SIGINT and SIGTERM while a sweep runs: noted (the first one's number), not
+    raised (it could land inside concurrent.futures' locking or a thread's join); the
+    chunk loop stops at its next turn."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
@@ -58,13 +54,10 @@ class StopSignals:
 @contextmanager
 def stop_signals_noted() -> Iterator[StopSignals]:
     """While it lasts, SIGINT and SIGTERM are noted (StopSignals), not raised."""
-    noted = StopSignals()
-    previous = {}
-    try:
+    noted, previous = StopSignals(), {}
+    with suppress(ValueError):  # not the main thread: signals are not ours to handle
         for signum in (signal.SIGINT, signal.SIGTERM):
             previous[signum] = signal.signal(signum, noted)
-    except ValueError:  # not the main thread: signals are not ours to handle
-        pass
     try:
         yield noted
     finally:
@@ -73,10 +66,9 @@ def stop_signals_noted() -> Iterator[StopSignals]:
 
 
 def chunks_of(gaps: list[tuple[int, int]], size: int, workers: int) -> deque:
-    """The chunks (start, stop, attempts) covering ``gaps``, in row order, at most
-    ``size`` rows each and toward the end at most 1/workers of the rows left (down
-    to size/64: guided self-scheduling), so that the workers run out of work
-    together.  The results do not depend on where chunks begin."""
+    """The chunks (start, stop, attempts) covering ``gaps`` in row order, of at most
+    ``size`` rows and 1/workers of the rows left down to size/64 (guided self-scheduling:
+    the workers run out of work together; the results do not depend on the chunks)."""
     work: deque = deque()
     left = sum(stop - start for start, stop in gaps)
     smallest = max(1, size // 64)
@@ -98,10 +90,9 @@ def run_chunks(
     give_up: Callable[[int, int], None],
     stop_requested: Callable[[], bool] = lambda: False,
 ) -> None:
-    """Submit ``task(start, stop)`` (a function and its arguments) for each chunk of
-    ``work`` (chunks_of) and ``keep(result)`` of each as it finishes.  A stride whose
-    chunk fails every time goes to ``give_up(start, stop)``.  Once
-    ``stop_requested()`` is true, raises StopRequested within STOP_POLL_SECONDS."""
+    """Run ``task(start, stop)`` (a function and its arguments) for each chunk of
+    ``work``, ``keep(result)`` as each finishes; a stride that always fails goes to
+    ``give_up``.  Raises StopRequested within STOP_POLL_SECONDS of ``stop_requested()``."""
     executor = pool.open()
     window = max(2, IN_FLIGHT_PER_WORKER * pool.workers)
     running: dict = {}
@@ -132,7 +123,14 @@ def run_chunks(
                         f"the workers failed {failures_in_a_row} times in a row; last: "
                         f"{type(error).__name__}: {error}"
                     ) from error
-                _retry(chunk, work, give_up)  # keeps: failures are rows, not the end
+                start, stop, attempts = chunk  # tried again, then split, then given up
+                if attempts + 1 < MAX_ATTEMPTS:
+                    work.appendleft((start, stop, attempts + 1))
+                elif stop - start > 1:
+                    middle = (start + stop) // 2
+                    work.extendleft([(middle, stop, 0), (start, middle, 0)])
+                else:
+                    give_up(start, stop)  # keeps: failures are rows, not the end
                 continue
             failures_in_a_row = 0
             keep(result)
@@ -142,16 +140,3 @@ def run_chunks(
                 work.appendleft(chunk)
             running.clear()
             executor = pool.reopen()  # keeps: a dead worker's chunk is run again
-
-
-def _retry(chunk: tuple[int, int, int], work: deque, give_up: Callable[[int, int], None]) -> None:
-    """Try a failed chunk again; after MAX_ATTEMPTS split it in two, so that a stride
-    that always fails ends up alone, and is given up."""
-    start, stop, attempts = chunk
-    if attempts + 1 < MAX_ATTEMPTS:
-        work.appendleft((start, stop, attempts + 1))
-    elif stop - start > 1:
-        middle = (start + stop) // 2
-        work.extendleft([(middle, stop, 0), (start, middle, 0)])
-    else:
-        give_up(start, stop)

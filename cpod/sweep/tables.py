@@ -22,7 +22,7 @@ from cpod.sim import codes
 from cpod.sim.options import StrideOptions
 from cpod.sim.stride import stride_message
 from cpod.sweep.folder import CSV, PARQUET, temporary_path
-from cpod.sweep.initial_conditions import INPUT_COLUMNS
+from cpod.sweep.initial_conditions import input_columns
 
 FLOAT_OUTPUTS = {
     "E0": codes.E0,
@@ -31,17 +31,27 @@ FLOAT_OUTPUTS = {
     "apex_height_next": codes.APEX_HEIGHT_NEXT,
     "apex_speed_next": codes.APEX_SPEED_NEXT,
     "t_stance": codes.T_STANCE,
+    "W_damping": codes.W_DAMPING,
+    "W_torque": codes.W_TORQUE,
+    "E_model": codes.E_MODEL,
+    "min_normal_force": codes.MIN_NORMAL_FORCE,
+    "max_friction_ratio": codes.MAX_FRICTION_RATIO,
 }
+LEDGER_COLUMNS = ("W_damping", "W_torque", "E_model", "min_normal_force", "max_friction_ratio")
 STRING_COLUMNS = ("status", "phases", "stride_class", "message")
-RESULT_COLUMNS = (
-    *INPUT_COLUMNS,
-    "toe_to_rolling",
-    "status",
-    "phases",
-    "stride_class",
-    *FLOAT_OUTPUTS,
-    "message",
-)
+
+
+def result_columns(kind: str) -> tuple[str, ...]:
+    """The columns of a results table of model ``kind`` ('cpod' or 'slip')."""
+    return (
+        *input_columns(kind),
+        "toe_to_rolling",
+        "status",
+        "phases",
+        "stride_class",
+        *FLOAT_OUTPUTS,
+        "message",
+    )
 
 
 def _column_type(name: str) -> pa.DataType:
@@ -50,11 +60,18 @@ def _column_type(name: str) -> pa.DataType:
     return pa.bool_() if name == "toe_to_rolling" else pa.float64()
 
 
-SCHEMA = pa.schema([(name, _column_type(name)) for name in RESULT_COLUMNS])
+def schema_for(kind: str) -> pa.Schema:
+    """The results table's schema for model ``kind``."""
+    return pa.schema([(name, _column_type(name)) for name in result_columns(kind)])
+
+
+RESULT_COLUMNS = result_columns("cpod")
+SCHEMA = schema_for("cpod")
+SCHEMAS = {kind: schema_for(kind) for kind in codes.MODEL_NAMES}
 ROW_GROUP_ROWS = 16_384  # rows per Parquet row group
 # Raise when the tables' bytes change (columns, Parquet settings, row groups):
 # finished results of another version are then computed again.
-TABLES_VERSION = 3
+TABLES_VERSION = 4
 
 
 def _floats(values: np.ndarray) -> pa.Array:
@@ -78,12 +95,13 @@ def _status_message(status: int, options: StrideOptions) -> str:
 
 
 def results_table(inputs: np.ndarray, out: np.ndarray, options: StrideOptions) -> pa.Table:
-    """The results table (SCHEMA) of strides ``inputs`` (rows of INPUT_COLUMNS) whose
-    kernel output rows are ``out`` (cpod.sim.codes' columns)."""
+    """The results table (SCHEMAS[options.model]) of strides ``inputs`` (rows of
+    input_columns) whose kernel output rows are ``out`` (cpod.sim.codes' columns)."""
     n = len(inputs)
+    schema = SCHEMAS[options.model]
     status = out[:, codes.STATUS].astype(np.int64)
     phases = out[:, codes.PHASES].astype(np.int64)
-    columns = [_floats(inputs[:, j]) for j in range(len(INPUT_COLUMNS))]
+    columns = [_floats(inputs[:, j]) for j in range(inputs.shape[1])]
     columns.append(pa.array(np.full(n, options.toe_to_rolling, dtype=bool)))
     columns.append(_labels(status, lambda k: codes.STATUS_NAMES[k]))
     columns.append(_labels(phases, codes.decode_phases))
@@ -104,7 +122,7 @@ def results_table(inputs: np.ndarray, out: np.ndarray, options: StrideOptions) -
             ),
         )
     )
-    return pa.Table.from_arrays(columns, schema=SCHEMA)
+    return pa.Table.from_arrays(columns, schema=schema)
 
 
 def failed_table(inputs: np.ndarray, options: StrideOptions) -> pa.Table:
@@ -144,11 +162,11 @@ class _Crc32File(io.RawIOBase):
 
 
 class TableWriter:
-    """Writes tables, in row order, to temporary strides.parquet and strides.csv in
-    ``folder``; finish() returns their temporary paths, size and CRC-32 records
-    (cpod.sweep.folder.file_record) and the counts per status."""
+    """Writes tables of ``schema``, in row order, to temporary strides.parquet and
+    strides.csv in ``folder``; finish() returns their temporary paths, size and CRC-32
+    records (cpod.sweep.folder.file_record) and the counts per status."""
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, schema: pa.Schema = SCHEMA) -> None:
         self.counts: dict[str, int] = {}
         self.paths = {PARQUET: temporary_path(folder, PARQUET), CSV: temporary_path(folder, CSV)}
         self._pending: list[pa.Table] = []
@@ -156,13 +174,13 @@ class TableWriter:
         self._files = {name: _Crc32File(path) for name, path in self.paths.items()}
         self._parquet = pq.ParquetWriter(
             self._files[PARQUET],
-            SCHEMA,
+            schema,
             compression="snappy",
             # (dictionaries and statistics where they help: the labels, the numbers)
             use_dictionary=list(STRING_COLUMNS),
-            write_statistics=[n for n in RESULT_COLUMNS if n not in STRING_COLUMNS],
+            write_statistics=[n for n in schema.names if n not in STRING_COLUMNS],
         )
-        self._write_csv(SCHEMA.empty_table(), header=True)
+        self._write_csv(schema.empty_table(), header=True)
 
     def _write_csv(self, table: pa.Table, header: bool = False) -> None:
         sink = pa.BufferOutputStream()
@@ -170,7 +188,7 @@ class TableWriter:
         self._files[CSV].write(sink.getvalue())
 
     def write(self, table: pa.Table) -> None:
-        """Append the rows of ``table`` (SCHEMA)."""
+        """Append the rows of ``table`` (of the writer's schema)."""
         self._write_csv(table)
         for item in table.column("status").value_counts().to_pylist():
             self.counts[item["values"]] = self.counts.get(item["values"], 0) + item["counts"]
