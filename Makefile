@@ -27,11 +27,13 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check cpod tests benchmarks
 
 # The paper's Table 2 and Fig. 3 (and a Fig. 2), with and without toe -> rolling
-# re-entry, into results/table2/ and results/table2-toe-to-rolling/.
+# re-entry, under both readings of the touchdown angle (the leg's, the virtual
+# leg's), into results/table2*/.
+TABLE2 := table2 table2-toe-to-rolling table2-virtual-leg table2-virtual-leg-toe-to-rolling
+
 reproduce: $(STAMP)
-	$(CPOD) sweep configs/table2.yaml --force --quiet
-	$(CPOD) sweep configs/table2-toe-to-rolling.yaml --force --quiet
-	$(CPOD) report results/table2 results/table2-toe-to-rolling
+	for c in $(TABLE2); do $(CPOD) sweep configs/$$c.yaml --force --quiet || exit 1; done
+	$(CPOD) report $(addprefix results/,$(TABLE2))
 
 reproduce-quick: $(STAMP)
 	$(CPOD) sweep configs/quick.yaml --force --quiet

@@ -67,6 +67,17 @@ def test_stride_json_has_every_field(capsys):
     assert abs(data["PE"] - 1.08023) < 1e-5
 
 
+def test_stride_of_the_full_models(capsys, tmp_path):
+    args = [*STRIDE[:7], "--damping", "1.5", "--hip-torque", "0.05", "--json"]
+    code, out, _ = run_cli(capsys, *args)
+    data = strict_json(out)
+    assert code == 0 and data["W_damping"] > 0 and data["status"] == "ok"
+    slip = ["stride", "--height", "0.42", "--speed", "1.2", "--angle", "20", "--model", "slip"]
+    code, out, _ = run_cli(capsys, *slip, "--plot", str(tmp_path / "slip.png"))
+    assert code == 0 and "phases      stance" in out and "ledger" in out
+    assert (tmp_path / "slip.png").read_bytes()[:4] == b"\x89PNG"
+
+
 def test_stride_json_of_an_infeasible_stride_uses_null(capsys):
     code, out, _ = run_cli(
         capsys, "stride", "--height", "0.3", "--speed", "1", "--angle", "10", "--json"
@@ -106,6 +117,12 @@ def test_stride_plot_writes_a_png(capsys, tmp_path):
         (["stride", "--height", "1e308", "--speed", "1", "--angle", "3"], "apex energy"),
         (["stride", "--height", "0.4", "--speed", "1", "--angle", "3", "--g", "5e-324"], "fall"),
         (["nonsense"], "nonsense"),
+        (["stride", "--height", "0.4", "--speed", "1", "--angle", "3", "--damping", "-1"], "damp"),
+        ([*STRIDE[:7], "--model", "slip", "--r0", "0.2"], "--r0 is not a parameter of"),
+        ([*STRIDE[:7], "--stiffness", "300"], "--stiffness is not a parameter"),
+        ([*STRIDE[:7], "--model", "hopper"], "--model hopper"),
+        ([*STRIDE[:7], "--touchdown-angle", "hip"], "touchdown_angle"),
+        ([*STRIDE[:7], "--model", "slip", "--leg-length", "-1"], "leg_length"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_code_2(capsys, args, words):

@@ -153,7 +153,7 @@ def test_report_errors(swept, tmp_path):
         make_report(tmp_path / "nope")
     with pytest.raises(ReportError, match="no strides.parquet or strides.csv"):
         make_report(tmp_path)
-    with pytest.raises(ReportError, match="--by height: must be a model parameter"):
+    with pytest.raises(ReportError, match="--by height: must be a parameter of the sweep.s model"):
         make_report(swept, tmp_path, by="height")
     with pytest.raises(ReportError, match="--by mass: not swept"):
         make_report(swept, tmp_path, by="mass")
@@ -330,3 +330,43 @@ def test_force_removes_the_reports_of_the_results_it_replaces(swept, tmp_path):
     run_sweep(load_config(other), folder, workers=1, force=True, quiet=True)
     assert not list(folder.glob("table2*")) and not list(folder.glob("fig*.png"))
     assert len(pd.read_parquet(folder / "strides.parquet")) == 1
+
+
+SLIP_CONFIG = """
+name: slip-small
+model: {kind: slip}
+params: {damping: 0.5}
+grid:
+  height: {start: 1.05, stop: 1.3, num: 4, scale: leg_length}
+  speed: [0.5, 1.0, 1.5]
+  angle: [5, 15, 25]
+  stiffness: [200, 400]
+"""
+
+
+def test_a_slip_sweep_reports_one_group_and_its_ledger(tmp_path):
+    path = tmp_path / "slip.yaml"
+    path.write_text(textwrap.dedent(SLIP_CONFIG))
+    run_sweep(load_config(path), tmp_path / "results", workers=1, quiet=True)
+    strides, _ = load_results(tmp_path / "results")
+    assert {"leg_length", "stiffness", "damping", "hip_torque"} <= set(strides.columns)
+    assert "r0" not in strides.columns
+    ok = strides[strides.status == "ok"]
+    assert len(ok) > 10 and (ok.phases == "stance").all() and (ok.W_damping > 0).all()
+    # the ledger closes for every stride of the sweep
+    assert (ok.E_model.abs() <= 1e-9 * ok.E0).all()
+    report = make_report(tmp_path / "results", tmp_path / "out")
+    table = pd.read_csv(tmp_path / "out" / "table2.csv")
+    assert table.group.tolist() == ["all"] and table.n.tolist() == [len(ok)]
+    assert table.paper_mean.isna().all()
+    ledger = pd.read_csv(tmp_path / "out" / "ledger.csv")
+    assert ledger.W_damping_mean.iloc[0] == pytest.approx(ok.W_damping.mean(), rel=1e-12)
+    assert ledger.W_damping_max.iloc[0] == ok.W_damping.max()
+    assert "Energy ledger" in report.markdown
+    make_report(tmp_path / "results", tmp_path / "by", by="stiffness")
+    by = pd.read_csv(tmp_path / "by" / "table2-by-stiffness.csv")
+    assert by.stiffness.tolist() == [200.0, 400.0]
+    with pytest.raises(
+        ReportError, match=r"--by r0: must be a parameter of the sweep's model \(slip\)"
+    ):
+        make_report(tmp_path / "results", tmp_path / "by", by="r0")

@@ -14,7 +14,7 @@ import yaml
 
 from cpod.cli import main
 from cpod.sweep import initial_conditions
-from cpod.sweep.config import ConfigError, load_config, parse_config
+from cpod.sweep.config import ConfigError, load_config, parse_config, stride_options
 from cpod.sweep.config_yaml import MAX_FILE_BYTES
 from cpod.sweep.initial_conditions import (
     INPUT_COLUMNS,
@@ -22,6 +22,7 @@ from cpod.sweep.initial_conditions import (
     chunk_inputs,
     count_strides,
     expand_inputs,
+    input_columns,
 )
 
 GOOD = """
@@ -57,6 +58,16 @@ BAD = [
     (GOOD + "solver: {integrator: rk4}\n", "solver.integrator", "must be one of fast, scipy"),
     (GOOD + "model: {toe_to_rolling: 1}\n", "model.toe_to_rolling", "must be true or false"),
     (GOOD + "model: {t_max: 0}\n", "model.t_max", "must be > 0"),
+    (GOOD + "params: {damping: -1}\n", "params.damping", "must be >= 0"),
+    (GOOD + "params: {hip_torque: .inf}\n", "params.hip_torque", "must be finite"),
+    (GOOD + "params: {leg_length: 0.4}\n", "params.leg_length", "is a parameter of SLIP"),
+    (GOOD + "model: {kind: slip}\nparams: {r0: 0.2}\n", "params.r0", "of the C-Pod"),
+    (GOOD + "model: {kind: hopper}\n", "model.kind", "must be one of cpod, slip"),
+    (GOOD + "model: {touchdown_angle: hip}\n", "model.touchdown_angle", "leg, virtual_leg"),
+    (GOOD + "model: {kind: slip, toe_to_rolling: true}\n", "model.toe_to_rolling", "C-Pod"),
+    (GOOD.replace("speed:", "stiffness: [300]\n  speed:"), "grid.stiffness", "of SLIP"),
+    (GOOD + "model: {kind: slip}\n", "grid.height.scale", "must be one of leg_length"),
+    (GOOD.replace("speed:", "damping: [1, -2]\n  speed:"), "grid.damping", "must be >= 0"),
     (GOOD.replace("num: 3", "num: 0"), "grid.height.num", "must be >= 1"),
     (GOOD.replace("num: 3", "num: 2.5"), "grid.height.num", "must be a whole number"),
     (GOOD.replace("step: 45", "step: -45"), "grid.angle.step", "must be > 0"),
@@ -269,6 +280,19 @@ def test_bad_configs_are_one_clear_line(tmp_path, text, key, words):
     assert info.value.key == key
     assert words in message
     assert "\n" not in message
+
+
+def test_a_slip_config_runs_on_slips_parameters_with_leg_length_scaling():
+    text = GOOD.replace("scale: r0", "scale: leg_length") + "model: {kind: slip}\n"
+    text = text.replace("speed:", "stiffness: [200, 400]\n  speed:")
+    config = parse_config(yaml.safe_load(text + "params: {leg_length: 0.5}\n"), "s.yaml")
+    assert config.kind == "slip"
+    assert set(config.params) == {"mass", "leg_length", "g", "damping", "hip_torque"}
+    rows = expand_inputs(config)
+    names = input_columns("slip")
+    assert set(rows[:, names.index("height")]) == {0.5, 0.75, 1.0}  # in units of the leg
+    assert set(rows[:, names.index("stiffness")]) == {200.0, 400.0}
+    assert stride_options(config).model == "slip"
 
 
 def test_exponents_without_a_dot_are_numbers(tmp_path):

@@ -83,6 +83,7 @@ def rolling_stance_load(
     r0: float,
     EI: float,
     damping: float,
+    with_rate: bool,
 ) -> tuple[float, float, float, float, float]:
     """Leg force in rolling stance, its virtual leg v_c = contact - hip and the
     deflection rate: (F, v_c,x, v_c,y, rho_c, d delta/dt).
@@ -90,15 +91,16 @@ def rolling_stance_load(
     F = k(r, l) delta + c d delta/dt with delta = rho_c0(l) - rho_c, eqs. (2)-(3), and
     the compressed arc's central angle l / r = 2u; the contact lies on the ground below
     the circle's centre, so v_c = (r sin phi, -y).  The rate is computed (through
-    eq. 1) only for a damped leg; it is 0 otherwise.
+    eq. 1) for a damped leg or ``with_rate``; it is 0 otherwise.
     """
     u, sin_u, cos_u, r, l, rho_c = rolling_leg_shape(x, y, x_ctd, l_td)
     sin_t, cos_t = double_angle(sin_u, cos_u)
     k = castigliano_stiffness_trig(r, 2.0 * u, sin_t, cos_t, EI)
     force = leg_force(k, rest_leg_length(l, r0), rho_c)
     rate = 0.0
-    if damping != 0.0:
+    if damping != 0.0 or with_rate:
         rate = rolling_rates_on_arc(x, y, vx, vy, x_ctd, l_td, r0, u, sin_u, cos_u)[0]
+    if damping != 0.0:
         force += damping * rate
     return force, rolling_contact_offset(r, sin_u, cos_u), -y, rho_c, rate
 
@@ -108,7 +110,9 @@ def rolling_stance_force(
     x: float, y: float, x_ctd: float, l_td: float, r0: float, EI: float
 ) -> tuple[float, float, float, float]:
     """The undamped leg's (F, v_c,x, v_c,y, rho_c) in rolling stance (rolling_stance_load)."""
-    force, vc_x, vc_y, rho_c, _ = rolling_stance_load(x, y, 0.0, 0.0, x_ctd, l_td, r0, EI, 0.0)
+    force, vc_x, vc_y, rho_c, _ = rolling_stance_load(
+        x, y, 0.0, 0.0, x_ctd, l_td, r0, EI, 0.0, False
+    )
     return force, vc_x, vc_y, rho_c
 
 
@@ -139,10 +143,9 @@ def toe_stance_load(
     sin_t, cos_t = double_angle(sin_s, cos_s)
     k = castigliano_stiffness_trig(r, 2.0 * s, sin_t, cos_t, EI)
     force = leg_force(k, rest_leg_length(l0, r0), rho_c)
-    rate = 0.0
+    dx = x_t - x
+    rate = (dx * vx - y * vy) / rho_c
     if damping != 0.0:
-        dx = x_t - x
-        rate = (dx * vx - y * vy) / rho_c
         force += damping * rate
     return force, x_t - x, -y, rho_c, rate
 

@@ -23,7 +23,7 @@ from cpod.report.fig3 import save_fig3
 from cpod.report.representative import representative_stride, save_fig2
 from cpod.report.table2 import ledger_table, split_by, status_counts, table2, table2_markdown
 from cpod.sim.codes import STATUS_NAMES
-from cpod.sweep.config import IC_NAMES, PARAM_DEFAULTS
+from cpod.sweep.config import IC_NAMES
 from cpod.sweep.folder import (
     CSV,
     MANIFEST,
@@ -274,9 +274,8 @@ def _report_locked(results_dir: Path, out_dir: Path, by: str | None, groups: boo
     strides, manifest = load_results(results_dir)
     params = input_columns(model_kind(manifest))[len(IC_NAMES) :]
     if by is not None and by not in params:
-        other = [k for k, names in PARAM_DEFAULTS.items() if by in names]
-        of = f"{model_kind(manifest)}'s" if other else "a model"
-        raise ReportError(f"--by {by}: must be {of} parameter ({', '.join(params)})")
+        model = f"the sweep's model ({model_kind(manifest)})"
+        raise ReportError(f"--by {by}: must be a parameter of {model}: {', '.join(params)}")
     values = strides[by].unique() if by is not None else ()
     if by is not None and len(values) < 2:
         every = f" (every stride has {by} = {values[0]:g})" if len(values) else ""

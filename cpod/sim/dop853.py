@@ -50,7 +50,7 @@ ROW_CROSSED = ROW_TMP + 6
 ROW_SCALE = ROW_TMP + 7
 ROW_Y1 = ROW_TMP + 8
 ROW_STATE = ROW_TMP + 9
-ROW_REACTION = ROW_TMP + 10  # the ground reaction (F_x, F_y) at the last step's end
+ROW_REACTION = ROW_TMP + 10  # (F_y, |F_x / F_y|, d delta/dt) at the last step end
 ROW_GROUND = ROW_TMP + 11  # the stance's smallest F_y and largest |F_x / F_y| so far
 N_ROWS = ROW_TMP + 12
 
@@ -119,8 +119,8 @@ def _stage(
         s1 += a * K[j, 1]
         s2 += a * K[j, 2]
         s3 += a * K[j, 3]
-    K[row, 0], K[row, 1], K[row, 2], K[row, 3], K[row, 4], K[row, 5], _, _ = stance_derivatives(
-        phase, c, p, y[0] + h * s0, y[1] + h * s1, y[2] + h * s2, y[3] + h * s3
+    K[row, 0], K[row, 1], K[row, 2], K[row, 3], K[row, 4], K[row, 5], _, _, _ = stance_derivatives(
+        phase, c, p, y[0] + h * s0, y[1] + h * s1, y[2] + h * s2, y[3] + h * s3, False
     )
 
 
@@ -138,9 +138,9 @@ def attempt_step(
     y_new: np.ndarray,
     reaction: np.ndarray,
 ) -> float:
-    """One DOP853 step of size h from (y, f): writes y_new, its derivative in K[12]
-    and the ground reaction there in reaction[:2], and returns the scaled error norm
-    of the motion (< 1 means the step is accepted)."""
+    """One DOP853 step of size h from (y, f): writes y_new, its derivative in K[12],
+    the normal force, friction ratio and deflection rate there in reaction[:3], and
+    returns the scaled error norm of the motion (< 1 means the step is accepted)."""
     for i in range(N_STATE):
         K[0, i] = f[i]
     for s in range(1, N_STAGES):
@@ -150,10 +150,10 @@ def attempt_step(
         for j in range(N_STAGES):
             acc += B[j] * K[j, i]
         y_new[i] = y[i] + h * acc
-    f_new = stance_derivatives(phase, c, p, y_new[0], y_new[1], y_new[2], y_new[3])
+    f_new = stance_derivatives(phase, c, p, y_new[0], y_new[1], y_new[2], y_new[3], True)
     for i in range(N_STATE):
         K[N_STAGES, i] = f_new[i]
-    reaction[0], reaction[1] = f_new[6], f_new[7]
+    reaction[0], reaction[1], reaction[2] = f_new[6], f_new[7], f_new[8]
     err5 = 0.0
     err3 = 0.0
     for i in range(N_CONTROLLED):

@@ -2,7 +2,9 @@
 
 A guard that changed sign over a step is solved for its zero on the step's
 7th-order interpolant by Brent's method to a few ulps in the step fraction, so an
-event is placed to the integrator's own accuracy and never at a step end.
+event is placed to the integrator's own accuracy and never at a step end.  A guard
+that dips below zero and back within one step (a liftoff the leg only just makes)
+is found by first_dip, on the same interpolant.
 """
 
 from __future__ import annotations
@@ -16,8 +18,11 @@ from cpod.sim.stance import phase_guard
 _XTOL = 4.0 * 2.220446049250313e-16
 
 
+N_DIP_SAMPLES = 16  # fractions of a step searched for a guard's dip below zero
+
+
 @compiled
-def _guard_on_step(
+def guard_on_step(
     phase: int,
     k: int,
     c: float,
@@ -33,7 +38,39 @@ def _guard_on_step(
     rate_at_start: float,
 ) -> float:
     dense_state(F, y_old, x, tmp)
+    """Guard k (as cpod.sim.stance.phase_guard) at the fraction x of the step."""
     return phase_guard(phase, k, c, r0, fall_y, tmp, since + x * h, zero_at_start, rate_at_start)
+
+
+@compiled
+def first_dip(
+    phase: int,
+    k: int,
+    c: float,
+    r0: float,
+    fall_y: float,
+    F: np.ndarray,
+    y_old: np.ndarray,
+    g_start: float,
+    tmp: np.ndarray,
+    since: float,
+    h: float,
+    zero_at_start: int,
+    rate_at_start: float,
+) -> tuple[float, float, float, float]:
+    """A bracket (x_a, g_a, x_b, g_b) of the first zero of guard k inside a step whose
+    ends are both on its quiet side (> 0), from N_DIP_SAMPLES fractions of the step;
+    x_b < 0 if none of them is <= 0."""
+    xa, ga = 0.0, g_start
+    for j in range(1, N_DIP_SAMPLES):
+        xb = j / N_DIP_SAMPLES
+        gb = guard_on_step(
+            phase, k, c, r0, fall_y, F, y_old, xb, tmp, since, h, zero_at_start, rate_at_start
+        )
+        if gb <= 0.0:
+            return xa, ga, xb, gb
+        xa, ga = xb, gb
+    return 0.0, g_start, -1.0, 0.0
 
 
 @compiled
@@ -45,7 +82,9 @@ def locate_guard_zero(
     fall_y: float,
     F: np.ndarray,
     y_old: np.ndarray,
+    x_start: float,
     g_start: float,
+    x_end: float,
     g_end: float,
     tmp: np.ndarray,
     since: float,
@@ -53,11 +92,11 @@ def locate_guard_zero(
     zero_at_start: int,
     rate_at_start: float,
 ) -> float:
-    """Step fraction in (0, 1] where guard k (as cpod.sim.stance.phase_guard) crosses
-    zero, given its values at the step's ends (of opposite sign or zero at the end);
+    """Step fraction in (x_start, x_end] where guard k (as cpod.sim.stance.phase_guard)
+    crosses zero, given its values there (of opposite sign or zero at the end);
     ``since`` is the time from the phase start to the step start.  Brent's method, as
     scipy.optimize.brentq, with xtol = rtol = 4 eps."""
-    xa, xb = 0.0, 1.0
+    xa, xb = x_start, x_end
     fa, fb = g_start, g_end
     if fb == 0.0:
         return xb
@@ -102,7 +141,7 @@ def locate_guard_zero(
             xb += d
         else:
             xb += tol if m > 0.0 else -tol
-        fb = _guard_on_step(
+        fb = guard_on_step(
             phase, k, c, r0, fall_y, F, y_old, xb, tmp, since, h, zero_at_start, rate_at_start
         )
-    return min(max(xb, 0.0), 1.0)
+    return min(max(xb, x_start), x_end)

@@ -41,8 +41,9 @@ from cpod.sim.dop853 import (
     initial_step,
     step_factor,
 )
-from cpod.sim.events import locate_guard_zero
+from cpod.sim.events import first_dip, locate_guard_zero
 from cpod.sim.stance import (
+    GUARD_LIFTOFF,
     GUARD_SWITCH,
     N_GUARDS,
     as_seen,
@@ -135,13 +136,14 @@ def integrate_stance(
         g_old[k] = phase_guard(phase, k, c, r0, fall_y, y, 0.0, zero_at_start, rate0[k])
     if recording:
         n_traj = record_sample(traj, n_traj, t0, x_ref, y, phase, c)
-    fx, fy = stance_ground_reaction(phase, c, p, y)
-    note_ground_reaction(ground, fx, fy, p[5])
+    fy, ratio = stance_ground_reaction(phase, c, p, y)
+    note_ground_reaction(ground, fy, ratio, p[5])
     h_abs = initial_step(
         phase, c, p, y, f, t_end - t0, rtol, atol, work[ROW_SCALE], work[ROW_Y1], tmp
     )
     t = t0
     steps = 0
+    lift_rate = rate0[GUARD_LIFTOFF]  # d delta/dt at the step's start
     while True:
         if t >= t_end:
             return REACHED_END, t, steps, n_traj, 0
@@ -176,12 +178,27 @@ def integrate_stance(
             )
             crossed[k] = 1.0 if hit else 0.0
             any_crossed = any_crossed or hit
-        if any_crossed or recording:
+        # delta has a minimum inside the step (its rate turns from < 0 to > 0): it may
+        # have dipped below zero and back, a liftoff the step's ends do not show.
+        dips = crossed[GUARD_LIFTOFF] == 0.0 and lift_rate < 0.0 < reaction[2]
+        lift_rate = reaction[2]
+        if any_crossed or recording or dips:
             dense_coefficients(phase, c, p, y, y_new, h, K, F, tmp)
+        x_a, g_a, x_b, g_b = 0.0, g_old[GUARD_LIFTOFF], 1.0, g_new[GUARD_LIFTOFF]
+        if dips:
+            k = GUARD_LIFTOFF
+            x_a, g_a, x_b, g_b = first_dip(
+                phase, k, c, r0, fall_y, F, y, g_a, tmp, t - t0, h, zero_at_start, rate0[k]
+            )
+            if x_b > 0.0:
+                crossed[k] = 1.0
+            else:
+                x_a, g_a, x_b, g_b = 0.0, g_old[k], 1.0, g_new[k]
         fired = -1
         x_fire = 2.0
         for k in range(N_GUARDS):
             if crossed[k] != 0.0:
+                lift = k == GUARD_LIFTOFF
                 xk = locate_guard_zero(
                     phase,
                     k,
@@ -190,8 +207,10 @@ def integrate_stance(
                     fall_y,
                     F,
                     y,
-                    g_old[k],
-                    g_new[k],
+                    x_a if lift else 0.0,
+                    g_a if lift else g_old[k],
+                    x_b if lift else 1.0,
+                    g_b if lift else g_new[k],
                     tmp,
                     t - t0,
                     h,
@@ -212,8 +231,8 @@ def integrate_stance(
             dense_state(F, y, x_fire, tmp)
             for i in range(n):
                 y[i] = tmp[i]
-            fx, fy = stance_ground_reaction(phase, c, p, y)
-            note_ground_reaction(ground, fx, fy, p[5])
+            fy, ratio = stance_ground_reaction(phase, c, p, y)
+            note_ground_reaction(ground, fy, ratio, p[5])
             if recording:
                 n_traj = record_sample(traj, n_traj, t_stop, x_ref, y, phase, c)
                 if n_traj < 0:

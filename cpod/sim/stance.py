@@ -54,12 +54,20 @@ GUARD_FALL = 2
 
 @compiled
 def stance_load(
-    phase: int, c: float, p: np.ndarray, xi: float, y: float, vx: float, vy: float
+    phase: int,
+    c: float,
+    p: np.ndarray,
+    xi: float,
+    y: float,
+    vx: float,
+    vy: float,
+    with_rate: bool = True,
 ) -> tuple[float, float, float, float, float]:
     """The phase's leg force, virtual leg and deflection rate at (xi, y, vx, vy):
-    (F, v_c,x, v_c,y, rho_c, d delta/dt), the model's only part in the dynamics."""
+    (F, v_c,x, v_c,y, rho_c, d delta/dt), the model's only part in the dynamics.
+    (Without ``with_rate`` an undamped rolling stance skips the rate: it is 0.)"""
     if phase == ROLLING:
-        return rolling_stance_load(xi, y, vx, vy, 0.0, c, p[1], p[2], p[4])
+        return rolling_stance_load(xi, y, vx, vy, 0.0, c, p[1], p[2], p[4], with_rate)
     if phase == TOE:
         return toe_stance_load(xi, y, vx, vy, 0.0, p[1], p[2], p[4])
     return slip_stance_load(xi, y, vx, vy, p[1], p[2], p[4])
@@ -67,40 +75,63 @@ def stance_load(
 
 @compiled
 def stance_derivatives(
-    phase: int, c: float, p: np.ndarray, xi: float, y: float, vx: float, vy: float
-) -> tuple[float, float, float, float, float, float, float, float]:
-    """d/dt (xi, y, vx, vy, W_damping, W_torque) in stance, then the ground reaction
-    (F_x, F_y) there.  Scalars in and out: the integrator's inner loop creates no array
+    phase: int,
+    c: float,
+    p: np.ndarray,
+    xi: float,
+    y: float,
+    vx: float,
+    vy: float,
+    with_rate: bool = True,
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """d/dt (xi, y, vx, vy, W_damping, W_torque) in stance, then the normal force F_y,
+    the friction ratio |F_x / F_y| (friction_ratio) and the deflection rate d delta/dt
+    (the liftoff guard's rate; 0 for an undamped rolling stance without
+    ``with_rate``).  Scalars in and out: the integrator's inner loop creates no array
     views (each costs reference counting)."""
     mass, g, damping, torque = p[0], p[3], p[4], p[5]
-    force, vc_x, vc_y, rho_c, rate = stance_load(phase, c, p, xi, y, vx, vy)
+    force, vc_x, vc_y, rho_c, rate = stance_load(phase, c, p, xi, y, vx, vy, with_rate)
     ax, ay = stance_acceleration(vc_x, vc_y, rho_c, force, torque, mass, g)
     fx, fy = ground_reaction(vc_x, vc_y, rho_c, force, torque)
+    ratio = friction_ratio(fx, fy, vc_x, vc_y)
     power = torque_power(vc_x, vc_y, rho_c, torque, vx, vy) if torque != 0.0 else 0.0
-    return vx, vy, ax, ay, damping * rate * rate, power, fx, fy
+    dissipation = damping * rate * rate if damping != 0.0 else 0.0
+    return vx, vy, ax, ay, dissipation, power, fy, ratio, rate
 
 
 @compiled
 def stance_rhs(phase: int, c: float, p: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:
     """d/dt of the stance state into ``out[:6]`` (stance_derivatives on arrays)."""
-    out[0], out[1], out[2], out[3], out[4], out[5], _, _ = stance_derivatives(
+    out[0], out[1], out[2], out[3], out[4], out[5], _, _, _ = stance_derivatives(
         phase, c, p, s[0], s[1], s[2], s[3]
     )
+
+
+@compiled
+def friction_ratio(fx: float, fy: float, vc_x: float, vc_y: float) -> float:
+    """|F_x / F_y|, the friction coefficient the contact needs; inf where F_y = 0 but
+    F_x is not.  Where the whole reaction vanishes (the undamped leg at liftoff) its
+    limit without torque, the virtual leg's slope |v_c,x / v_c,y|."""
+    if fy != 0.0:
+        return abs(fx / fy)
+    if fx != 0.0:
+        return math.inf
+    return abs(vc_x / vc_y)
 
 
 @compiled
 def stance_ground_reaction(
     phase: int, c: float, p: np.ndarray, s: np.ndarray
 ) -> tuple[float, float]:
-    """The ground reaction (F_x, F_y) [N] at stance state ``s``."""
-    d = stance_derivatives(phase, c, p, s[0], s[1], s[2], s[3])
+    """The normal force F_y [N] and the friction ratio at stance state ``s``."""
+    d = stance_derivatives(phase, c, p, s[0], s[1], s[2], s[3], False)
     return d[6], d[7]
 
 
 @compiled
-def note_ground_reaction(ground: np.ndarray, fx: float, fy: float, torque: float) -> None:
-    """Keep the smallest normal force F_y in ground[0] and the largest |F_x / F_y| in
-    ground[1]; ground[2] is the last F_y noted.
+def note_ground_reaction(ground: np.ndarray, fy: float, ratio: float, torque: float) -> None:
+    """Keep the smallest normal force F_y in ground[0] and the largest friction ratio
+    in ground[1]; ground[2] is the last F_y noted.
 
     Without torque F_x / F_y = u_x / u_y is the virtual leg's slope whatever the
     force (so the lossless leg's F = 0 at liftoff is no singularity).  With a torque
@@ -108,16 +139,9 @@ def note_ground_reaction(ground: np.ndarray, fx: float, fy: float, torque: float
     """
     if fy < ground[0]:
         ground[0] = fy
-    crossed = torque != 0.0 and ground[2] * fy < 0.0
+    if torque != 0.0 and ground[2] * fy < 0.0:
+        ratio = math.inf
     ground[2] = fy
-    if crossed:
-        ratio = math.inf
-    elif fy != 0.0:
-        ratio = abs(fx / fy)
-    elif fx != 0.0:
-        ratio = math.inf
-    else:
-        return
     if ratio > ground[1]:
         ground[1] = ratio
 
