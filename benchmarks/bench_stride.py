@@ -1,12 +1,16 @@
 """Strides per second of the compiled path and of the scipy cross-check path.
 
-    python benchmarks/bench_stride.py [--n 1000] [--seed 0]
+    python benchmarks/bench_stride.py [--n 1000] [--seed 0] [--damping 0.5] [--torque 0.02]
 
 Both paths simulate the same n feasible initial conditions drawn uniformly from the
 paper's Table 2 domain (height r0..2r0, speed -10..10 r0/s, angle -45..45 deg, apex
 above touchdown), on one core.  The compiled path is timed after a warm-up call; a
 second, fresh process then reports whether it loaded the kernel from numba's cache
-(hits, misses) and how long its first stride took.
+(hits, misses) and how long its first stride took.  The full C-Pod (with --damping
+and --torque) and the equivalent SLIP then run the same initial conditions on the
+compiled path: their cost per stride and per integration step against the lossless
+C-Pod's (their strides differ, so the cost per step separates the model's own cost
+from the outcomes').
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ import time
 
 import numpy as np
 
-from cpod.params import Params
+from cpod.params import Params, SlipParams
 from cpod.sim import codes
 from cpod.sim.kernel import run_strides
 from cpod.sim.options import StrideOptions, params_array
@@ -56,11 +60,47 @@ def feasible_table2_ics(n: int, seed: int, r0: float) -> np.ndarray:
     return np.array(rows)
 
 
+def best_time(ics, table, opts, out, repeat: int) -> float:
+    """The shortest of ``repeat`` runs of the compiled path [s]."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        run_strides(ics, table, opts, out)
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def other_models(ics, args, t_lossless: float, steps_lossless: float) -> list[str]:
+    """Lines comparing the full C-Pod and SLIP with the lossless C-Pod."""
+    lines = []
+    models = (
+        (f"full C-Pod (c {args.damping:g}, tau {args.torque:g})",
+         Params(damping=args.damping, hip_torque=args.torque), "cpod"),
+        ("SLIP (equivalent)", SlipParams(), "slip"),
+    )  # fmt: skip
+    for name, params, model in models:
+        table = np.tile(params_array(params), (len(ics), 1))
+        opts = StrideOptions(model=model).as_array()
+        out = np.empty((len(ics), codes.N_OUT))
+        run_strides(ics[:2], table[:2], opts, out[:2])
+        t = best_time(ics, table, opts, out, args.repeat)
+        steps = float(out[:, codes.N_STEPS].sum())
+        ok = np.mean(out[:, codes.STATUS] == codes.OK)
+        lines.append(
+            f"{name}: {len(ics) / t:,.0f} strides/s, {t / t_lossless:.2f}x the lossless "
+            f"C-Pod's time per stride, {(t / steps) / (t_lossless / steps_lossless):.2f}x "
+            f"per step; {100 * ok:.0f} % ok"
+        )
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeat", type=int, default=5, help="timed runs of the fast path")
+    parser.add_argument("--damping", type=float, default=0.5, help="full C-Pod's c [N s/m]")
+    parser.add_argument("--torque", type=float, default=0.02, help="full C-Pod's tau [N m]")
     args = parser.parse_args()
 
     params = Params()
@@ -71,12 +111,7 @@ def main() -> None:
     out_fast = np.empty((len(ics), codes.N_OUT))
     run_strides(ics[:2], table[:2], opts, out_fast[:2])  # load or compile
 
-    fast = []
-    for _ in range(args.repeat):
-        t0 = time.perf_counter()
-        run_strides(ics, table, opts, out_fast)
-        fast.append(time.perf_counter() - t0)
-    t_fast = min(fast)
+    t_fast = best_time(ics, table, opts, out_fast, args.repeat)
 
     out_scipy = np.empty_like(out_fast)
     t0 = time.perf_counter()
@@ -111,6 +146,8 @@ def main() -> None:
         f"fresh process: cache hits {cache['hits']}, misses {cache['misses']}, "
         f"import + first stride {cache['first_stride_s']:.2f} s"
     )
+    for line in other_models(ics, args, t_fast, float(out_fast[:, codes.N_STEPS].sum())):
+        print(line)
 
 
 if __name__ == "__main__":

@@ -194,7 +194,7 @@ def stride(
     0); a value that is not finite or out of range, or whose apex energy, fall time
     or leg stiffness overflows, is one line on stderr and exit code 2.
     """
-    from cpod.params import ParameterError
+    from cpod.params import ParameterError, model_params
     from cpod.sim.stride import simulate_stride
     from cpod.sim.summary import format_stride
     from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TrajectoryTooLong
@@ -204,8 +204,11 @@ def stride(
         raise InputError(
             command, f"--plot {plot}: give a file name ending in {', '.join(PLOT_FORMATS)}"
         )
-    params = _stride_params(model, mass, g, damping, hip_torque, r0, EI, leg_length, stiffness)
     try:
+        params = model_params(
+            model, mass=mass, g=g, damping=damping, hip_torque=hip_torque,
+            r0=r0, EI=EI, leg_length=leg_length, stiffness=stiffness,
+        )  # fmt: skip
         result = simulate_stride(
             height,
             speed,
@@ -237,33 +240,6 @@ def stride(
         typer.echo(format_stride(height, speed, angle, result))
         if plot is not None:
             typer.echo(f"plot        {plot}")
-
-
-def _stride_params(model: str, mass: float, g: float, damping: float, torque: float, *leg):
-    """The Params or SlipParams of ``cpod stride``'s flags; InputError for a flag of
-    the other model or a bad value."""
-    from cpod.params import MODEL_PARAMS, ParameterError
-
-    command = "cpod stride"
-    if model not in MODEL_PARAMS:
-        raise InputError(command, f"--model {model}: must be one of {', '.join(MODEL_PARAMS)}")
-    flags = dict(zip(("--r0", "--EI", "--leg-length", "--stiffness"), leg, strict=True))
-    own = ("--r0", "--EI") if model == "cpod" else ("--leg-length", "--stiffness")
-    for flag, value in flags.items():
-        if value is not None and flag not in own:
-            raise InputError(
-                command,
-                f"{flag} is not a parameter of --model {model} (it takes {' and '.join(own)})",
-            )
-    values = {
-        flag.lstrip("-").replace("-", "_"): value
-        for flag, value in flags.items()
-        if value is not None
-    }
-    try:
-        return MODEL_PARAMS[model](mass=mass, g=g, damping=damping, hip_torque=torque, **values)
-    except ParameterError as error:
-        raise InputError(command, str(error)) from None
 
 
 @app.command()

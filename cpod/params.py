@@ -149,3 +149,22 @@ SLIP_PARAM_NAMES: tuple[str, ...] = (
 )
 MODEL_PARAMS = {"cpod": Params, "slip": SlipParams}
 """The parameter class of each model kind; the kernel takes the fields in order."""
+
+
+def model_params(kind: str, **values: float | None) -> Params | SlipParams:
+    """The parameters of model ``kind`` ('cpod' or 'slip') from keyword values (None
+    or left out: the default).
+
+    Raises
+    ------
+    ParameterError
+        For an unknown kind, a parameter of the other model (named) or a bad value.
+    """
+    if kind not in MODEL_PARAMS:
+        raise ParameterError(f"model must be one of {', '.join(MODEL_PARAMS)}, got {kind!r}")
+    own = MODEL_PARAMS[kind].__dataclass_fields__
+    for name, value in values.items():
+        if value is not None and name not in own:
+            takes = ", ".join(own)
+            raise ParameterError(f"{name} is not a parameter of model {kind} (it takes {takes})")
+    return MODEL_PARAMS[kind](**{k: v for k, v in values.items() if v is not None})

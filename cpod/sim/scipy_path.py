@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 from cpod.sim import codes
 from cpod.sim.dop853 import N_CONTROLLED, N_STATE
+from cpod.sim.events import N_DIP_SAMPLES
 from cpod.sim.hybrid import (
     append_phase,
     begin_stride,
@@ -22,6 +24,7 @@ from cpod.sim.hybrid import (
 )
 from cpod.sim.kernel import check_layout
 from cpod.sim.stance import (
+    GUARD_LIFTOFF,
     GUARD_SWITCH,
     N_GUARDS,
     guard_direction,
@@ -87,7 +90,23 @@ def _integrate_stance_scipy(
     events, which = _stance_events(
         phase, c, float(p[1]), fall_y, switch_active, zero_at_start, t0, s.copy()
     )
-    sol = solve_ivp(rhs, (t0, t_end), s[:n], method="DOP853", rtol=rtol, atol=atol, events=events)
+    sol = solve_ivp(
+        rhs,
+        (t0, t_end),
+        s[:n],
+        method="DOP853",
+        rtol=rtol,
+        atol=atol,
+        events=events,
+        dense_output=True,
+    )
+    dip = _liftoff_dip(sol, events[which.index(GUARD_LIFTOFF)], phase, c, p)
+    if dip is not None:  # a liftoff inside a step, before whatever solve_ivp stopped at
+        t_dip, steps = dip
+        s[:n] = sol.sol(t_dip)
+        for state in (*sol.y.T[: steps + 1], s):
+            note_ground_reaction(ground, *stance_ground_reaction(phase, c, p, state), p[5])
+        return GUARD_LIFTOFF, t_dip, steps + 1, 0
     steps = len(sol.t) - 1
     # the ground reaction at the start, at every step and where the phase ends
     for state in sol.y.T:
@@ -101,6 +120,29 @@ def _integrate_stance_scipy(
     index = which.index(fired[1])
     s[:n] = sol.y_events[index][0]
     return fired[1], fired[0], steps, 0
+
+
+def _liftoff_dip(sol, guard, phase: int, c: float, p: np.ndarray) -> tuple[float, int] | None:
+    """The first zero of the liftoff guard inside a step whose ends are both above
+    zero (delta's rate turning from < 0 to > 0 shows a minimum there), found as the
+    compiled path finds it (cpod.sim.events.first_dip): (time, index of the step)."""
+    times = sol.t
+    rates = [stance_guard_rate(phase, GUARD_LIFTOFF, c, float(p[1]), y) for y in sol.y.T]
+    for i in range(len(times) - 1):
+        a, b = float(times[i]), float(times[i + 1])
+        if not (rates[i] < 0.0 < rates[i + 1]):
+            continue
+        g_a = guard(a, sol.sol(a))
+        if not (g_a > 0.0 and guard(b, sol.sol(b)) > 0.0):
+            continue
+        for j in range(1, N_DIP_SAMPLES):
+            t = a + (b - a) * j / N_DIP_SAMPLES
+            g_t = guard(t, sol.sol(t))
+            if g_t <= 0.0:
+                t_dip = brentq(lambda u: guard(u, sol.sol(u)), a, t, xtol=1e-15, rtol=8.9e-16)
+                return t_dip, i
+            a, g_a = t, g_t
+    return None
 
 
 def run_stride_scipy(
