@@ -9,101 +9,35 @@ SIGINT (Ctrl-C) or SIGTERM at any moment, ``cpod CMD: interrupted`` and exit cod
 from __future__ import annotations
 
 # First, before anything slow to import: from here on a signal stops the command.
-import atexit
-import os
-import signal
-import sys
-import warnings
-from contextlib import contextmanager, suppress
-
-COMMANDS = ("stride", "sweep", "report")
-
-
-def _command(args: list[str]) -> str:
-    """``cpod CMD`` for the command the arguments name, for the lines printed."""
-    name = next((a for a in args if not a.startswith("-")), None)
-    return f"cpod {name}" if name in COMMANDS else "cpod"
-
-
-def _stop_now(signum: int, frame: object) -> None:
-    """SIGINT or SIGTERM outside a sweep's chunks (run_sweep notes them there, and
-    saves what is running): nothing cpod writes is ever half-done in place (files are
-    written to a temporary name and renamed), so the command stops at once, with its
-    line.  Raising instead could land inside an import or a library's cleanup."""
-    sweep = sys.modules.get("cpod.sweep.schedule")
-    if sweep is not None and sweep.STOPPED_BY:  # (the sweep took the first: it says so)
-        return
-    for other in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(other, signal.SIG_IGN)
-    with suppress(OSError):
-        os.write(2, f"{_command(sys.argv[1:])}: interrupted\n".encode())
-    os._exit(128 + signum)
-
-
-_LATE: list[int] = []  # a signal after the command's work, before the process ends
-
-
-def _note_late(signum: int, frame: object) -> None:
-    _LATE.append(signum)
-
-
-def _done(ignore: bool = False) -> None:
-    """The command has done its work: a signal from now on is noted (``ignore``: its
-    line was said, ignored) and reported at the very end of the process (_at_exit),
-    since the interpreter's exit puts the default action back for any handler but
-    SIG_IGN, which would end the process without a word."""
-    if _COMMAND_PROCESS:
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(signum, signal.SIG_IGN if ignore else _note_late)
-
-
-def _at_exit() -> None:
-    _done(ignore=True)
-    if _LATE:
-        with suppress(OSError):
-            os.write(2, f"{_command(sys.argv[1:])}: interrupted\n".encode())
-        os._exit(128 + _LATE[0])
-
-
-def _say(line: str) -> None:
-    """The last line the command prints on stderr."""
-    _done(ignore=True)
-    with suppress(OSError, ValueError):  # (a closed or broken stream: the code still says it)
-        sys.stdout.flush()
-    one_line = line.replace("\r", "\\r").replace("\n", "\\n")  # (a file name may hold them)
-    with suppress(OSError, ValueError):
-        print(one_line, file=sys.stderr, flush=True)
-
-
-def _worker_process() -> bool:
-    """A process multiprocessing started (a dask or pool worker re-importing the
-    console script): it has imported multiprocessing by now, the command has not."""
-    return "multiprocessing" in sys.modules
-
-
-# The cpod command itself (its console script, or python -m cpod): not a program that
-# imports cpod.cli and keeps its own signal handling, nor a worker process it started.
-_CPOD = os.path.basename((getattr(sys, "argv", None) or [""])[0]) == "cpod" or (
-    getattr(getattr(sys.modules.get("__main__"), "__spec__", None), "name", "") == "cpod.__main__"
-)
-_COMMAND_PROCESS = _CPOD and not _worker_process()
-if _CPOD and _worker_process():  # Ctrl-C reaches the whole group: the command handles it
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-if _COMMAND_PROCESS:
-    for _signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(_signum, _stop_now)
-    atexit.register(_at_exit)  # (first registered: it runs last)
-    if not sys.warnoptions:  # (the user's -W or PYTHONWARNINGS win)
-        warnings.simplefilter("ignore")
-        os.environ["PYTHONWARNINGS"] = "ignore"  # and in worker processes
+from cpod.command import quiet_libraries, say, work_done  # isort: skip
 
 import re  # noqa: E402
-from collections.abc import Iterator  # noqa: E402
+import sys  # noqa: E402
+import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Annotated  # noqa: E402
 
 import typer  # noqa: E402
 from typer import Argument, Option  # noqa: E402
+
+from cpod.cli_flags import (  # noqa: E402
+    R0,
+    Angle,
+    AsJson,
+    BendingStiffness,
+    Damping,
+    Gravity,
+    Height,
+    HipTorque,
+    Integrator,
+    LegLength,
+    Mass,
+    Model,
+    Speed,
+    Stiffness,
+    ToeToRolling,
+    TouchdownAngle,
+)
 
 app = typer.Typer(
     name="cpod",
@@ -148,15 +82,30 @@ def _root(
     """Simulate the C-Pod, a one-legged runner with RHex's half-circular compliant leg."""
 
 
+def _params(command: str, model: str, **values):
+    """The Params or SlipParams the flags give, or InputError."""
+    from cpod.params import ParameterError, model_params
+
+    try:
+        return model_params(model, **values)
+    except ParameterError as error:
+        raise InputError(command, str(error)) from None
+
+
+def _picture(command: str, flag: str, path: Path | None, suffixes: tuple[str, ...]) -> None:
+    if path is not None and (path.suffix.lower() not in suffixes or path.is_dir()):
+        raise InputError(
+            command, f"{flag} {path}: give a file name ending in {', '.join(suffixes)}"
+        )
+
+
 @app.command()
 def stride(
-    height: Annotated[float, Option(help="Apex hip height [m], > 0.")],
-    speed: Annotated[float, Option(help="Apex horizontal speed [m/s].")],
-    angle: Annotated[float, Option(help="Touchdown leg angle [deg]; > 0 puts the contact ahead.")],
-    toe_to_rolling: Annotated[
-        bool, Option("--toe-to-rolling", help="Let toe stance switch back to rolling.")
-    ] = False,
-    as_json: Annotated[bool, Option("--json", help="Print the result as strict JSON.")] = False,
+    height: Height,
+    speed: Speed,
+    angle: Angle,
+    toe_to_rolling: ToeToRolling = False,
+    as_json: AsJson = False,
     plot: Annotated[
         Path | None,
         Option(
@@ -164,29 +113,17 @@ def stride(
             "every 1 ms: a stride of more than 2,000,000 samples (about 2,000 s) is refused."
         ),
     ] = None,
-    model: Annotated[str, Option(help="cpod (the half-circular leg) or slip.")] = "cpod",
-    mass: Annotated[float, Option(help="Body mass [kg].")] = 1.5,
-    r0: Annotated[
-        float | None, Option("--r0", help="C-Pod: uncompressed leg radius [m]. [default: 0.19]")
-    ] = None,
-    EI: Annotated[
-        float | None,
-        Option("--EI", help="C-Pod: leg bending stiffness [N m^2]. [default: 2.7859]"),
-    ] = None,
-    leg_length: Annotated[
-        float | None, Option(help="SLIP: leg rest length [m]. [default: 0.38]")
-    ] = None,
-    stiffness: Annotated[
-        float | None, Option(help="SLIP: leg stiffness [N/m]. [default: 258.6, 2 EI / (pi r0^3)]")
-    ] = None,
-    g: Annotated[float, Option("--g", help="Gravity [m/s^2].")] = 9.81,
-    damping: Annotated[float, Option(help="Leg damping [N s/m], >= 0.")] = 0.0,
-    hip_torque: Annotated[float, Option(help="Hip torque in stance [N m].")] = 0.0,
-    touchdown_angle: Annotated[
-        str,
-        Option(help="C-Pod: --angle is the leg's (leg) or the hip-contact line's (virtual_leg)."),
-    ] = "leg",
-    integrator: Annotated[str, Option(help="fast (compiled) or scipy (solve_ivp).")] = "fast",
+    model: Model = "cpod",
+    mass: Mass = 1.5,
+    r0: R0 = None,
+    EI: BendingStiffness = None,
+    leg_length: LegLength = None,
+    stiffness: Stiffness = None,
+    g: Gravity = 9.81,
+    damping: Damping = 0.0,
+    hip_torque: HipTorque = 0.0,
+    touchdown_angle: TouchdownAngle = "leg",
+    integrator: Integrator = "fast",
 ) -> None:
     """Simulate one apex-to-apex stride and print what happened.
 
@@ -194,31 +131,22 @@ def stride(
     0); a value that is not finite or out of range, or whose apex energy, fall time
     or leg stiffness overflows, is one line on stderr and exit code 2.
     """
-    from cpod.params import ParameterError, model_params
+    from cpod.params import ParameterError
     from cpod.sim.stride import simulate_stride
     from cpod.sim.summary import format_stride
     from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TrajectoryTooLong
 
     command = "cpod stride"
-    if plot is not None and (plot.suffix.lower() not in PLOT_FORMATS or plot.is_dir()):
-        raise InputError(
-            command, f"--plot {plot}: give a file name ending in {', '.join(PLOT_FORMATS)}"
-        )
+    _picture(command, "--plot", plot, PLOT_FORMATS)
+    params = _params(
+        command, model, mass=mass, g=g, damping=damping, hip_torque=hip_torque,
+        r0=r0, EI=EI, leg_length=leg_length, stiffness=stiffness,
+    )  # fmt: skip
     try:
-        params = model_params(
-            model, mass=mass, g=g, damping=damping, hip_torque=hip_torque,
-            r0=r0, EI=EI, leg_length=leg_length, stiffness=stiffness,
-        )  # fmt: skip
         result = simulate_stride(
-            height,
-            speed,
-            angle,
-            params,
-            toe_to_rolling,
-            plot is not None,
-            integrator=integrator,
-            touchdown_angle=touchdown_angle,
-        )
+            height, speed, angle, params, toe_to_rolling, plot is not None,
+            integrator=integrator, touchdown_angle=touchdown_angle,
+        )  # fmt: skip
     except TrajectoryTooLong as error:
         too_long = f"{error.samples:.4g} samples 1 ms apart, at most {MAX_TRAJECTORY_SAMPLES:,}"
         raise InputError(command, f"--plot: the stride is too long to draw: {too_long}") from None
@@ -227,11 +155,7 @@ def stride(
     if plot is not None:
         from cpod.report.stride_plot import save_stride_plot
 
-        try:
-            save_stride_plot(result, params, plot)
-        except OSError as error:
-            why = error.strerror or error
-            raise InputError(command, f"--plot {plot}: cannot write: {why}") from None
+        _write_picture(command, "--plot", plot, lambda: save_stride_plot(result, params, plot))
     if as_json:
         import json
 
@@ -240,6 +164,91 @@ def stride(
         typer.echo(format_stride(height, speed, angle, result))
         if plot is not None:
             typer.echo(f"plot        {plot}")
+
+
+def _write_picture(command: str, flag: str, path: Path, write) -> None:
+    try:
+        write()
+    except OSError as error:
+        why = error.strerror or error
+        raise InputError(command, f"{flag} {path}: cannot write: {why}") from None
+
+
+@app.command()
+def run(
+    height: Height,
+    speed: Speed,
+    angle: Angle,
+    strides: Annotated[int, Option("--strides", help="Strides to attempt, >= 1.")] = 10,
+    controller: Annotated[
+        str,
+        Option(
+            help="fixed, raibert:angle0=A,gain=G,target_speed=V[,max_angle=M] or "
+            "energy:torque0=T,gain=G,target_energy=E (deg, m/s, N m, J)."
+        ),
+    ] = "fixed",
+    toe_to_rolling: ToeToRolling = False,
+    as_json: AsJson = False,
+    plot: Annotated[
+        Path | None,
+        Option(help="Draw the path and the apex per stride into this .png, .pdf or .svg file."),
+    ] = None,
+    animate: Annotated[
+        Path | None, Option(help="Animate the run into this .gif file (30 frames per second).")
+    ] = None,
+    model: Model = "cpod",
+    mass: Mass = 1.5,
+    r0: R0 = None,
+    EI: BendingStiffness = None,
+    leg_length: LegLength = None,
+    stiffness: Stiffness = None,
+    g: Gravity = 9.81,
+    damping: Damping = 0.0,
+    hip_torque: HipTorque = 0.0,
+    touchdown_angle: TouchdownAngle = "leg",
+    integrator: Integrator = "fast",
+) -> None:
+    """Simulate a run of strides, apex to apex, and print one line per stride.
+
+    The run stops at the first stride that does not reach its next apex (a status,
+    exit code 0).  Bad flags or controller settings are one line and exit code 2.
+    """
+    from cpod.gait.controllers import controller_from
+    from cpod.gait.runs import format_run, simulate_run
+    from cpod.params import ParameterError
+
+    command = "cpod run"
+    _picture(command, "--plot", plot, PLOT_FORMATS)
+    _picture(command, "--animate", animate, (".gif",))
+    params = _params(
+        command, model, mass=mass, g=g, damping=damping, hip_torque=hip_torque,
+        r0=r0, EI=EI, leg_length=leg_length, stiffness=stiffness,
+    )  # fmt: skip
+    try:
+        result = simulate_run(
+            height, speed, angle, strides, params, controller_from(controller),
+            trajectory=plot is not None or animate is not None, toe_to_rolling=toe_to_rolling,
+            integrator=integrator, touchdown_angle=touchdown_angle,
+        )  # fmt: skip
+    except ParameterError as error:
+        raise InputError(command, str(error)) from None
+    from cpod.report.run_plot import save_run_animation, save_run_plot
+
+    if plot is not None:
+        _write_picture(command, "--plot", plot, lambda: save_run_plot(result, plot))
+    if animate is not None:
+        _write_picture(
+            command, "--animate", animate, lambda: save_run_animation(result, params, animate)
+        )
+    if as_json:
+        import json
+
+        typer.echo(json.dumps(result.to_dict(), indent=2, allow_nan=False))
+    else:
+        typer.echo(format_run(result))
+        for flag, path in (("plot", plot), ("animation", animate)):
+            if path is not None:
+                typer.echo(f"{flag:<11} {path}")
 
 
 @app.command()
@@ -371,28 +380,11 @@ def main(argv: list[str] | None = None) -> None:
     SystemExit with the exit code: 0 done, 1 a disk or the workers failed, 2 bad input,
     128 + the signal's number for SIGINT or SIGTERM (each but 0 after one line)."""
     args = sys.argv[1:] if argv is None else list(argv)
-    with _quiet_libraries():
+    with quiet_libraries():
         try:
             code = _run(args)
         except CommandFailed as error:
-            _say(f"{error.command}: {error.line}")
+            say(f"{error.command}: {error.line}")
             code = error.code
-    _done()
+    work_done()
     raise SystemExit(code)
-
-
-@contextmanager
-def _quiet_libraries() -> Iterator[None]:
-    """While main() runs: no library warnings, nor log records no handler takes
-    (matplotlib's), on stderr."""
-    import logging
-
-    root, handler = logging.getLogger(), logging.NullHandler()
-    root.addHandler(handler)
-    try:
-        with warnings.catch_warnings():
-            if not _COMMAND_PROCESS:
-                warnings.simplefilter("ignore")
-            yield
-    finally:
-        root.removeHandler(handler)

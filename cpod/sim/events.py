@@ -37,8 +37,8 @@ def guard_on_step(
     zero_at_start: int,
     rate_at_start: float,
 ) -> float:
-    dense_state(F, y_old, x, tmp)
     """Guard k (as cpod.sim.stance.phase_guard) at the fraction x of the step."""
+    dense_state(F, y_old, x, tmp)
     return phase_guard(phase, k, c, r0, fall_y, tmp, since + x * h, zero_at_start, rate_at_start)
 
 

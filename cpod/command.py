@@ -1,0 +1,114 @@
+"""The ``cpod`` command's process: its signals, its last line and its warnings.
+
+Imported first by cpod.cli, before anything slow: from then on SIGINT or SIGTERM
+stops the command with one line (inside a sweep's chunks, run_sweep notes them
+instead and saves what is running).
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import signal
+import sys
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager, suppress
+
+COMMANDS = ("stride", "run", "sweep", "report", "gaits")
+
+
+def _command(args: list[str]) -> str:
+    """``cpod CMD`` for the command the arguments name, for the lines printed."""
+    name = next((a for a in args if not a.startswith("-")), None)
+    return f"cpod {name}" if name in COMMANDS else "cpod"
+
+
+def _stop_now(signum: int, frame: object) -> None:
+    """SIGINT or SIGTERM outside a sweep's chunks (run_sweep notes them there, and
+    saves what is running): nothing cpod writes is ever half-done in place (files are
+    written to a temporary name and renamed), so the command stops at once, with its
+    line.  Raising instead could land inside an import or a library's cleanup."""
+    sweep = sys.modules.get("cpod.sweep.schedule")
+    if sweep is not None and sweep.STOPPED_BY:  # (the sweep took the first: it says so)
+        return
+    for other in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(other, signal.SIG_IGN)
+    with suppress(OSError):
+        os.write(2, f"{_command(sys.argv[1:])}: interrupted\n".encode())
+    os._exit(128 + signum)
+
+
+_LATE: list[int] = []  # a signal after the command's work, before the process ends
+
+
+def _note_late(signum: int, frame: object) -> None:
+    _LATE.append(signum)
+
+
+def work_done(ignore: bool = False) -> None:
+    """The command has done its work: a signal from now on is noted (``ignore``: its
+    line was said, ignored) and reported at the very end of the process (_at_exit),
+    since the interpreter's exit puts the default action back for any handler but
+    SIG_IGN, which would end the process without a word."""
+    if _COMMAND_PROCESS:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, signal.SIG_IGN if ignore else _note_late)
+
+
+def _at_exit() -> None:
+    work_done(ignore=True)
+    if _LATE:
+        with suppress(OSError):
+            os.write(2, f"{_command(sys.argv[1:])}: interrupted\n".encode())
+        os._exit(128 + _LATE[0])
+
+
+def say(line: str) -> None:
+    """The last line the command prints on stderr."""
+    work_done(ignore=True)
+    with suppress(OSError, ValueError):  # (a closed or broken stream: the code still says it)
+        sys.stdout.flush()
+    one_line = line.replace("\r", "\\r").replace("\n", "\\n")  # (a file name may hold them)
+    with suppress(OSError, ValueError):
+        print(one_line, file=sys.stderr, flush=True)
+
+
+def _worker_process() -> bool:
+    """A process multiprocessing started (a dask or pool worker re-importing the
+    console script): it has imported multiprocessing by now, the command has not."""
+    return "multiprocessing" in sys.modules
+
+
+# The cpod command itself (its console script, or python -m cpod): not a program that
+# imports cpod.cli and keeps its own signal handling, nor a worker process it started.
+_CPOD = os.path.basename((getattr(sys, "argv", None) or [""])[0]) == "cpod" or (
+    getattr(getattr(sys.modules.get("__main__"), "__spec__", None), "name", "") == "cpod.__main__"
+)
+_COMMAND_PROCESS = _CPOD and not _worker_process()
+if _CPOD and _worker_process():  # Ctrl-C reaches the whole group: the command handles it
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+if _COMMAND_PROCESS:
+    for _signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(_signum, _stop_now)
+    atexit.register(_at_exit)  # (first registered: it runs last)
+    if not sys.warnoptions:  # (the user's -W or PYTHONWARNINGS win)
+        warnings.simplefilter("ignore")
+        os.environ["PYTHONWARNINGS"] = "ignore"  # and in worker processes
+
+
+@contextmanager
+def quiet_libraries() -> Iterator[None]:
+    """While main() runs: no library warnings, nor log records no handler takes
+    (matplotlib's), on stderr."""
+    import logging
+
+    root, handler = logging.getLogger(), logging.NullHandler()
+    root.addHandler(handler)
+    try:
+        with warnings.catch_warnings():
+            if not _COMMAND_PROCESS:
+                warnings.simplefilter("ignore")
+            yield
+    finally:
+        root.removeHandler(handler)

@@ -1,0 +1,167 @@
+"""Stride-to-stride controllers: each stride's touchdown angle and hip torque from
+the apex it starts from.
+
+A controller is any callable ``controller(apex) -> (angle, hip_torque)`` taking an
+Apex and returning the touchdown angle [deg] and hip torque [N m] of the stride
+(``None`` for either keeps the run's own).  The built-in ones also run compiled, in
+sweeps (``as_array``): FixedAngle, RaibertSpeed and EnergyRegulator.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from cpod.params import ParameterError
+from cpod.sim import run_kernel
+
+
+class Apex(NamedTuple):
+    """What a controller sees at the apex a stride starts from."""
+
+    stride: int  # 0 for the run's first stride
+    height: float  # [m]
+    speed: float  # horizontal [m/s]
+    energy: float  # m (speed^2 / 2 + g height) [J]
+    angle: float  # the run's touchdown angle [deg]
+    hip_torque: float  # the run's hip torque (its params') [N m]
+
+
+class Controller(Protocol):
+    def __call__(self, apex: Apex) -> tuple[float | None, float | None]: ...
+
+
+def _finite(name: str, value: object) -> float:
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number, got {value!r}") from None
+    if isinstance(value, bool) or not math.isfinite(number):
+        raise ParameterError(f"{name} must be a finite number, got {value!r}")
+    return number
+
+
+class _BuiltIn:
+    """A controller that also runs compiled: its row of run_kernel's controller."""
+
+    def as_array(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def __call__(self, apex: Apex) -> tuple[float, float]:
+        """The compiled control law itself, on this apex."""
+        return run_kernel.control(
+            self.as_array(), apex.angle, apex.hip_torque, apex.height, apex.speed, apex.energy
+        )
+
+
+@dataclass(frozen=True)
+class FixedAngle(_BuiltIn):
+    """The run's own touchdown angle and hip torque every stride (the default)."""
+
+    def as_array(self) -> np.ndarray:
+        return np.array([run_kernel.FIXED_ANGLE, 0.0, 0.0, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class RaibertSpeed(_BuiltIn):
+    """Raibert's speed control: angle = angle0 + gain (speed - target_speed), within
+    +-max_angle.
+
+    Parameters
+    ----------
+    angle0 : float
+        Touchdown angle at the target speed [deg].
+    gain : float
+        [deg per m/s]; > 0 puts the foot further ahead the faster the runner goes.
+    target_speed : float
+        [m/s].
+    max_angle : float
+        The angle saturates at +-max_angle [deg], within (0, 90).
+    """
+
+    angle0: float
+    gain: float
+    target_speed: float
+    max_angle: float = 60.0
+
+    def __post_init__(self) -> None:
+        for name in ("angle0", "gain", "target_speed", "max_angle"):
+            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+        if not 0.0 < self.max_angle < 90.0:
+            raise ParameterError(
+                f"max_angle must be within (0, 90) degrees, got {self.max_angle!r}"
+            )
+        if not -90.0 < self.angle0 < 90.0:
+            raise ParameterError(f"angle0 must be within (-90, 90) degrees, got {self.angle0!r}")
+
+    def as_array(self) -> np.ndarray:
+        row = (run_kernel.RAIBERT_SPEED, self.angle0, self.gain, self.target_speed)
+        return np.array([*row, self.max_angle])
+
+
+@dataclass(frozen=True)
+class EnergyRegulator(_BuiltIn):
+    """Stride-to-stride energy regulation, as TD-SLIP's: hip torque = torque0 +
+    gain (target_energy - E), E the apex energy.
+
+    Parameters
+    ----------
+    torque0 : float
+        Hip torque at the target energy [N m].
+    gain : float
+        [N m per J].
+    target_energy : float
+        [J], > 0.
+    """
+
+    torque0: float
+    gain: float
+    target_energy: float
+
+    def __post_init__(self) -> None:
+        for name in ("torque0", "gain", "target_energy"):
+            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+        if not self.target_energy > 0.0:
+            raise ParameterError(f"target_energy must be > 0, got {self.target_energy!r}")
+
+    def as_array(self) -> np.ndarray:
+        row = (run_kernel.ENERGY_REGULATOR, self.torque0, self.gain, self.target_energy)
+        return np.array([*row, 0.0])
+
+
+CONTROLLERS = {"fixed": FixedAngle, "raibert": RaibertSpeed, "energy": EnergyRegulator}
+
+
+def controller_from(spec: str | dict | None) -> _BuiltIn:
+    """A built-in controller from its name and settings: None or ``fixed``;
+    ``raibert:angle0=20,gain=5,target_speed=1`` or a mapping with ``kind``."""
+    if spec is None:
+        return FixedAngle()
+    if isinstance(spec, str):
+        kind, _, rest = spec.partition(":")
+        settings: dict = {}
+        for item in filter(None, rest.split(",")):
+            key, eq, value = item.partition("=")
+            if not eq:
+                raise ParameterError(f"controller setting {item!r}: write it as name=value")
+            settings[key.strip()] = value.strip()
+    else:
+        settings = dict(spec)
+        kind = settings.pop("kind", None)
+    if kind not in CONTROLLERS:
+        raise ParameterError(f"controller must be one of {', '.join(CONTROLLERS)}, got {kind!r}")
+    cls = CONTROLLERS[kind]
+    fields = list(cls.__dataclass_fields__)
+    unknown = [k for k in settings if k not in fields]
+    if unknown:
+        takes = ", ".join(fields) or "no settings"
+        raise ParameterError(f"controller {kind}: unknown setting {unknown[0]!r} (takes {takes})")
+    missing = [f.name for f in dataclasses.fields(cls) if f.default is dataclasses.MISSING]
+    missing = [name for name in missing if name not in settings]
+    if missing:
+        raise ParameterError(f"controller {kind}: missing setting {', '.join(missing)}")
+    return cls(**settings)

@@ -1,0 +1,260 @@
+"""Gait families: periodic gaits followed along one parameter by pseudo-arclength
+continuation, with their folds and stability changes.
+
+The unknowns are the apex height (a conservative model on an energy level, or at a
+fixed apex speed) or the apex (height, speed) (the full map), and the parameter is
+the touchdown angle, the energy, the apex speed or any model parameter.  Following
+the curve by arclength rather than by the parameter passes folds, where the family
+turns back; a fold is where the parameter's share of the tangent changes sign.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from cpod.gait.periodic import RESIDUAL_TOL, _length_scale, apex_map
+from cpod.params import ParameterError, Params, SlipParams
+
+FAMILY_PARAMETERS = ("angle", "energy", "speed")  # and any parameter of the model
+MAX_POINTS = 2000
+FAMILY_COLUMNS = (
+    "parameter",
+    "value",
+    "height",
+    "speed",
+    "energy",
+    "eigenvalue_1",
+    "eigenvalue_2",
+    "abs_eigenvalue_max",
+    "stable",
+    "residual",
+    "phases",
+    "event",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class FamilySpec:
+    """What to follow: ``parameter`` from ``start`` towards ``stop`` in steps of about
+    ``step``, at touchdown ``angle`` [deg] (unless it is the parameter), on apex
+    ``energy`` [J] or at apex ``speed`` [m/s] for a conservative model (None for the
+    full map), from ``guess`` (height, or (height, speed))."""
+
+    parameter: str
+    start: float
+    stop: float
+    step: float
+    angle: float
+    energy: float | None
+    speed: float | None
+    guess: tuple[float, ...]
+
+
+def _residual_function(spec: FamilySpec, params, opts) -> tuple[Callable, int]:
+    """G(x, value) = map(x) - x for the unknowns x, and their number."""
+    model_fields = [f.name for f in dataclasses.fields(params)]
+    if spec.parameter not in FAMILY_PARAMETERS and spec.parameter not in model_fields:
+        choices = ", ".join((*FAMILY_PARAMETERS, *model_fields))
+        raise ParameterError(f"family parameter must be one of {choices}, got {spec.parameter!r}")
+    conservative = spec.energy is not None or spec.speed is not None or spec.parameter in (
+        "energy", "speed")  # fmt: skip
+
+    def setting(value: float):
+        angle, energy, speed, p = spec.angle, spec.energy, spec.speed, params
+        if spec.parameter == "angle":
+            angle = value
+        elif spec.parameter == "energy":
+            energy, speed = value, None
+        elif spec.parameter == "speed":
+            speed, energy = value, None
+        else:
+            p = dataclasses.replace(params, **{spec.parameter: value})
+        return angle, energy, speed, p
+
+    def G(x: np.ndarray, value: float) -> np.ndarray:
+        angle, energy, speed, p = setting(value)
+        if conservative:
+            h = x[0]
+            v = speed if speed is not None else _speed_on(energy, h, p)
+            step = apex_map(h, v, angle, p, **opts) if math.isfinite(v) else None
+            if step is None or step.status != "ok":
+                return np.full(1, np.nan)
+            return np.array([step.height - h])
+        step = apex_map(x[0], x[1], angle, p, **opts)
+        if step.status != "ok":
+            return np.full(2, np.nan)
+        return np.array([step.height - x[0], step.speed - x[1]])
+
+    G.setting, G.opts = setting, opts  # type: ignore[attr-defined]
+    return G, 1 if conservative else 2
+
+
+def _speed_on(energy: float, height: float, params) -> float:
+    kinetic = energy / params.mass - params.g * height
+    return math.sqrt(2.0 * kinetic) if kinetic >= 0.0 else math.nan
+
+
+def _jacobian(G, z: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    n = len(z) - 1
+    cols = []
+    for j in range(n + 1):
+        dz = np.zeros(n + 1)
+        dz[j] = steps[j]
+        cols.append((G(*_split(z + dz)) - G(*_split(z - dz))) / (2 * steps[j]))
+    return np.column_stack(cols)
+
+
+def _split(z: np.ndarray) -> tuple[np.ndarray, float]:
+    return z[:-1], float(z[-1])
+
+
+def _tangent(jac: np.ndarray, previous: np.ndarray | None, scales: np.ndarray) -> np.ndarray:
+    """Unit null vector of the n x (n+1) Jacobian (in scaled variables), oriented as
+    the previous tangent."""
+    _, _, vt = np.linalg.svd(jac * scales)
+    t = vt[-1]
+    if previous is not None and np.dot(t, previous) < 0:
+        t = -t
+    return t
+
+
+def _correct(G, z_pred, t, scales, steps) -> tuple[np.ndarray, float] | None:
+    """Newton on G = 0 with the arclength condition t . (z - z_pred) = 0."""
+    z = z_pred.copy()
+    for _ in range(12):
+        g = G(*_split(z))
+        if not np.all(np.isfinite(g)):
+            return None
+        residual = float(np.max(np.abs(g)))
+        if residual <= RESIDUAL_TOL:
+            return z, residual
+        jac = _jacobian(G, z, steps)
+        if not np.all(np.isfinite(jac)):
+            return None
+        system = np.vstack([jac * scales, t])
+        rhs = np.concatenate([-g, [-np.dot(t, (z - z_pred) / scales)]])
+        try:
+            dz = np.linalg.solve(system, rhs) * scales
+        except np.linalg.LinAlgError:
+            return None
+        z = z + dz
+    return None
+
+
+def _map_eigenvalues(G, z: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """Eigenvalues of the return map at the fixed point z: those of I + dG/dx."""
+    n = len(z) - 1
+    jac = _jacobian(G, z, steps)[:, :n]
+    return np.linalg.eigvals(np.eye(n) + jac)
+
+
+def follow_family(
+    spec: FamilySpec, params: Params | SlipParams | None = None, **opts
+) -> list[dict]:
+    """The family's points (FAMILY_COLUMNS) from ``spec.start`` until the parameter
+    leaves [start, stop] (either way round), the continuation fails, or MAX_POINTS.
+    ``event`` marks a ``fold``, a ``stability change`` or why the family ``ended``."""
+    params = Params() if params is None else params
+    G, n = _residual_function(spec, params, opts)
+    scale = _length_scale(params)
+    span = abs(spec.stop - spec.start)
+    # a unit of arclength: the parameter's step, or 5 % of the leg's length scale
+    scales = np.array([0.05 * scale] * n + [abs(spec.step)])
+    steps = np.array([1e-5 * scale] * n + [1e-6 * max(abs(spec.step), 1e-3)])
+    low, high = sorted((spec.start, spec.stop))
+    x0 = np.array(spec.guess[:n], dtype=float)
+    first = _correct_fixed(G, x0, spec.start, steps[:n])
+    if first is None:
+        raise ParameterError(
+            f"no periodic gait near the guess {tuple(spec.guess)} at {spec.parameter} = "
+            f"{spec.start:g}"
+        )
+    z = np.append(first, spec.start)
+    direction = np.zeros(n + 1)
+    direction[-1] = math.copysign(1.0, spec.stop - spec.start)
+    t = _tangent(_jacobian(G, z, steps), direction, scales)
+    ds = 0.5
+    points = [_point(G, spec, z, steps, "")]
+    while len(points) < MAX_POINTS:
+        z_pred = z + ds * t * scales
+        result = _correct(G, z_pred, t, scales, steps)
+        t_new = None
+        if result is not None:
+            t_new = _tangent(_jacobian(G, result[0], steps), t, scales)
+            # a step that turns the curve sharply or lands far from its prediction may
+            # have jumped to another branch: shorten it
+            moved = np.linalg.norm((result[0] - z_pred) / scales)
+            if np.dot(t_new, t) < math.cos(math.radians(15.0)) or moved > 0.3 * ds:
+                result = None
+        if result is None:
+            if ds < 1e-4:
+                points[-1]["event"] = "ended: the continuation failed"
+                break
+            ds *= 0.5
+            continue
+        z_new, _ = result
+        if not low - 1e-12 * span <= z_new[-1] <= high + 1e-12 * span:
+            points[-1]["event"] = points[-1]["event"] or "ended: left the range"
+            break
+        point = _point(G, spec, z_new, steps, "")
+        if t_new[-1] * t[-1] < 0:
+            point["event"] = "fold"
+        if point["stable"] != points[-1]["stable"]:
+            point["event"] = (point["event"] + ", " if point["event"] else "") + "stability change"
+        points.append(point)
+        z, t = z_new, t_new
+        ds = min(ds * 1.3, 1.0)
+    return points
+
+
+def _correct_fixed(G, x0, value, steps) -> np.ndarray | None:
+    """Newton on G(x, value) = 0 in x alone, from x0."""
+    x = x0.copy()
+    for _ in range(30):
+        g = G(x, value)
+        if not np.all(np.isfinite(g)):
+            return None
+        if np.max(np.abs(g)) <= RESIDUAL_TOL:
+            return x
+        cols = []
+        for j in range(len(x)):
+            dx = np.zeros(len(x))
+            dx[j] = steps[j]
+            cols.append((G(x + dx, value) - G(x - dx, value)) / (2 * steps[j]))
+        try:
+            x = x + np.linalg.solve(np.column_stack(cols), -g)
+        except np.linalg.LinAlgError:
+            return None
+    return None
+
+
+def _point(G, spec: FamilySpec, z: np.ndarray, steps: np.ndarray, event: str) -> dict:
+    x, value = _split(z)
+    angle, energy, speed, p = G.setting(value)
+    height = float(x[0])
+    if len(x) == 2:
+        speed = float(x[1])
+    elif speed is None:
+        speed = _speed_on(energy, height, p)
+    step = apex_map(height, speed, angle, p, **G.opts)
+    eigen = _map_eigenvalues(G, z, steps)
+    eigen = np.append(eigen, np.nan) if len(eigen) == 1 else eigen
+    largest = float(np.nanmax(np.abs(eigen)))
+    return {
+        "parameter": spec.parameter,
+        "value": value,
+        "height": height,
+        "speed": speed,
+        "energy": p.mass * (0.5 * speed * speed + p.g * height),
+        "eigenvalue_1": complex(eigen[0]),
+        "eigenvalue_2": complex(eigen[1]),
+        "abs_eigenvalue_max": largest,
+        "stable": largest < 1.0,
+        "residual": float(np.max(np.abs(G(x, value)))),
+        "phases": step.phases,
+        "event": event,
+    }

@@ -1,0 +1,265 @@
+"""Periodic gaits: fixed points of the apex-to-apex return map and their stability.
+
+A conservative model (SLIP without damping or torque, the C-Pod's toe-stance gaits)
+keeps its energy from apex to apex, so its periodic gaits come in one-parameter
+families, one per energy: on an energy level the map is one-dimensional, height ->
+height' (the speed follows from the energy), and its slope is the gait's eigenvalue.
+Otherwise the map (height, speed) -> (height', speed') has isolated fixed points and
+two eigenvalues.  The eigenvalues come from the map's Jacobian by central
+differences, taken with two steps and reported with their difference.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from scipy.optimize import brentq
+
+from cpod.params import ParameterError, Params, SlipParams
+from cpod.sim.stride import simulate_stride
+
+RESIDUAL_TOL = 1e-10  # |height' - height| [m] (and |speed' - speed| [m/s]) at a fixed point
+FD_STEP = 1e-5  # the difference step, in units of the leg's length scale (r0, L / 2)
+SCAN_POINTS = 120  # apex heights tried on an energy level
+
+
+class ApexStep(NamedTuple):
+    """One step of the return map: the next apex, or NaN with the stride's status."""
+
+    height: float
+    speed: float
+    status: str
+    phases: str
+    energy: float  # at the next apex [J] (NaN if none)
+
+
+@dataclass(frozen=True)
+class PeriodicGait:
+    """A fixed point of the return map (find_periodic_gait).
+
+    Attributes
+    ----------
+    height, speed : float
+        The apex of the periodic gait [m, m/s].
+    angle : float
+        Its touchdown angle [deg].
+    energy : float
+        Its apex energy [J].
+    eigenvalues : tuple of complex
+        Of the apex-height map on the energy level (one), or of the full map (two).
+    stable : bool
+        Every eigenvalue inside the unit circle.
+    residual : float
+        The largest of |height' - height| [m] (and |speed' - speed| [m/s]).
+    phases : str
+        The stance phases of its stride.
+    found : bool
+        Whether a fixed point was converged to RESIDUAL_TOL; if not, the other fields
+        are the best point reached (or NaN) and ``message`` says why.
+    eigenvalue_error : float
+        The difference between the eigenvalues of two difference steps (their
+        accuracy).
+    message : str
+    """
+
+    height: float
+    speed: float
+    angle: float
+    energy: float
+    eigenvalues: tuple[complex, ...]
+    stable: bool
+    residual: float
+    phases: str
+    found: bool = True
+    eigenvalue_error: float = math.nan
+    message: str = "converged"
+
+
+def apex_map(
+    height: float,
+    speed: float,
+    angle: float,
+    params: Params | SlipParams | None = None,
+    **opts,
+) -> ApexStep:
+    """One apex-to-apex stride: the next apex (ApexStep).  ``opts`` as simulate_stride's."""
+    r = simulate_stride(height, speed, angle, params, **opts)
+    return ApexStep(r.apex_height_next, r.apex_speed_next, r.status, r.phases, r.E1)
+
+
+def touchdown_height_of(angle: float, params: Params | SlipParams, opts: dict) -> float:
+    """The hip height at which the leg at touchdown angle ``angle`` meets the ground
+    (below it no stride is feasible), as the kernel computes it."""
+    from cpod.sim.hybrid import first_stance, touchdown_leg_angle
+    from cpod.sim.options import StrideOptions, model_of, params_array
+
+    reading = opts.get("touchdown_angle", "leg")
+    packed = StrideOptions(touchdown_angle=reading, model=model_of(params)).as_array()
+    phi = touchdown_leg_angle(float(angle), packed)
+    return float(first_stance(phi, params_array(params), packed)[1])
+
+
+def _length_scale(params: Params | SlipParams) -> float:
+    return params.r0 if isinstance(params, Params) else 0.5 * params.leg_length
+
+
+def _level_speed(energy: float, height: float, params, sign: float) -> float:
+    """The apex speed of height ``height`` on the energy level (NaN above it)."""
+    kinetic = energy / params.mass - params.g * height
+    return sign * math.sqrt(2.0 * kinetic) if kinetic >= 0.0 else math.nan
+
+
+def find_periodic_gait(
+    angle: float,
+    params: Params | SlipParams | None = None,
+    *,
+    energy: float | None = None,
+    guess: float | tuple[float, float] | None = None,
+    **opts,
+) -> PeriodicGait:
+    """A periodic gait at touchdown angle ``angle`` [deg].
+
+    Parameters
+    ----------
+    angle : float
+        Touchdown angle [deg], every stride.
+    params : Params or SlipParams, optional
+    energy : float, optional
+        Apex energy [J]: find the fixed point of the height map on that energy level
+        (for conservative models), forward running (speed > 0) unless ``guess`` is a
+        (height, speed) pair with speed < 0.  Without it, the fixed point of the full
+        map (height, speed) -> (height', speed').
+    guess : float or (float, float), optional
+        An apex height [m], or (height, speed).  The energy level is scanned for sign
+        changes of height' - height: the one nearest the guess is taken, without a
+        guess the lowest.  The full map needs a guess.
+    **opts
+        As simulate_stride's (toe_to_rolling, touchdown_angle, rtol, ...).
+
+    Returns
+    -------
+    PeriodicGait
+        ``found`` False (with ``message``) where no fixed point was converged.
+    """
+    params = Params() if params is None else params
+    if energy is not None:
+        return _on_energy_level(angle, params, float(energy), guess, opts)
+    if guess is None or np.ndim(guess) != 1 or len(guess) != 2:
+        raise ParameterError("without energy, give guess=(height, speed) for the full map")
+    return _full_map(angle, params, (float(guess[0]), float(guess[1])), opts)
+
+
+def _not_found(angle: float, energy: float, message: str, dims: int = 1) -> PeriodicGait:
+    nan = math.nan
+    return PeriodicGait(nan, nan, angle, energy, (nan,) * dims, False, nan, "", False, nan, message)
+
+
+def _on_energy_level(angle, params, energy, guess, opts) -> PeriodicGait:
+    sign = 1.0
+    if guess is not None and np.ndim(guess) == 1:
+        sign = -1.0 if guess[1] < 0 else 1.0
+        guess = float(guess[0])
+    top = energy / (params.mass * params.g)  # the apex with no speed left
+
+    def excess(h: float) -> float:
+        step = apex_map(h, _level_speed(energy, h, params, sign), angle, params, **opts)
+        return step.height - h if step.status == "ok" else math.nan
+
+    scale = _length_scale(params)
+    low = touchdown_height_of(angle, params, opts)
+    # denser near the touchdown height, where the lowest gaits are
+    heights = low + (top - low) * np.linspace(0.0, 1.0, SCAN_POINTS + 2)[1:-1] ** 2
+    if guess is not None:  # near the guess first
+        heights = heights[np.argsort(np.abs(heights - guess))]
+    bracket = _bracket(excess, heights, guess is not None, scale)
+    if bracket is None:
+        return _not_found(angle, energy, "no sign change of height' - height on the energy level")
+    h = brentq(excess, *bracket, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+    residual = abs(excess(h))
+    step = apex_map(h, _level_speed(energy, h, params, sign), angle, params, **opts)
+
+    def height_map(x: float) -> float:
+        return apex_map(x, _level_speed(energy, x, params, sign), angle, params, **opts).height
+
+    slopes = [_central(height_map, h, FD_STEP * scale * f) for f in (1.0, 0.5)]
+    eigen = (complex(slopes[1]),)
+    return PeriodicGait(
+        h, _level_speed(energy, h, params, sign), angle, energy, eigen, abs(slopes[1]) < 1.0,
+        residual, step.phases, residual <= RESIDUAL_TOL, abs(slopes[0] - slopes[1]),
+        "converged" if residual <= RESIDUAL_TOL else f"residual {residual:.2g} m",
+    )  # fmt: skip
+
+
+def _bracket(excess, heights, near_guess: bool, scale: float):
+    """Two heights where excess changes sign: neighbours of the scan (sorted by
+    height), or, near a guess, the first pair around it that does."""
+    values = [(h, excess(h)) for h in heights]
+    values = [(h, e) for h, e in values if math.isfinite(e)]
+    ordered = sorted(values)
+    pairs = [(a, b) for (a, fa), (b, fb) in zip(ordered, ordered[1:], strict=False) if fa * fb <= 0]
+    if not pairs:
+        return None
+    if near_guess:  # the bracket nearest the guess (heights came sorted by distance)
+        first = heights[0]
+        return min(pairs, key=lambda ab: abs(0.5 * (ab[0] + ab[1]) - first))
+    return pairs[0]
+
+
+def _central(f, x: float, h: float) -> float:
+    return (f(x + h) - f(x - h)) / (2.0 * h)
+
+
+def _full_map(angle, params, guess, opts) -> PeriodicGait:
+    scale = _length_scale(params)
+    steps = np.array([FD_STEP * scale, FD_STEP * scale])  # height [m], speed [m/s]
+
+    def step_of(z: np.ndarray) -> np.ndarray:
+        s = apex_map(z[0], z[1], angle, params, **opts)
+        return np.array([s.height, s.speed]) if s.status == "ok" else np.full(2, np.nan)
+
+    def jacobian(z: np.ndarray, factor: float) -> np.ndarray:
+        cols = []
+        for j in range(2):
+            dz = np.zeros(2)
+            dz[j] = steps[j] * factor
+            cols.append((step_of(z + dz) - step_of(z - dz)) / (2 * dz[j]))
+        return np.column_stack(cols)
+
+    z = np.array(guess, dtype=float)
+    residual = math.inf
+    for _ in range(50):
+        image = step_of(z)
+        if not np.all(np.isfinite(image)):
+            return _not_found(angle, math.nan, "a Newton step left the running region", 2)
+        f = image - z
+        residual = float(np.max(np.abs(f)))
+        if residual <= RESIDUAL_TOL:
+            break
+        jac = jacobian(z, 1.0) - np.eye(2)
+        if not np.all(np.isfinite(jac)):
+            return _not_found(angle, math.nan, "the map is not differentiable here", 2)
+        try:
+            dz = np.linalg.solve(jac, -f)
+        except np.linalg.LinAlgError:
+            return _not_found(angle, math.nan, "singular Jacobian (a conservative model?)", 2)
+        # damped: halve the step until the residual falls
+        for _ in range(30):
+            trial = step_of(z + dz) - (z + dz)
+            if np.all(np.isfinite(trial)) and np.max(np.abs(trial)) < residual:
+                break
+            dz *= 0.5
+        z = z + dz
+    found = residual <= RESIDUAL_TOL
+    coarse, fine = jacobian(z, 1.0), jacobian(z, 0.5)
+    eigen = tuple(complex(v) for v in np.linalg.eigvals(fine))
+    error = float(np.max(np.abs(np.sort_complex(np.linalg.eigvals(coarse)) - np.sort_complex(
+        np.linalg.eigvals(fine)))))  # fmt: skip
+    s = apex_map(z[0], z[1], angle, params, **opts)
+    energy = params.mass * (0.5 * z[1] ** 2 + params.g * z[0])
+    return PeriodicGait(
+        float(z[0]), float(z[1]), angle, energy, eigen, all(abs(e) < 1.0 for e in eigen),
+        residual, s.phases, found, error, "converged" if found else f"residual {residual:.2g}",
+    )  # fmt: skip

@@ -1,0 +1,224 @@
+"""simulate_run: strides chained apex to apex, each chosen by a controller."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+from cpod.gait.controllers import Apex, Controller, FixedAngle
+from cpod.model.dynamics import mechanical_energy
+from cpod.params import ParameterError, Params, SlipParams
+from cpod.sim.stride import StrideResult, simulate_stride
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+STRIDE_COLUMNS = (
+    "stride",
+    "height",
+    "speed",
+    "angle",
+    "hip_torque",
+    "status",
+    "phases",
+    "E0",
+    "E1",
+    "PE",
+    "W_damping",
+    "W_torque",
+    "E_model",
+    "min_normal_force",
+    "max_friction_ratio",
+    "apex_height_next",
+    "apex_speed_next",
+    "t_stance",
+    "message",
+)
+MAX_RUN_STRIDES = 100_000
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A run of strides, as simulate_run returns it.
+
+    Attributes
+    ----------
+    strides : pandas.DataFrame
+        One row per attempted stride (STRIDE_COLUMNS): ``stride`` from 0, the apex
+        ``height`` [m], ``speed`` [m/s], touchdown ``angle`` [deg] and ``hip_torque``
+        [N m] it started from, then its outcome as in StrideResult.
+    n_ok : int
+        Strides that reached their next apex.
+    status : str
+        ``ok`` if every stride did, else the failing stride's status.
+    final_height, final_speed : float
+        The last apex reached [m, m/s].
+    trajectory : pandas.DataFrame or None
+        With ``trajectory=True``: the whole run sampled as simulate_stride samples one
+        stride, time and x running on from stride to stride, and a ``stride`` column.
+    """
+
+    strides: pd.DataFrame
+    n_ok: int
+    status: str
+    final_height: float
+    final_speed: float
+    trajectory: pd.DataFrame | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict:
+        """The run as strict JSON values: ``strides`` a list of rows (None for NaN)."""
+        rows = [
+            {
+                k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                for k, v in r.items()
+            }
+            for r in self.strides.to_dict("records")
+        ]
+        finals = (self.final_height, self.final_speed)
+        height, speed = (v if math.isfinite(v) else None for v in finals)
+        return {
+            "status": self.status,
+            "n_ok": self.n_ok,
+            "final_height": height,
+            "final_speed": speed,
+            "strides": rows,
+        }
+
+
+def simulate_run(
+    height: float,
+    speed: float,
+    angle: float,
+    strides: int,
+    params: Params | SlipParams | None = None,
+    controller: Controller | None = None,
+    *,
+    trajectory: bool = False,
+    **stride_options,
+) -> RunResult:
+    """Simulate up to ``strides`` strides from one apex, each starting at the last
+    one's apex, until one does not reach its next apex.
+
+    Parameters
+    ----------
+    height, speed, angle : float
+        The first apex [m, m/s] and the run's touchdown angle [deg].
+    strides : int
+        Strides to attempt, >= 1.
+    params : Params or SlipParams, optional
+        The model (as for simulate_stride); a controller may change its hip torque
+        from stride to stride.
+    controller : callable, optional
+        ``controller(apex) -> (angle, hip_torque)`` per stride (cpod.gait.controllers;
+        None for either keeps the run's own).  Default FixedAngle: ``angle`` and the
+        params' hip torque every stride.
+    trajectory : bool
+        Also return the run sampled (RunResult.trajectory).
+    **stride_options
+        Passed to simulate_stride: toe_to_rolling, touchdown_angle, integrator,
+        rtol, atol, fall_height, t_max, max_switches, dt.
+
+    Returns
+    -------
+    RunResult
+
+    Raises
+    ------
+    ParameterError
+        A bad argument, ``strides`` not a whole number in [1, MAX_RUN_STRIDES], or a
+        controller's angle or torque that is not a usable number (naming the stride).
+    """
+    import pandas as pd
+
+    if isinstance(strides, bool) or not isinstance(strides, int):
+        raise ParameterError(f"strides must be a whole number, got {strides!r}")
+    if not 1 <= strides <= MAX_RUN_STRIDES:
+        raise ParameterError(f"strides must be within 1..{MAX_RUN_STRIDES:,}, got {strides}")
+    params = Params() if params is None else params
+    controller = FixedAngle() if controller is None else controller
+    rows, parts = [], []
+    t0 = x0 = 0.0
+    status = "ok"
+    for k in range(strides):
+        energy = mechanical_energy(height, speed, 0.0, params.mass, params.g)  # as compiled
+        apex = Apex(k, float(height), float(speed), energy, float(angle), params.hip_torque)
+        chosen_angle, torque = _action(controller, apex)
+        stride_params = dataclasses.replace(params, hip_torque=torque)
+        result = simulate_stride(
+            height, speed, chosen_angle, stride_params, trajectory=trajectory, **stride_options
+        )
+        rows.append(_row(k, height, speed, chosen_angle, torque, result))
+        if trajectory and result.trajectory is not None:
+            part = result.trajectory.assign(t=result.trajectory.t + t0, x=result.trajectory.x + x0)
+            parts.append(part.assign(stride=k))
+        if result.status != "ok":
+            status = result.status
+            break
+        lo = result.liftoff
+        rise = lo.vy / params.g
+        t0, x0 = t0 + lo.t + rise, x0 + lo.x + lo.vx * rise
+        height, speed = result.apex_height_next, result.apex_speed_next
+    table = pd.DataFrame(rows, columns=list(STRIDE_COLUMNS))
+    n_ok = int((table.status == "ok").sum())
+    whole = pd.concat(parts, ignore_index=True) if parts else None
+    return RunResult(table, n_ok, status, float(height), float(speed), whole)
+
+
+def _action(controller: Controller, apex: Apex) -> tuple[float, float]:
+    """The controller's (angle, torque) for this apex, checked."""
+    chosen = controller(apex)
+    try:
+        angle, torque = chosen
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"stride {apex.stride}: the controller must return (angle, hip_torque), got {chosen!r}"
+        ) from None
+    angle = apex.angle if angle is None else angle
+    torque = apex.hip_torque if torque is None else torque
+    for name, value in (("angle", angle), ("hip_torque", torque)):
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = math.nan
+        if isinstance(value, bool) or not math.isfinite(number):
+            raise ParameterError(
+                f"stride {apex.stride}: the controller's {name} must be a finite number, "
+                f"got {value!r}"
+            )
+    if not -90.0 < angle < 90.0:
+        raise ParameterError(
+            f"stride {apex.stride}: the controller's angle must be within (-90, 90) "
+            f"degrees, got {angle!r}"
+        )
+    return float(angle), float(torque)
+
+
+def _row(k: int, height: float, speed: float, angle: float, torque: float, r: StrideResult):
+    return (
+        k, float(height), float(speed), angle, torque, r.status, r.phases, r.E0, r.E1, r.PE,
+        r.W_damping, r.W_torque, r.E_model, r.min_normal_force, r.max_friction_ratio,
+        r.apex_height_next, r.apex_speed_next, r.t_stance, r.message,
+    )  # fmt: skip
+
+
+def format_run(result: RunResult) -> str:
+    """What ``cpod run`` prints: one line per stride, then the run's outcome."""
+    lines = []
+    for r in result.strides.itertuples(index=False):
+        outcome = f"{r.status:<10} {r.phases or '-':<18}"
+        if r.status == "ok":
+            outcome += (
+                f" next {r.apex_height_next:.6f} m {r.apex_speed_next:+.6f} m/s  PE {r.PE:.4g} %"
+            )
+        lines.append(
+            f"stride {r.stride:>4}  apex {r.height:.6f} m {r.speed:+.6f} m/s  "
+            f"angle {r.angle:+.4f} deg  torque {r.hip_torque:+.4g} N m  {outcome}"
+        )
+    total = len(result.strides)
+    lines.append(
+        f"run         {result.status}: {result.n_ok} of {total} strides reached their next "
+        f"apex; last apex {result.final_height:.6f} m, {result.final_speed:+.6f} m/s"
+    )
+    return "\n".join(lines)

@@ -1,0 +1,123 @@
+"""Pictures of a run: the runner's path with the apex height and speed per stride,
+and an animation of the body and its leg (the real arc, or SLIP's spring)."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib import animation  # noqa: E402
+
+from cpod.gait.runs import RunResult  # noqa: E402
+from cpod.params import Params, SlipParams  # noqa: E402
+from cpod.report.stride_plot import PHASE_COLOURS, leg_arc, leg_spring, save_figure  # noqa: E402
+
+FRAMES_PER_SECOND = 30  # of simulated time
+MAX_FRAMES = 3000  # about 100 s of run
+
+
+def save_run_plot(result: RunResult, path: Path | str) -> Path:
+    """The runner's path over all strides (coloured by phase) above the apex height
+    and speed of each stride; needs the run's trajectory."""
+    traj = _trajectory(result)
+    fig, (top, low) = plt.subplots(2, 1, figsize=(8, 5.6), dpi=120, height_ratios=(1.3, 1))
+    try:
+        top.plot(traj.x, traj.y, color="0.3", lw=0.8)
+        for phase, part in traj.groupby("phase", sort=False):
+            top.plot(part.x, part.y, ".", ms=1.2, color=PHASE_COLOURS[phase], label=phase)
+        top.axhline(0.0, color="0.3", lw=1.0)
+        top.set_xlabel("x [m]")
+        top.set_ylabel("y [m]")
+        top.legend(loc="upper right", fontsize=8, markerscale=6)
+        top.set_title(f"{result.status}: {result.n_ok} of {len(result.strides)} strides reached "
+                      "their next apex", fontsize=9)  # fmt: skip
+        strides = result.strides
+        low.plot(strides.stride, strides.height, "o-", color="tab:blue", label="apex height [m]")
+        low.set_xlabel("stride")
+        low.set_ylabel("apex height [m]", color="tab:blue")
+        right = low.twinx()
+        right.plot(strides.stride, strides.speed, "s--", color="tab:red", label="apex speed")
+        right.set_ylabel("apex speed [m/s]", color="tab:red")
+        fig.tight_layout()
+        return save_figure(fig, Path(path))
+    finally:
+        plt.close(fig)
+
+
+def _trajectory(result: RunResult):
+    if result.trajectory is None:
+        raise ValueError("the run has no trajectory: simulate it with trajectory=True")
+    return result.trajectory
+
+
+def frame_times(result: RunResult) -> np.ndarray:
+    """The simulated times of the animation's frames, FRAMES_PER_SECOND per second."""
+    traj = _trajectory(result)
+    end = float(traj.t.iloc[-1])
+    n = min(int(end * FRAMES_PER_SECOND) + 1, MAX_FRAMES)
+    return np.linspace(0.0, end, max(n, 2))
+
+
+def save_run_animation(
+    result: RunResult, params: Params | SlipParams, path: Path | str
+) -> tuple[Path, int]:
+    """An animated GIF (Pillow) of the run: the body, its leg as drawn in Fig. 2, the
+    phase; returns the path and the number of frames."""
+    traj = _trajectory(result)
+    times = frame_times(result)
+    rows = np.minimum(np.searchsorted(traj.t.to_numpy(), times), len(traj) - 1)
+    slip = isinstance(params, SlipParams)
+    scale = 0.5 * params.leg_length if slip else params.r0
+    fig, ax = plt.subplots(figsize=(7, 3.2), dpi=90)
+    path = Path(path)
+    try:
+        ax.axhline(0.0, color="0.3", lw=1.0)
+        ax.set_aspect("equal")
+        ax.set_ylim(-0.1 * scale, float(traj.y.max()) + 0.5 * scale)
+        (leg,) = ax.plot([], [], lw=2.5)
+        (body,) = ax.plot([], [], "o", color="black", ms=9)
+        (path_line,) = ax.plot([], [], color="0.6", lw=0.8)
+        label = ax.text(0.02, 0.9, "", transform=ax.transAxes, fontsize=9)
+        ax.set_xlabel("x [m]")
+
+        def draw(i: int):
+            row = traj.iloc[rows[i]]
+            xs, ys = _leg(row, params, slip)
+            leg.set_data(xs, ys)
+            leg.set_color(PHASE_COLOURS[row.phase])
+            body.set_data([row.x], [row.y])
+            done = traj.iloc[: rows[i] + 1]
+            path_line.set_data(done.x, done.y)
+            ax.set_xlim(row.x - 3 * scale, row.x + 3 * scale)
+            label.set_text(f"t {times[i]:.2f} s   stride {int(row.stride)}   {row.phase}")
+            return leg, body, path_line, label
+
+        movie = animation.FuncAnimation(fig, draw, frames=len(times), blit=False)
+        # written aside and renamed: a killed run leaves the old file or the new one
+        partial = path.with_name(f".{path.name}.{os.getpid()}.partial{path.suffix}")
+        try:
+            movie.save(partial, writer=animation.PillowWriter(fps=FRAMES_PER_SECOND))
+            os.replace(partial, path)
+        finally:
+            partial.unlink(missing_ok=True)
+    finally:
+        plt.close(fig)
+    return path, len(times)
+
+
+def _leg(row, params, slip: bool):
+    phi = math.radians(row.leg_angle)
+    if not slip:
+        return leg_arc(row.x, row.y, phi, row.r, params.l0)
+    if row.phase == "flight":
+        length = params.leg_length
+        return leg_spring(
+            row.x, row.y, row.x + length * math.sin(phi), row.y - length * math.cos(phi)
+        )
+    return leg_spring(row.x, row.y, row.contact_x, 0.0)

@@ -1,0 +1,133 @@
+"""Runs of strides, compiled: apex to apex until a stride does not reach its next
+apex, each stride's touchdown angle and hip torque chosen by a built-in controller
+from the apex it starts from.  The loop sweeps run inside each worker for survival
+maps (cpod.gait holds the Python side: controllers, simulate_run).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cpod.model._jit import compiled
+from cpod.model.dynamics import mechanical_energy
+from cpod.sim import codes
+from cpod.sim.dop853 import new_workspace
+from cpod.sim.kernel import run_stride_in
+
+# Controllers: a float row (kind, a, b, c, max_angle).
+FIXED_ANGLE = 0  # the given angle and torque every stride
+RAIBERT_SPEED = 1  # angle = a + b (speed - c), within +-max_angle [deg]
+ENERGY_REGULATOR = 2  # hip torque = a + b (c - E), E the apex energy
+N_CONTROLLER = 5
+
+# Columns of a run's summary row.
+RUN_N_OK = 0  # strides that reached their next apex
+RUN_STATUS = 1  # the last stride's status (OK if every stride reached its apex)
+RUN_HEIGHT = 2  # the last apex reached [m]
+RUN_SPEED = 3  # its horizontal speed [m/s]
+RUN_W_DAMPING = 4  # the ledger summed over the run's strides [J]
+RUN_W_TORQUE = 5
+N_RUN = 6
+
+
+@compiled
+def control(
+    controller: np.ndarray,
+    angle: float,
+    torque: float,
+    height: float,
+    speed: float,
+    energy: float,
+) -> tuple[float, float]:
+    """The touchdown angle [deg] and hip torque [N m] of a stride from its apex
+    (height [m], speed [m/s], energy [J]); ``angle`` and ``torque`` are the run's own,
+    which FIXED_ANGLE keeps (and each controller keeps the one it does not set)."""
+    kind = int(controller[0])
+    if kind == RAIBERT_SPEED:
+        limit = controller[4]
+        wanted = controller[1] + controller[2] * (speed - controller[3])
+        return min(max(wanted, -limit), limit), torque
+    if kind == ENERGY_REGULATOR:
+        return angle, controller[1] + controller[2] * (controller[3] - energy)
+    return angle, torque
+
+
+@compiled
+def run_strides_of(
+    height: float,
+    speed: float,
+    angle: float,
+    n_strides: int,
+    p: np.ndarray,
+    opts: np.ndarray,
+    controller: np.ndarray,
+    rows: np.ndarray,
+    summary: np.ndarray,
+    work: np.ndarray,
+) -> None:
+    """A run of up to ``n_strides`` strides from the apex (height, speed).  The first
+    ``rows.shape[0]`` strides' kernel rows go into ``rows`` (one, for a sweep's table;
+    n_strides for a whole run), the run's summary (RUN_* columns) into ``summary``.
+    Each stride starts where the last apex was; only the hip torque of ``p`` changes
+    from stride to stride (ENERGY_REGULATOR)."""
+    q = p.copy()
+    out = np.empty(codes.N_OUT)
+    no_traj = np.empty((0, codes.N_TRAJ))
+    x0 = 0.0
+    n_ok = 0
+    status = codes.OK
+    w_damping = 0.0
+    w_torque = 0.0
+    for k in range(n_strides):
+        energy = mechanical_energy(height, speed, 0.0, p[0], p[3])
+        a, q[5] = control(controller, angle, p[5], height, speed, energy)
+        run_stride_in(height, speed, a, x0, q, opts, out, no_traj, 0.0, work)
+        if k < rows.shape[0]:
+            rows[k, :] = out
+        status = int(out[codes.STATUS])
+        if not math.isnan(out[codes.W_DAMPING]):
+            w_damping += out[codes.W_DAMPING]
+            w_torque += out[codes.W_TORQUE]
+        if status != codes.OK:
+            break
+        n_ok += 1
+        height = out[codes.APEX_HEIGHT_NEXT]
+        speed = out[codes.APEX_SPEED_NEXT]
+        x0 = out[codes.X_APEX_NEXT]
+    summary[RUN_N_OK] = n_ok
+    summary[RUN_STATUS] = status
+    summary[RUN_HEIGHT] = height
+    summary[RUN_SPEED] = speed
+    summary[RUN_W_DAMPING] = w_damping
+    summary[RUN_W_TORQUE] = w_torque
+
+
+@compiled
+def run_runs(
+    ics: np.ndarray,
+    params: np.ndarray,
+    opts: np.ndarray,
+    controller: np.ndarray,
+    n_strides: int,
+    out: np.ndarray,
+    summary: np.ndarray,
+) -> None:
+    """Runs from rows of initial conditions (height, speed, angle) and parameters:
+    each run's first stride into ``out``, its summary into ``summary`` (the sweep's
+    inner loop for survival maps)."""
+    work = new_workspace()
+    for i in range(ics.shape[0]):
+        run_strides_of(
+            ics[i, 0],
+            ics[i, 1],
+            ics[i, 2],
+            n_strides,
+            params[i],
+            opts,
+            controller,
+            out[i : i + 1],
+            summary[i],
+            work,
+        )
