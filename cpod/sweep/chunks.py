@@ -1,14 +1,8 @@
-"""A sweep's chunks: the one function every executor's workers run (a chunk's inputs
-in, a chunk file out), and the ``chunks/`` folder that keeps the finished ones until
-the tables are written.
-
-A chunk file is ``chunks/rows-START-STOP-CRC.arrow``: the chunk's results table as
-an Arrow IPC file, whose CRC-32 is in its name.  It is written to a temporary name
-and renamed, so a file of that name is whole; whatever a power cut or a stray write
-damages fails its checksum, schema or row count when read back and is computed
-again.  ``chunks/plan.json`` (flushed to disk before any chunk) records which config
-and which build of cpod the chunks belong to.
-"""
+"""A sweep's chunks: what every executor's workers run (a chunk's inputs in, a chunk file
+out), and the ``chunks/`` folder keeping the finished ones until the tables are written.
+A chunk file, ``chunks/rows-START-STOP-CRC.arrow``, is its results table as an Arrow IPC
+file, written atomically; one damaged since fails its CRC-32, schema or row count when
+read and is computed again.  ``chunks/plan.json`` says which config and build they are of."""
 
 from __future__ import annotations
 
@@ -42,8 +36,7 @@ _CONFIG_KEY = "cpod_config_hash"  # in a chunk file's schema metadata
 
 class ChunkDone(NamedTuple):
     """What a worker returns: rows start .. stop are saved in ``path``; their strides
-    took ``kernel_cpu`` CPU seconds in the stride kernel (the strides' own cost, which
-    the sweep's overhead is measured against)."""
+    took ``kernel_cpu`` CPU seconds in the stride kernel (their own cost)."""
 
     start: int
     stop: int
@@ -73,8 +66,7 @@ def _simulate(inputs: np.ndarray, options: StrideOptions) -> np.ndarray:
 
 
 def load_kernel(options: StrideOptions) -> None:
-    """Load (or compile) the integrator's code in this process, on one stride of no
-    consequence, so that a chunk's kernel time does not count it."""
+    """Load (or compile) the integrator here on a stride of no consequence, not in a chunk."""
     if options.integrator not in _LOADED:
         params = MODEL_PARAMS[options.model]()
         _simulate(np.array([[0.36, 0.7, 35.0, *params_array(params)]]), options)
@@ -85,9 +77,8 @@ def load_kernel(options: StrideOptions) -> None:
 def run_chunk(
     start: int, inputs: np.ndarray, options: StrideOptions, folder: str, config_hash: str
 ) -> ChunkDone:
-    """Simulate the strides ``inputs`` (rows start .. start + len(inputs) of the sweep
-    of config ``config_hash``) and save their results table in the chunk folder
-    ``folder``."""
+    """Simulate the strides ``inputs`` (rows start .. of the sweep of config
+    ``config_hash``) and save their results table in the chunk folder ``folder``."""
     load_kernel(options)
     cpu = time.thread_time()
     out = _simulate(inputs, options)
@@ -96,29 +87,22 @@ def run_chunk(
     return ChunkDone(start, start + len(inputs), str(path), cpu)
 
 
-def chunk_path(folder: Path, start: int, stop: int, crc: int) -> Path:
-    return folder / f"rows-{start:012d}-{stop:012d}-{crc:08x}.arrow"
-
-
 def save_chunk(folder: Path, start: int, table: pa.Table, config_hash: str) -> Path:
-    """Save ``table`` (rows start .. of the sweep of config ``config_hash``) as a
-    chunk file (atomically); returns its path."""
+    """Save ``table`` (rows start .. of config ``config_hash``) as a chunk file; its path."""
     sink = pa.BufferOutputStream()
     schema = table.schema.with_metadata({_CONFIG_KEY: config_hash})
     with pa.ipc.new_file(sink, schema) as writer:
         writer.write_table(table.replace_schema_metadata(schema.metadata))
     data = sink.getvalue()
-    path = chunk_path(folder, start, start + len(table), zlib.crc32(data))
+    path = folder / f"rows-{start:012d}-{start + len(table):012d}-{zlib.crc32(data):08x}.arrow"
     # keeps: a sweep killed at any moment resumes from every chunk it finished
     write_atomic(path, lambda handle: handle.write(data))
     return path
 
 
 def read_chunk(path: Path, config_hash: str) -> pa.Table | None:
-    """The table in a chunk file, if the file is whole and of this config: its
-    CRC-32 is the one in its name, it is an Arrow IPC file of a results schema
-    (SCHEMAS: the config says which) made for config ``config_hash``, and holds the
-    rows its name says; else None."""
+    """The table in a chunk file if whole (the CRC-32 and rows its name says, a results
+    schema) and made for config ``config_hash``; else None."""
     match = CHUNK_NAME.match(path.name)
     try:
         data = path.read_bytes()
@@ -132,11 +116,8 @@ def read_chunk(path: Path, config_hash: str) -> pa.Table | None:
         return None
     made_for = (table.schema.metadata or {}).get(_CONFIG_KEY.encode())
     plain = table.schema.remove_metadata()
-    if not any(plain.equals(schema) for schema in SCHEMAS.values()):
-        return None
-    if made_for != config_hash.encode():
-        return None
-    if len(table) != int(match[2]) - int(match[1]):
+    whole = made_for == config_hash.encode() and len(table) == int(match[2]) - int(match[1])
+    if not whole or not any(plain.equals(schema) for schema in SCHEMAS.values()):
         return None
     return table.replace_schema_metadata(None)
 
@@ -174,8 +155,7 @@ class ChunkStore:
         return found
 
     def remove(self) -> None:
-        """Remove the folder: renamed aside first, so that a run killed meanwhile
-        leaves no chunks without their plan."""
+        """Remove the folder, renamed aside first: a killed run leaves no planless chunks."""
         if self.dir.is_dir() and not self.dir.is_symlink():
             aside = temporary_path(self.dir.parent, CHUNKS)
             self.dir.rename(aside)
@@ -185,12 +165,10 @@ class ChunkStore:
 def gaps(stored: dict[int, tuple[int, Path]], n: int) -> list[tuple[int, int]]:
     """Row ranges [start, stop) of 0 .. n that no stored chunk covers."""
     found, covered = [], 0
-    for start in sorted(stored):
+    for start, (stop, _) in [*sorted(stored.items()), (n, (n, None))]:  # (n: the end)
         if start > covered:
             found.append((covered, min(start, n)))
-        covered = max(covered, stored[start][0])
-    if covered < n:
-        found.append((covered, n))
+        covered = max(covered, stop)
     return [(a, b) for a, b in found if b > a]
 
 

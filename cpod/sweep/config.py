@@ -1,8 +1,6 @@
-"""Sweep configs (YAML): schema, defaults and validation. Every problem is reported
-before anything runs, as one ConfigError naming the file, the key (a dotted path such
-as ``grid.height.num``) and what is wrong with it: in the file's YAML (config_yaml), in
-the values as written (here), or in those the strides receive once spaced, sampled and
-scaled (initial_conditions)."""
+"""Sweep configs (YAML): schema, defaults and validation. Every problem, in the YAML
+(config_yaml), the values as written (here) or as the strides receive them
+(initial_conditions), is one ConfigError naming the file and key (``grid.height.num``)."""
 
 from __future__ import annotations
 
@@ -14,30 +12,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cpod.params import MODEL_PARAMS, PARAM_NAMES
+from cpod.params import MODEL_PARAMS
 from cpod.sim.codes import MODEL_NAMES
 from cpod.sim.options import INTEGRATORS, TOUCHDOWN_ANGLES, StrideOptions
 from cpod.sweep.config_yaml import Refused, read_yaml
 
 IC_NAMES = ("height", "speed", "angle")
-AXIS_NAMES = IC_NAMES + PARAM_NAMES
 SAMPLE_METHODS = ("random", "lhs", "sobol")
 SCALES = {"cpod": "r0", "slip": "leg_length"}  # the length unit of each model
 SCALED_NAMES = ("height", "speed")  # lengths and speeds, in units of r0 (and r0 per s)
 TOP_KEYS = ("name", "params", "model", "solver", "grid", "sample", "points")
-MODEL_DEFAULTS = {
-    "kind": "cpod",
-    "toe_to_rolling": False,
-    "touchdown_angle": "leg",
-    "fall_height": 0.05,
-    "t_max": 5.0,
-}
 CPOD_ONLY = {"toe_to_rolling": False, "touchdown_angle": "leg"}  # SLIP: only these values
+MODEL_DEFAULTS = {"kind": "cpod", **CPOD_ONLY, "fall_height": 0.05, "t_max": 5.0}
 SOLVER_DEFAULTS = {"integrator": "fast", "rtol": 1.0e-10, "atol": 1.0e-12}
 PARAM_DEFAULTS = {kind: cls().as_dict() for kind, cls in MODEL_PARAMS.items()}
 MODEL_LABELS = {"cpod": "the C-Pod", "slip": "SLIP"}
-# A sweep's results are one table: beyond this many strides, split the sweep.
-MAX_STRIDES = 100_000_000
+MAX_STRIDES = 100_000_000  # a sweep's results are one table: beyond this, split the sweep
 MAX_SEED = 2**64 - 1
 _NAME = re.compile(r"^[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}$")
 _FLOAT_TEXT = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
@@ -57,8 +47,7 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class SweepConfig:
-    """A validated config. ``resolved`` is the config with every default filled in,
-    in canonical form: what the hash is taken of and what manifest.json records."""
+    """A validated config; ``resolved``: canonical, defaults filled in (hashed, recorded)."""
 
     source: str
     name: str
@@ -80,27 +69,18 @@ class SweepConfig:
         return self.resolved["model"]["kind"]
 
     @property
-    def axis_names(self) -> tuple[str, ...]:
-        """The names a grid axis, a sampled range or a point may set."""
-        return IC_NAMES + tuple(PARAM_DEFAULTS[self.kind])
-
-    @property
     def solver(self) -> dict[str, Any]:
         return self.resolved["solver"]
 
     @property
     def hash(self) -> str:
-        """SHA-256 of the resolved config (name excluded: it only says where to write).
-
-        Mappings are hashed with sorted keys, except the grid's axes and the sample's
-        ranges, whose order decides the order of the rows (or which sampled column
-        feeds which variable): they are hashed as ordered lists."""
+        """SHA-256 of the resolved config, name excluded; keys sorted, but the grid's axes
+        and the sample's ranges (whose order decides the rows) hashed as ordered lists."""
         body = {k: v for k, v in self.resolved.items() if k != "name"}
         if "grid" in body:
-            body["grid"] = [[name, axis] for name, axis in body["grid"].items()]
+            body["grid"] = list(body["grid"].items())
         if "sample" in body:
-            ranges = body["sample"]["ranges"]
-            body["sample"] = {**body["sample"], "ranges": [[k, v] for k, v in ranges.items()]}
+            body["sample"] = {**body["sample"], "ranges": list(body["sample"]["ranges"].items())}
         text = json.dumps(body, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
 
@@ -188,8 +168,7 @@ def _apart(key: str, start: float, stop: float) -> None:
 
 
 def _axis(key: str, name: str, spec: Any, kind: str) -> dict:
-    """One grid axis in canonical form: {"values": [...]} or {"start", "stop", "num"},
-    plus "scale" (null or "r0")."""
+    """One grid axis, canonical: {"values": [...]} or {"start", "stop", "num"}, + "scale"."""
     if isinstance(spec, list):
         if not spec:
             raise Refused(key, "must list at least one value")
@@ -223,19 +202,14 @@ def _axis(key: str, name: str, spec: Any, kind: str) -> dict:
     return {"start": start, "stop": stop, "num": num, "scale": scale}
 
 
-def _refuse_other_model(key: str, value: Any, kind: str) -> None:
-    """A parameter of the other model, by name, in a mapping of parameters."""
+def _names(key: str, value: Any, kind: str, missing: str = "", ics: tuple = IC_NAMES) -> dict:
+    """A mapping of ``ics`` (all required) and model ``kind``'s params; the other's refused."""
     for k in value if isinstance(value, dict) else ():
         other = next((o for o in PARAM_DEFAULTS if o != kind and k in PARAM_DEFAULTS[o]), None)
         if other is not None and k not in PARAM_DEFAULTS[kind]:
             problem = f"is a parameter of {MODEL_LABELS[other]}, not of model.kind {kind}"
             raise Refused(_join(key, k), f"{problem} ({', '.join(PARAM_DEFAULTS[kind])})")
-
-
-def _names(key: str, value: Any, kind: str, missing: str) -> dict:
-    """A mapping of the initial conditions and the model's parameters."""
-    _refuse_other_model(key, value, kind)
-    return _mapping(key, value, IC_NAMES + tuple(PARAM_DEFAULTS[kind]), IC_NAMES, missing)
+    return _mapping(key, value, ics + tuple(PARAM_DEFAULTS[kind]), ics, missing)
 
 
 def _grid(grid: Any, kind: str) -> dict:
@@ -284,13 +258,12 @@ def _points(points: Any, kind: str) -> list[dict]:
 
 
 def _section(data: dict, section: str, defaults: dict) -> dict:
-    """model, solver or the params of model ``section`` ('cpod' or 'slip'), defaults
-    filled in (absent or null: all defaults)."""
+    """model, solver or the params of model ``section``, defaults filled in (or null)."""
     name = "params" if section in PARAM_DEFAULTS else section
     given = {} if data.get(name) is None else data[name]
     resolved = dict(defaults)
-    if name == "params":
-        _refuse_other_model(name, given, section)
+    if name == "params":  # (section: the model)
+        _names(name, given, section, ics=())
     for k, v in _mapping(name, given, tuple(defaults)).items():
         key = _join(name, k)
         if k == "toe_to_rolling":
@@ -311,24 +284,17 @@ def _section(data: dict, section: str, defaults: dict) -> dict:
 CHOICES = {"integrator": INTEGRATORS, "kind": MODEL_NAMES, "touchdown_angle": TOUCHDOWN_ANGLES}
 
 
-def _model(data: dict) -> dict:
-    """The model section; C-Pod options other than their defaults refused for SLIP."""
-    model = _section(data, "model", MODEL_DEFAULTS)
-    if model["kind"] == "slip":
-        for k, default in CPOD_ONLY.items():
-            if model[k] != default:
-                raise Refused(_join("model", k), "is a C-Pod option: SLIP has one stance phase")
-    return model
-
-
 def _resolve(data: Any, default_name: str) -> dict:
     _mapping("", data, TOP_KEYS)
     name = data.get("name", default_name)
     if not isinstance(name, str) or not _NAME.match(name):
         rule = "must be a plain folder name (up to 100 letters, digits and . _ + -)"
         raise Refused("name", f"{rule}, got {_shown(name)}")
-    model = _model(data)
+    model = _section(data, "model", MODEL_DEFAULTS)
     kind = model["kind"]
+    for k, default in CPOD_ONLY.items():  # C-Pod options other than their defaults
+        if kind == "slip" and model[k] != default:
+            raise Refused(_join("model", k), "is a C-Pod option: SLIP has one stance phase")
     resolved = {
         "name": name,
         "params": _section(data, kind, PARAM_DEFAULTS[kind]),
@@ -342,9 +308,8 @@ def _resolve(data: Any, default_name: str) -> dict:
         both = " and ".join(kinds)
         raise Refused(kinds[1], f"give only one of grid, sample or points, not {both}")
     given = kinds[0]
-    resolved[given] = {"grid": _grid, "sample": _sample, "points": _points}[given](
-        data[given], kind
-    )
+    build = {"grid": _grid, "sample": _sample, "points": _points}[given]
+    resolved[given] = build(data[given], kind)
     if given != "points":  # params that are axes (or sampled) are resolved per stride
         for axis in resolved["grid"] if given == "grid" else resolved["sample"]["ranges"]:
             resolved["params"].pop(axis, None)

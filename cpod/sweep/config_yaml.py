@@ -1,7 +1,6 @@
-"""Reading a sweep config file into plain YAML data (mappings with name keys, lists,
-numbers, text, true/false, null), or one Refused naming the key and the problem.
-The file is checked before it is parsed, and the node tree before it is turned into
-objects, so that no YAML shape can end in a traceback, a hang or exhausted memory."""
+"""A sweep config file as plain YAML data (name-keyed mappings, lists, numbers, text,
+true/false, null), or one Refused naming the key and the problem.  The file and then
+the node tree are checked first: no YAML shape ends in a traceback, a hang or no memory."""
 
 from __future__ import annotations
 
@@ -12,14 +11,11 @@ from typing import Any
 
 import yaml
 
-# libyaml's parser when PyYAML has it (a long points: list loads ~10x faster); it also
-# refuses nesting deeper than 1000 levels, where the Python parser would recurse.
+# libyaml's parser if PyYAML has it: ~10x faster, and it refuses nesting past 1000 levels.
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-# PyYAML builds some 100,000 values a second: a file this size parses in seconds
-# (some 50,000 points), and bounds the memory the parse takes.
+# PyYAML builds some 100,000 values a second: this parses in seconds (~50,000 points).
 MAX_FILE_BYTES = 2 * 1024 * 1024
-# Any config fits in a few levels; anchors and aliases may repeat a part, but not
-# make the data outgrow what a file of MAX_FILE_BYTES could hold.
+# Any config fits in a few levels; aliases may repeat a part, not outgrow MAX_FILE_BYTES.
 MAX_DEPTH = 32
 MAX_NODES = 1_000_000
 MAX_DIGITS = 1000
@@ -31,9 +27,8 @@ _NOT_REGULAR = "is not a regular file (a FIFO, device or socket?)"
 
 
 class Refused(Exception):
-    """A part of a config that cannot be used, here or in cpod.sweep.config: ``key`` is
-    its dotted path ('' for the whole file), ``at`` (if known) the YAML node whose place
-    in the file the problem starts with; the caller adds which file it is."""
+    """A part of a config that cannot be used: ``key`` is its dotted path ('' for the file),
+    ``at`` the YAML node where it starts (if known); the caller adds which file it is."""
 
     def __init__(self, key: str, problem: str, at: yaml.Node | None = None) -> None:
         mark = at.start_mark if at is not None else None
@@ -44,7 +39,7 @@ class Refused(Exception):
 
 
 def read_yaml(path: Path) -> Any:
-    """The data of a YAML file (None for an empty one); raises Refused."""
+    """The plain data of a YAML file (None for an empty one); raises Refused."""
     try:
         info = os.stat(path)  # a FIFO or a device is refused before it is opened
         if stat.S_ISDIR(info.st_mode):
@@ -68,11 +63,6 @@ def read_yaml(path: Path) -> Any:
         raise Refused("", f"cannot be read: not UTF-8 text ({error.reason})") from None
     except (OSError, ValueError) as error:
         raise Refused("", f"cannot be read: {_reason(error)}") from None
-    return load_yaml_text(text)
-
-
-def load_yaml_text(text: str) -> Any:
-    """Parse YAML text into plain data (see the module's docstring); raises Refused."""
     loader = _LOADER(text)
     try:
         node = loader.get_single_node()

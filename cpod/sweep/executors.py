@@ -1,7 +1,6 @@
 """The executors a sweep runs on, behind concurrent.futures: threads (the compiled
 integrator runs without the interpreter lock), processes (scipy's holds it; a dead
-worker costs only its chunk) and dask.distributed (a scheduler, or a LocalCluster).
-"""
+worker costs only its chunk) and dask.distributed (a scheduler, or a LocalCluster)."""
 
 from __future__ import annotations
 
@@ -67,13 +66,10 @@ class Pool:
             self.executor = ThreadPoolExecutor(self.workers, thread_name_prefix="cpod-strides")
         elif self.kind == "process":
             # (fork shares the loaded kernel, but is safe only with no other thread)
-            alone = threading.active_count() == 1
+            ctx = multiprocessing.get_context("fork" if threading.active_count() == 1 else "spawn")
             self._children_before = set(multiprocessing.active_children())
             self.executor = ProcessPoolExecutor(
-                self.workers,
-                mp_context=multiprocessing.get_context("fork" if alone else "spawn"),
-                initializer=_worker_setup,
-                initargs=(os.getpid(),),
+                self.workers, mp_context=ctx, initializer=_worker_setup, initargs=(os.getpid(),)
             )
         else:
             self.executor = self._open_dask()
@@ -92,12 +88,8 @@ class Pool:
                 ) from None
             threads = sum(self._client.nthreads().values())
             if not threads:  # (dask itself would wait without a word)
-                warnings.warn(
-                    f"--address {self.address}: the scheduler has no workers yet; "
-                    "the sweep starts when some join",
-                    ExecutorWarning,
-                    stacklevel=3,
-                )
+                problem = f"--address {self.address}: the scheduler has no workers yet"
+                warnings.warn(f"{problem}; the sweep starts when some join", ExecutorWarning, 3)
             self.workers = max(self.workers, threads)  # keep every thread busy
         else:
             self._cluster = LocalCluster(

@@ -1,8 +1,6 @@
 """An output folder and cpod's files in it: atomic writes, checksums, records, the lock.
-
 cpod writes or deletes only what a valid manifest.json, chunks/plan.json or report.json
-names, and its own temporary and lock files: anything else makes a sweep refuse.
-"""
+names, and its own temporary and lock files: anything else makes a sweep refuse."""
 
 from __future__ import annotations
 
@@ -160,8 +158,7 @@ def write_report_record(folder: Path, names: list[str]) -> None:
 
 
 class FolderLock:
-    """An exclusive flock on ``folder/.cpod.lock``: the system drops it when the process
-    ends however it ends, so a killed sweep never leaves it stale."""
+    """An exclusive flock on ``folder/.cpod.lock``, dropped however the process ends."""
 
     def __init__(self, folder: Path) -> None:
         self.path = folder / LOCK
@@ -200,11 +197,10 @@ def foreign_chunk_files(folder: Path) -> list[Path]:
     if not folder.is_dir():
         return []
 
-    def ours(path: Path) -> bool:
-        name = path.name
+    def ours(name: str) -> bool:
         return name == PLAN or bool(CHUNK_NAME.match(name)) or is_temporary(name)
 
-    return sorted(path for path in folder.iterdir() if not (is_plain_file(path) and ours(path)))
+    return sorted(p for p in folder.iterdir() if not (is_plain_file(p) and ours(p.name)))
 
 
 def remove_chunk_folder(folder: Path) -> None:
@@ -237,8 +233,7 @@ def foreign_files(out_dir: Path) -> list[Path]:
 
 def _set_aside_chunks(path: Path) -> bool:
     """A chunks folder cpod renamed aside (ChunkStore.start and remove)."""
-    name = path.name
-    set_aside = is_temporary(name) and name.startswith(f".{CHUNKS}.")
+    set_aside = is_temporary(path.name) and path.name.startswith(f".{CHUNKS}.")
     return set_aside and path.is_dir() and not path.is_symlink()
 
 

@@ -1,9 +1,6 @@
-"""A validated config expanded into the strides to simulate, in the config's order.
-Each stride is one float64 row of N_INPUT values: height [m], speed [m/s], angle
-[deg], then the model's parameters in the kernel's order (mass, r0, EI, g, damping,
-hip_torque; SLIP: mass, leg_length, stiffness, g, damping, hip_torque), so that a
-block of rows is all a worker needs.  A grid is never built whole: chunk_inputs
-computes its rows from their indices."""
+"""A validated config expanded into its strides, in the config's order: one float64 row
+of N_INPUT values each, height [m], speed [m/s], angle [deg], then the model's params in
+the kernel's order (input_columns).  A grid's rows are computed from their indices."""
 
 from __future__ import annotations
 
@@ -28,6 +25,7 @@ def input_columns(kind: str) -> tuple[str, ...]:
 INPUT_COLUMNS = input_columns("cpod")
 N_INPUT = len(INPUT_COLUMNS)
 _E0_RULE = "the energy E0 = m (v^2/2 + g h) of a stride must be finite and > 0"
+_UNITS = {"height": " m", "speed": " m/s", "damping": " N s/m", "hip_torque": " N m"}
 _LOCK = threading.RLock()  # several workers may ask for a config's arrays at once
 
 
@@ -42,9 +40,7 @@ def count_strides(config: SweepConfig) -> int:
     """Number of strides, without expanding them."""
     r = config.resolved
     if "grid" in r:
-        return math.prod(
-            len(a["values"]) if "values" in a else a["num"] for a in r["grid"].values()
-        )
+        return math.prod(a["num"] if "num" in a else len(a["values"]) for a in r["grid"].values())
     return r["sample"]["n"] if "sample" in r else len(r["points"])
 
 
@@ -78,8 +74,7 @@ def _with_params(config: SweepConfig, n: int, varied) -> np.ndarray:
 
 
 def _scaled(config: SweepConfig, inputs: np.ndarray, spec: dict[str, dict]) -> np.ndarray:
-    """The columns whose axis or range has a scale (r0, SLIP's leg_length) multiplied
-    by each row's value of it."""
+    """The columns whose axis or range has a scale (r0, leg_length) times each row's."""
     column = _column(config)
     for name, axis in spec.items():
         if axis["scale"] is not None:
@@ -119,8 +114,7 @@ def _points(config: SweepConfig) -> np.ndarray:
 
 
 def chunk_inputs(config: SweepConfig, start: int, stop: int) -> np.ndarray:
-    """Rows ``start:stop`` of expand_inputs(config), bit for bit, as a new writeable
-    C-contiguous array; a grid's rows are computed from their indices."""
+    """Rows ``start:stop`` of expand_inputs(config), bit for bit, as a new writeable array."""
     n = count_strides(config)
     if not 0 <= start <= stop <= n:
         raise IndexError(f"rows {start}:{stop} are outside the config's {n} strides")
@@ -137,15 +131,12 @@ def chunk_inputs(config: SweepConfig, start: int, stop: int) -> np.ndarray:
 
 
 def expand_inputs(config: SweepConfig) -> np.ndarray:
-    """All strides of the config as one read-only (n, N_INPUT) array (built once per
-    config: for small configs; a sweep reads chunk_inputs)."""
-    return _cached(config, "inputs", partial(_expand, config))
-
-
-def _expand(config: SweepConfig) -> np.ndarray:
+    """All strides as one read-only (n, N_INPUT) array, built once (a sweep: chunk_inputs)."""
     if "grid" in config.resolved:
-        return chunk_inputs(config, 0, count_strides(config))
-    return (_sample if "sample" in config.resolved else _points)(config)
+        build = partial(chunk_inputs, config, 0, count_strides(config))
+    else:
+        build = partial(_sample if "sample" in config.resolved else _points, config)
+    return _cached(config, "inputs", build)
 
 
 def available_memory() -> int | None:
@@ -170,12 +161,9 @@ def available_memory() -> int | None:
 def _check_memory(config: SweepConfig, key: str, need: int, what: str) -> None:
     available = available_memory()
     if available is not None and need > available:
-        problem = f"{what} need about {_gb(need)} of memory, more than the {_gb(available)}"
+        gb = [f"{n / 1e9:.1f} GB" if n >= 1e8 else f"{n / 1e6:.1f} MB" for n in (need, available)]
+        problem = f"{what} need about {gb[0]} of memory, more than the {gb[1]}"
         raise ConfigError(config.source, key, f"{problem} available: split the sweep")
-
-
-def _gb(n: int) -> str:
-    return f"{n / 1e9:.1f} GB" if n >= 1e8 else f"{n / 1e6:.1f} MB"
 
 
 def _energy(inputs: dict[str, np.ndarray]) -> np.ndarray:
@@ -186,8 +174,7 @@ def _energy(inputs: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def _first_bad(name: str, values: np.ndarray, scaled: str = "") -> tuple[int, str] | None:
-    """The first value of ``name`` (or of "E0") a stride must not receive, and why
-    (None if all are fine)."""
+    """The first value of ``name`` (or "E0") a stride must not receive, and why, or None."""
     if name == "angle":
         bad, rule = ~((values > -90.0) & (values < 90.0)), "angle must be within (-90, 90) degrees"
     elif name in ("speed", "hip_torque"):
@@ -203,16 +190,13 @@ def _first_bad(name: str, values: np.ndarray, scaled: str = "") -> tuple[int, st
     if name == "E0":
         return i, f"{_E0_RULE}, got {value!r} J"
     rule = rule if math.isfinite(value) else f"{name} must be finite"
-    unit = {"height": " m", "speed": " m/s", "damping": " N s/m", "hip_torque": " N m"}.get(
-        name, ""
-    )
+    unit = _UNITS.get(name, "")
     return i, f"{rule}, got {value!r}{unit}{f' once scaled by {scaled}' if scaled else ''}"
 
 
 def check_inputs(config: SweepConfig) -> None:
-    """Raise ConfigError unless every value every stride receives is finite and in
-    range once spaced, sampled and scaled (parameters first: a bad r0 would show as
-    a bad scaled height), and the expansion fits in memory."""
+    """Raise ConfigError unless every value every stride receives is finite and in range
+    (params first: a bad r0 would show as a bad scaled height), and it fits in memory."""
     r = config.resolved
     if "grid" in r:
         return _check_grid(config)
@@ -223,8 +207,7 @@ def check_inputs(config: SweepConfig) -> None:
     names = input_columns(config.kind)
     columns = dict(zip(names, expand_inputs(config).T, strict=True))
     for name in names[len(IC_NAMES) :] + IC_NAMES + ("E0",):
-        values = _energy(columns) if name == "E0" else columns[name]
-        found = _first_bad(name, values)
+        found = _first_bad(name, _energy(columns) if name == "E0" else columns[name])
         if found is not None:
             i, problem = found
             sub = "" if name == "E0" else f".{name}"
@@ -248,10 +231,8 @@ def _check_grid(config: SweepConfig) -> None:
     received = {k: np.array([v]) for k, v in config.params.items()} | axes
     unit = received[SCALES[config.kind]]
     r0 = np.array([unit.min(), unit.max()])  # unscaled, checked first
-    names = input_columns(config.kind)
-    for name in names[len(IC_NAMES) :] + IC_NAMES:
-        if name not in axes:
-            continue
+    names = input_columns(config.kind)[len(IC_NAMES) :] + IC_NAMES
+    for name in [name for name in names if name in axes]:
         found = _first_bad(name, axes[name])
         if found is None and grid[name]["scale"] is not None:
             with np.errstate(over="ignore", under="ignore"):

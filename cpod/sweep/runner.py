@@ -1,9 +1,6 @@
 """run_sweep: a config's strides, in chunks, on an executor, into the results tables.
-
-The folder is checked and locked (folder), the strides not yet saved run in chunks
-(executors, schedule) saved as files (chunks), which go in row order into the tables
-(tables); last comes manifest.json (manifest).
-"""
+The folder is checked and locked (folder), the strides not yet saved run (executors,
+schedule) into chunk files (chunks), in row order into the tables, then manifest.json."""
 
 from __future__ import annotations
 
@@ -13,7 +10,7 @@ import os
 import sys
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -121,8 +118,7 @@ def _existing_state(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -
             and all(matches_record(out_dir / name, manifest["outputs"][name]) for name in TABLES)
         ):
             return "complete"
-    # (the tables before the manifest, the reports before their record: a run killed
-    # in between leaves nothing unaccounted)
+    # (tables before the manifest, reports before their record: nothing left unaccounted)
     replaced = [out_dir / name for name in (*TABLES, MANIFEST)]
     if force:  # (the reports described the results replaced)
         reports = read_report_record(out_dir) or []
@@ -263,9 +259,8 @@ def run_sweep(
                         return run_chunk, start, inputs, options, str(store.dir), config.hash
 
                     try:
-                        run_chunks(pool, work, task, keep, give_up, signals.requested)
-                    except StopRequested:
-                        pass
+                        with suppress(StopRequested):
+                            run_chunks(pool, work, task, keep, give_up, signals.requested)
                     finally:
                         # (threads finish and save the chunks they run; processes are killed)
                         pool.close(kill=signals.requested())

@@ -1,8 +1,7 @@
 """The loop that runs a sweep's chunks on any executor (concurrent.futures' submit and
 wait: thread pool, process pool, dask.distributed).  A few chunks per worker are in
 flight: memory stays bounded, and a stop loses at most the chunks then running.  A
-failed chunk is tried again, then split: only a stride that always fails is an error row.
-"""
+failed chunk is tried again, then split: only a stride that always fails is an error row."""
 
 from __future__ import annotations
 
@@ -29,15 +28,13 @@ class SweepWorkersFailing(RuntimeError):
     """Workers fail on everything: a broken installation, not a bad stride."""
 
 
-# The signals sweeps in this process took: the caller's handler, put back as a sweep
-# ends, knows a later one need not be reported again.
+# The signals sweeps in this process took (the caller's handler need not report them again)
 STOPPED_BY: list[int] = []
 
 
 class StopSignals:
-    """SIGINT and SIGTERM while a sweep runs: noted (the first one's number), not
-    raised (it could land inside concurrent.futures' locking or a thread's join); the
-    chunk loop stops at its next turn."""
+    """SIGINT and SIGTERM while a sweep runs: noted (the first one's number), not raised
+    (into concurrent.futures' locking or a thread's join); the chunk loop stops next turn."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
@@ -72,8 +69,7 @@ def chunks_of(gaps: list[tuple[int, int]], size: int, workers: int) -> deque:
     work: deque = deque()
     left = sum(stop - start for start, stop in gaps)
     smallest = max(1, size // 64)
-    for start, stop in gaps:
-        a = start
+    for a, stop in gaps:
         while a < stop:
             take = min(size, max(smallest, -(-left // workers)), stop - a)
             work.append((a, a + take, 0))

@@ -1,11 +1,6 @@
-"""The results table: the kernel's output rows of a chunk as an Arrow table, and the
-two files a sweep writes from the chunks in row order, strides.parquet and
-strides.csv (both by pyarrow).
-
-Row order alone decides the files' bytes, never how the rows were cut into chunks:
-the CSV writer formats row by row, and Parquet gets row groups of exactly
-BLOCK_ROWS rows, each one contiguous table.
-"""
+"""The results table (a chunk's kernel output rows as an Arrow table), and the files a
+sweep writes of it in row order, strides.parquet and strides.csv.  Row order alone
+decides their bytes: CSV is formatted row by row, Parquet gets ROW_GROUP_ROWS-row groups."""
 
 from __future__ import annotations
 
@@ -24,120 +19,86 @@ from cpod.sim.stride import stride_message
 from cpod.sweep.folder import CSV, PARQUET, temporary_path
 from cpod.sweep.initial_conditions import input_columns
 
-FLOAT_OUTPUTS = {
-    "E0": codes.E0,
-    "E1": codes.E1,
-    "PE": codes.PE,
-    "apex_height_next": codes.APEX_HEIGHT_NEXT,
-    "apex_speed_next": codes.APEX_SPEED_NEXT,
-    "t_stance": codes.T_STANCE,
-    "W_damping": codes.W_DAMPING,
-    "W_torque": codes.W_TORQUE,
-    "E_model": codes.E_MODEL,
-    "min_normal_force": codes.MIN_NORMAL_FORCE,
-    "max_friction_ratio": codes.MAX_FRICTION_RATIO,
-}
 LEDGER_COLUMNS = ("W_damping", "W_torque", "E_model", "min_normal_force", "max_friction_ratio")
+_FLOATS = ("E0", "E1", "PE", "apex_height_next", "apex_speed_next", "t_stance", *LEDGER_COLUMNS)
+FLOAT_OUTPUTS = {name: getattr(codes, name.upper()) for name in _FLOATS}  # name: codes' column
 STRING_COLUMNS = ("status", "phases", "stride_class", "message")
 
 
 def result_columns(kind: str) -> tuple[str, ...]:
     """The columns of a results table of model ``kind`` ('cpod' or 'slip')."""
-    return (
-        *input_columns(kind),
-        "toe_to_rolling",
-        "status",
-        "phases",
-        "stride_class",
-        *FLOAT_OUTPUTS,
-        "message",
-    )
-
-
-def _column_type(name: str) -> pa.DataType:
-    if name in STRING_COLUMNS:
-        return pa.string()
-    return pa.bool_() if name == "toe_to_rolling" else pa.float64()
+    labels = ("status", "phases", "stride_class")
+    return (*input_columns(kind), "toe_to_rolling", *labels, *FLOAT_OUTPUTS, "message")
 
 
 def schema_for(kind: str) -> pa.Schema:
     """The results table's schema for model ``kind``."""
-    return pa.schema([(name, _column_type(name)) for name in result_columns(kind)])
+    types = {name: pa.string() for name in STRING_COLUMNS} | {"toe_to_rolling": pa.bool_()}
+    return pa.schema([(name, types.get(name, pa.float64())) for name in result_columns(kind)])
 
 
 RESULT_COLUMNS = result_columns("cpod")
 SCHEMA = schema_for("cpod")
 SCHEMAS = {kind: schema_for(kind) for kind in codes.MODEL_NAMES}
 ROW_GROUP_ROWS = 16_384  # rows per Parquet row group
-# Raise when the tables' bytes change (columns, Parquet settings, row groups):
-# finished results of another version are then computed again.
+# Raise when the tables' bytes change (columns, Parquet settings): results are recomputed.
 TABLES_VERSION = 4
 
 
 def _floats(values: np.ndarray) -> pa.Array:
-    """A float column; NaN (a value the stride did not reach) is null: an empty CSV
-    field."""
+    """A float column; NaN (a value the stride did not reach) is null: an empty CSV field."""
     return pa.array(values, pa.float64(), mask=np.isnan(values))
 
 
 def _labels(keys: np.ndarray, label) -> pa.Array:
-    """A string column from integer keys, calling ``label(key)`` once per distinct
-    key (a chunk has a handful)."""
+    """A string column from integer keys, calling ``label(key)`` once per distinct key."""
     uniques, index = np.unique(keys, return_inverse=True)
     texts = pa.array([label(int(key)) for key in uniques], pa.string())
     return texts.take(pa.array(index.astype(np.int32).ravel()))
-
-
-def _status_message(status: int, options: StrideOptions) -> str:
-    row = np.zeros(codes.N_OUT)
-    row[codes.STATUS] = status
-    return stride_message(row, options)
 
 
 def results_table(inputs: np.ndarray, out: np.ndarray, options: StrideOptions) -> pa.Table:
     """The results table (SCHEMAS[options.model]) of strides ``inputs`` (rows of
     input_columns) whose kernel output rows are ``out`` (cpod.sim.codes' columns)."""
     n = len(inputs)
-    schema = SCHEMAS[options.model]
     status = out[:, codes.STATUS].astype(np.int64)
     phases = out[:, codes.PHASES].astype(np.int64)
-    columns = [_floats(inputs[:, j]) for j in range(inputs.shape[1])]
-    columns.append(pa.array(np.full(n, options.toe_to_rolling, dtype=bool)))
-    columns.append(_labels(status, lambda k: codes.STATUS_NAMES[k]))
-    columns.append(_labels(phases, codes.decode_phases))
-    columns.append(
-        _labels(
-            np.where(status == codes.OK, phases, -1),
-            lambda k: codes.stride_class(codes.decode_phases(k)) if k >= 0 else "",
-        )
-    )
-    columns.extend(_floats(out[:, code]) for code in FLOAT_OUTPUTS.values())
     # A solver failure's message names its time: one key per failed row.
     message_keys = np.where(status == codes.ERROR, -1 - np.arange(n), status)
-    columns.append(
-        _labels(
-            message_keys,
-            lambda k: (
-                stride_message(out[-1 - k], options) if k < 0 else _status_message(k, options)
-            ),
-        )
-    )
-    return pa.Table.from_arrays(columns, schema=schema)
+
+    def stride_class(k: int) -> str:
+        return codes.stride_class(codes.decode_phases(k)) if k >= 0 else ""
+
+    def message(k: int) -> str:
+        if k < 0:
+            return stride_message(out[-1 - k], options)
+        row = np.zeros(codes.N_OUT)
+        row[codes.STATUS] = k
+        return stride_message(row, options)
+
+    columns = [
+        *(_floats(inputs[:, j]) for j in range(inputs.shape[1])),
+        pa.array(np.full(n, options.toe_to_rolling, dtype=bool)),
+        _labels(status, lambda k: codes.STATUS_NAMES[k]),
+        _labels(phases, codes.decode_phases),
+        _labels(np.where(status == codes.OK, phases, -1), stride_class),
+        *(_floats(out[:, code]) for code in FLOAT_OUTPUTS.values()),
+        _labels(message_keys, message),
+    ]
+    return pa.Table.from_arrays(columns, schema=SCHEMAS[options.model])
 
 
 def failed_table(inputs: np.ndarray, options: StrideOptions) -> pa.Table:
     """Rows for strides whose worker failed every time: status error, with a message."""
     out = np.full((len(inputs), codes.N_OUT), np.nan)
     out[:, codes.STATUS] = codes.ERROR
-    out[:, codes.PHASES] = 0.0
     out[:, codes.ERR_CODE] = codes.ERR_WORKER_DIED
-    out[:, codes.ERR_TIME] = 0.0
+    out[:, [codes.PHASES, codes.ERR_TIME]] = 0.0
     return results_table(inputs, out, options)
 
 
 class _Crc32File(io.RawIOBase):
-    """A file that keeps zlib's CRC-32 and the size of what is written to it: the
-    manifest's record of a table, taken as it is written rather than read again."""
+    """A file keeping the size and CRC-32 of what is written: the manifest's record."""
 
     def __init__(self, path: Path) -> None:
         self._file = open(path, "wb", buffering=0)  # noqa: SIM115 (closed by close())
@@ -157,14 +118,9 @@ class _Crc32File(io.RawIOBase):
         self._file.close()
         super().close()
 
-    def record(self) -> dict:
-        return {"bytes": self.size, "crc32": f"{self.crc32:08x}"}
-
 
 class TableWriter:
-    """Writes tables of ``schema``, in row order, to temporary strides.parquet and
-    strides.csv in ``folder``; finish() returns their temporary paths, size and CRC-32
-    records (cpod.sweep.folder.file_record) and the counts per status."""
+    """Writes tables of ``schema``, in row order, to temporary strides.parquet and .csv."""
 
     def __init__(self, folder: Path, schema: pa.Schema = SCHEMA) -> None:
         self.counts: dict[str, int] = {}
@@ -206,12 +162,12 @@ class TableWriter:
         self._pending, self._held = ([rest] if len(rest) else []), len(rest)
 
     def finish(self) -> tuple[dict[str, Path], dict[str, dict], dict[str, int]]:
-        """Write what is left and close both files; returns their temporary paths,
-        their records and the counts per status, sorted by name."""
+        """Write the rest, close both files; returns their temporary paths, their records
+        (folder.file_record) and the counts per status, sorted by name."""
         if self._held:
             self._write_row_group(self._held)
         self._close()
-        records = {name: file.record() for name, file in self._files.items()}
+        records = {k: {"bytes": f.size, "crc32": f"{f.crc32:08x}"} for k, f in self._files.items()}
         return self.paths, records, {k: self.counts[k] for k in sorted(self.counts)}
 
     def _close(self) -> None:
