@@ -20,15 +20,18 @@ from typing import Annotated  # noqa: E402
 import typer  # noqa: E402
 from typer import Argument, Option  # noqa: E402
 
-from cpod.cli_flags import (  # noqa: E402
+from cpod.cli_support import (  # noqa: E402
+    PLOT_FORMATS,
     R0,
     Angle,
     AsJson,
     BendingStiffness,
+    CommandFailed,
     Damping,
     Gravity,
     Height,
     HipTorque,
+    InputError,
     Integrator,
     LegLength,
     Mass,
@@ -37,6 +40,10 @@ from cpod.cli_flags import (  # noqa: E402
     Stiffness,
     ToeToRolling,
     TouchdownAngle,
+    disk_failed,
+    model_from_flags,
+    picture,
+    write_picture,
 )
 
 app = typer.Typer(
@@ -49,20 +56,6 @@ app = typer.Typer(
 )
 
 _ADDRESS = re.compile(r"^([a-z]+://)?[^\s/:]+:\d+$")
-PLOT_FORMATS = (".png", ".pdf", ".svg")
-
-
-class CommandFailed(Exception):
-    """A command's end: one line ``command: line`` on stderr, and an exit code."""
-
-    def __init__(self, command: str, line: str, code: int) -> None:
-        super().__init__(line)
-        self.command, self.line, self.code = command, line, code
-
-
-def InputError(command: str, message: str) -> CommandFailed:  # noqa: N802 (raised like a class)
-    """Bad input from the user: ``command: error: message``, exit code 2."""
-    return CommandFailed(command, f"error: {message}", 2)
 
 
 def _version(value: bool) -> None:
@@ -80,23 +73,6 @@ def _root(
     ] = False,
 ) -> None:
     """Simulate the C-Pod, a one-legged runner with RHex's half-circular compliant leg."""
-
-
-def _params(command: str, model: str, **values):
-    """The Params or SlipParams the flags give, or InputError."""
-    from cpod.params import ParameterError, model_params
-
-    try:
-        return model_params(model, **values)
-    except ParameterError as error:
-        raise InputError(command, str(error)) from None
-
-
-def _picture(command: str, flag: str, path: Path | None, suffixes: tuple[str, ...]) -> None:
-    if path is not None and (path.suffix.lower() not in suffixes or path.is_dir()):
-        raise InputError(
-            command, f"{flag} {path}: give a file name ending in {', '.join(suffixes)}"
-        )
 
 
 @app.command()
@@ -137,8 +113,8 @@ def stride(
     from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TrajectoryTooLong
 
     command = "cpod stride"
-    _picture(command, "--plot", plot, PLOT_FORMATS)
-    params = _params(
+    picture(command, "--plot", plot, PLOT_FORMATS)
+    params = model_from_flags(
         command, model, mass=mass, g=g, damping=damping, hip_torque=hip_torque,
         r0=r0, EI=EI, leg_length=leg_length, stiffness=stiffness,
     )  # fmt: skip
@@ -155,7 +131,7 @@ def stride(
     if plot is not None:
         from cpod.report.stride_plot import save_stride_plot
 
-        _write_picture(command, "--plot", plot, lambda: save_stride_plot(result, params, plot))
+        write_picture(command, "--plot", plot, lambda: save_stride_plot(result, params, plot))
     if as_json:
         import json
 
@@ -164,14 +140,6 @@ def stride(
         typer.echo(format_stride(height, speed, angle, result))
         if plot is not None:
             typer.echo(f"plot        {plot}")
-
-
-def _write_picture(command: str, flag: str, path: Path, write) -> None:
-    try:
-        write()
-    except OSError as error:
-        why = error.strerror or error
-        raise InputError(command, f"{flag} {path}: cannot write: {why}") from None
 
 
 @app.command()
@@ -218,9 +186,9 @@ def run(
     from cpod.params import ParameterError
 
     command = "cpod run"
-    _picture(command, "--plot", plot, PLOT_FORMATS)
-    _picture(command, "--animate", animate, (".gif",))
-    params = _params(
+    picture(command, "--plot", plot, PLOT_FORMATS)
+    picture(command, "--animate", animate, (".gif",))
+    params = model_from_flags(
         command, model, mass=mass, g=g, damping=damping, hip_torque=hip_torque,
         r0=r0, EI=EI, leg_length=leg_length, stiffness=stiffness,
     )  # fmt: skip
@@ -235,9 +203,9 @@ def run(
     from cpod.report.run_plot import save_run_animation, save_run_plot
 
     if plot is not None:
-        _write_picture(command, "--plot", plot, lambda: save_run_plot(result, plot))
+        write_picture(command, "--plot", plot, lambda: save_run_plot(result, plot))
     if animate is not None:
-        _write_picture(
+        write_picture(
             command, "--animate", animate, lambda: save_run_animation(result, params, animate)
         )
     if as_json:
@@ -316,7 +284,7 @@ def sweep(
     except runner.SweepInterrupted as error:
         raise CommandFailed(command, str(error), 128 + error.signum) from None
     except OSError as error:  # the disk failed under the sweep (full, gone): what is saved stays
-        raise _disk_failed(command, error) from None
+        raise disk_failed(command, error) from None
     typer.echo(report.summary())
 
 
@@ -334,6 +302,13 @@ def report(
     groups: Annotated[
         bool, Option("--groups", help="Fig. 3: one series per stride group too.")
     ] = False,
+    axes: Annotated[
+        tuple[str, str] | None,
+        Option(
+            help="A sweep of runs: survival.png's x and y axes [default: the first two swept].",
+            metavar="X Y",
+        ),
+    ] = None,
 ) -> None:
     """Rebuild the paper's Table 2 and Fig. 3 (and a Fig. 2) from sweep results.
 
@@ -347,19 +322,39 @@ def report(
     if not folders:
         raise InputError(command, "no results found under results/ (run cpod sweep first)")
     try:
-        made = make_reports(folders, out, by=by, groups=groups)
+        made = make_reports(folders, out, by=by, groups=groups, axes=axes)
     except ReportError as error:
         raise InputError(command, str(error)) from None
     except OSError as error:
-        raise _disk_failed(command, error) from None
+        raise disk_failed(command, error) from None
     for one in made:
         typer.echo(one.markdown)
         typer.echo("wrote " + ", ".join(str(p) for p in one.files) + "\n")
 
 
-def _disk_failed(command: str, error: OSError) -> CommandFailed:
-    where = f"{error.filename}: " if error.filename else ""
-    return CommandFailed(command, f"error: {where}{error.strerror or error}", 1)
+@app.command()
+def gaits(
+    config: Annotated[Path, Argument(help="The gait family's YAML config.", show_default=False)],
+    out: Annotated[Path | None, Option(help="Output folder [default: results/<name>].")] = None,
+) -> None:
+    """Follow periodic gaits along one parameter into gaits.csv and gaits.png.
+
+    Prints one line per gait and marks folds and stability changes.  A bad config,
+    or no periodic gait near its guess, is one line and exit code 2.
+    """
+    from cpod.gait.config import format_gaits, load_gaits_config, run_gaits
+    from cpod.sweep.config import ConfigError
+
+    command = "cpod gaits"
+    try:
+        loaded = load_gaits_config(config)
+        table, files = run_gaits(loaded, out or Path("results") / loaded.name)
+    except ConfigError as error:
+        raise InputError(command, str(error)) from None
+    except OSError as error:
+        raise disk_failed(command, error) from None
+    typer.echo(format_gaits(table))
+    typer.echo("wrote " + ", ".join(str(p) for p in files))
 
 
 def _run(args: list[str]) -> int:

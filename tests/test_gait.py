@@ -2,9 +2,11 @@
 study, brute-force iteration of the map and the growth of a perturbation."""
 
 import dataclasses
+import json
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from cpod import ParameterError, Params, simulate_stride
@@ -145,7 +147,7 @@ def test_a_user_controller_is_any_callable():
 
     def halve_the_angle(apex):
         seen.append(apex.stride)
-        return apex.angle / (2 ** apex.stride), None
+        return apex.angle / (2**apex.stride), None
 
     run = simulate_run(0.4, 0.8, 16.0, 3, SlipParams(), halve_the_angle)
     assert seen == list(range(len(run.strides)))
@@ -212,3 +214,88 @@ def test_a_controllers_unusable_angle_names_the_stride():
         simulate_run(0.36, 0.7, 35.0, 3, controller=lambda apex: (120.0, None))
     with pytest.raises(ParameterError, match="must return"):
         simulate_run(0.36, 0.7, 35.0, 3, controller=lambda apex: 5.0)
+
+
+def test_cpod_run_prints_each_stride_and_draws_the_run(capsys, tmp_path):
+    from cpod.cli import main
+
+    args = ["run", "--height", "0.36", "--speed", "0.7", "--angle", "35", "--strides", "3"]
+    with pytest.raises(SystemExit) as info:
+        main([*args, "--plot", str(tmp_path / "run.png"), "--animate", str(tmp_path / "r.gif")])
+    out = capsys.readouterr().out
+    assert info.value.code == 0
+    assert [line.split()[1] for line in out.splitlines()[:3]] == ["0", "1", "2"]
+    assert "run         ok: 3 of 3 strides" in out
+    from PIL import Image
+
+    with Image.open(tmp_path / "r.gif") as gif:
+        run = simulate_run(0.36, 0.7, 35.0, 3)
+        seconds = sum(r.t_stance for r in run.strides.itertuples())  # at least the stances
+        assert gif.n_frames >= 30 * seconds
+    assert (tmp_path / "run.png").read_bytes()[:4] == b"\x89PNG"
+    with pytest.raises(SystemExit):
+        main([*args, "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert data["n_ok"] == 3 and len(data["strides"]) == 3
+    assert set(data["strides"][0]) >= {"stride", "height", "speed", "angle", "W_damping"}
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--strides", "0"], "strides must be within"),
+        (["--controller", "raibert:gain=5"], "missing setting"),
+        (["--animate", "run.mp4"], "--animate run.mp4: give a file name ending in .gif"),
+    ],
+)
+def test_cpod_run_bad_input_is_one_line(capsys, extra, words):
+    from cpod.cli import main
+
+    with pytest.raises(SystemExit) as info:
+        main(["run", "--height", "0.36", "--speed", "0.7", "--angle", "35", *extra])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and len(err.strip().splitlines()) == 1 and words in err
+
+
+GAITS = """
+name: seyfarth
+model: {kind: slip}
+params: {mass: 80, leg_length: 1.0, stiffness: 20000}
+gait: {angle: 22.0, energy: 1784.8, guess: 0.94}
+family: {parameter: angle, start: 22.0, stop: 24.0, step: 0.25}
+"""
+
+
+def test_cpod_gaits_writes_the_family(capsys, tmp_path):
+    from cpod.cli import main
+
+    (tmp_path / "g.yaml").write_text(GAITS)
+    with pytest.raises(SystemExit) as info:
+        main(["gaits", str(tmp_path / "g.yaml"), "--out", str(tmp_path / "out")])
+    assert info.value.code == 0
+    table = pd.read_csv(tmp_path / "out" / "gaits.csv")
+    assert table.stable.iloc[0] and not table.stable.iloc[-1]
+    assert table.event.fillna("").str.contains("fold").sum() == 1
+    assert (tmp_path / "out" / "gaits.png").exists()
+    assert "fold, stability change" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "change, key",
+    [
+        (("family: {parameter: angle", "family: {parameter: colour"), "family.parameter"),
+        (("guess: 0.94", "guess: [0.94, 5.0]"), "gait.guess"),
+        (("stiffness: 20000", "r0: 0.2"), "params.r0"),
+        (("step: 0.25", "step: -1"), "family.step"),
+        (("guess: 0.94", "guess: 3.0"), "gait.guess"),
+    ],
+)
+def test_bad_gaits_configs_are_one_line(capsys, tmp_path, change, key):
+    from cpod.cli import main
+
+    (tmp_path / "g.yaml").write_text(GAITS.replace(*change))
+    with pytest.raises(SystemExit) as info:
+        main(["gaits", str(tmp_path / "g.yaml"), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and len(err.strip().splitlines()) == 1
+    assert f"g.yaml: {key}:" in err

@@ -83,9 +83,17 @@ def apex_map(
     speed: float,
     angle: float,
     params: Params | SlipParams | None = None,
+    controller=None,
     **opts,
 ) -> ApexStep:
-    """One apex-to-apex stride: the next apex (ApexStep).  ``opts`` as simulate_stride's."""
+    """One apex-to-apex stride: the next apex (ApexStep).  With a ``controller``
+    (cpod.gait.controllers) the stride's angle and hip torque are its choice from this
+    apex, as in simulate_run's first stride.  ``opts`` as simulate_stride's."""
+    params = Params() if params is None else params
+    if controller is not None:
+        from cpod.gait.runs import controlled_stride_params
+
+        angle, params = controlled_stride_params(controller, 0, height, speed, angle, params)
     r = simulate_stride(height, speed, angle, params, **opts)
     return ApexStep(r.apex_height_next, r.apex_speed_next, r.status, r.phases, r.E1)
 
@@ -118,6 +126,7 @@ def find_periodic_gait(
     *,
     energy: float | None = None,
     guess: float | tuple[float, float] | None = None,
+    controller=None,
     **opts,
 ) -> PeriodicGait:
     """A periodic gait at touchdown angle ``angle`` [deg].
@@ -145,6 +154,7 @@ def find_periodic_gait(
         ``found`` False (with ``message``) where no fixed point was converged.
     """
     params = Params() if params is None else params
+    opts = {**opts, "controller": controller}
     if energy is not None:
         return _on_energy_level(angle, params, float(energy), guess, opts)
     if guess is None or np.ndim(guess) != 1 or len(guess) != 2:
@@ -165,20 +175,32 @@ def _on_energy_level(angle, params, energy, guess, opts) -> PeriodicGait:
     top = energy / (params.mass * params.g)  # the apex with no speed left
 
     def excess(h: float) -> float:
-        step = apex_map(h, _level_speed(energy, h, params, sign), angle, params, **opts)
+        speed = _level_speed(energy, h, params, sign)
+        if not math.isfinite(speed):
+            return math.nan
+        step = apex_map(h, speed, angle, params, **opts)
         return step.height - h if step.status == "ok" else math.nan
 
     scale = _length_scale(params)
     low = touchdown_height_of(angle, params, opts)
+    if not low < top:
+        return _not_found(angle, energy, "the energy level lies below the touchdown height")
     # denser near the touchdown height, where the lowest gaits are
     heights = low + (top - low) * np.linspace(0.0, 1.0, SCAN_POINTS + 2)[1:-1] ** 2
     if guess is not None:  # near the guess first
         heights = heights[np.argsort(np.abs(heights - guess))]
-    bracket = _bracket(excess, heights, guess is not None, scale)
-    if bracket is None:
+    h, residual = math.nan, math.inf
+    for bracket in _brackets(excess, heights, guess is not None):
+        try:
+            root = brentq(excess, *bracket, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+        except ValueError:  # the map fails inside the bracket: no root of it there
+            continue
+        if abs(excess(root)) < residual:
+            h, residual = root, abs(excess(root))
+        if residual <= RESIDUAL_TOL:
+            break
+    if not math.isfinite(h):  # (a sign change across a jump of the map is no fixed point)
         return _not_found(angle, energy, "no sign change of height' - height on the energy level")
-    h = brentq(excess, *bracket, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
-    residual = abs(excess(h))
     step = apex_map(h, _level_speed(energy, h, params, sign), angle, params, **opts)
 
     def height_map(x: float) -> float:
@@ -193,19 +215,16 @@ def _on_energy_level(angle, params, energy, guess, opts) -> PeriodicGait:
     )  # fmt: skip
 
 
-def _bracket(excess, heights, near_guess: bool, scale: float):
-    """Two heights where excess changes sign: neighbours of the scan (sorted by
-    height), or, near a guess, the first pair around it that does."""
+def _brackets(excess, heights, near_guess: bool) -> list[tuple[float, float]]:
+    """Neighbouring heights of the scan between which excess changes sign: from the
+    lowest, or, given a guess (``heights`` sorted by distance from it), the nearest
+    first."""
     values = [(h, excess(h)) for h in heights]
-    values = [(h, e) for h, e in values if math.isfinite(e)]
-    ordered = sorted(values)
+    ordered = sorted((h, e) for h, e in values if math.isfinite(e))
     pairs = [(a, b) for (a, fa), (b, fb) in zip(ordered, ordered[1:], strict=False) if fa * fb <= 0]
-    if not pairs:
-        return None
-    if near_guess:  # the bracket nearest the guess (heights came sorted by distance)
-        first = heights[0]
-        return min(pairs, key=lambda ab: abs(0.5 * (ab[0] + ab[1]) - first))
-    return pairs[0]
+    if near_guess:
+        pairs.sort(key=lambda ab: abs(0.5 * (ab[0] + ab[1]) - heights[0]))
+    return pairs
 
 
 def _central(f, x: float, h: float) -> float:
@@ -217,6 +236,8 @@ def _full_map(angle, params, guess, opts) -> PeriodicGait:
     steps = np.array([FD_STEP * scale, FD_STEP * scale])  # height [m], speed [m/s]
 
     def step_of(z: np.ndarray) -> np.ndarray:
+        if not (z[0] > 0.0 and np.all(np.isfinite(z))):  # (a Newton step out of range)
+            return np.full(2, np.nan)
         s = apex_map(z[0], z[1], angle, params, **opts)
         return np.array([s.height, s.speed]) if s.status == "ok" else np.full(2, np.nan)
 

@@ -142,10 +142,10 @@ def simulate_run(
     t0 = x0 = 0.0
     status = "ok"
     for k in range(strides):
-        energy = mechanical_energy(height, speed, 0.0, params.mass, params.g)  # as compiled
-        apex = Apex(k, float(height), float(speed), energy, float(angle), params.hip_torque)
-        chosen_angle, torque = _action(controller, apex)
-        stride_params = dataclasses.replace(params, hip_torque=torque)
+        chosen_angle, stride_params = controlled_stride_params(
+            controller, k, height, speed, angle, params
+        )
+        torque = stride_params.hip_torque
         result = simulate_stride(
             height, speed, chosen_angle, stride_params, trajectory=trajectory, **stride_options
         )
@@ -164,6 +164,18 @@ def simulate_run(
     n_ok = int((table.status == "ok").sum())
     whole = pd.concat(parts, ignore_index=True) if parts else None
     return RunResult(table, n_ok, status, float(height), float(speed), whole)
+
+
+def controlled_stride_params(
+    controller: Controller, k: int, height: float, speed: float, angle: float, params
+) -> tuple[float, Params | SlipParams]:
+    """Stride ``k``'s touchdown angle and parameters (its hip torque) as the controller
+    chooses them at the apex (height, speed), the run's own being ``angle`` and
+    ``params``."""
+    energy = mechanical_energy(height, speed, 0.0, params.mass, params.g)  # as compiled
+    apex = Apex(k, float(height), float(speed), energy, float(angle), params.hip_torque)
+    chosen_angle, torque = _action(controller, apex)
+    return chosen_angle, dataclasses.replace(params, hip_torque=torque)
 
 
 def _action(controller: Controller, apex: Apex) -> tuple[float, float]:

@@ -44,15 +44,31 @@ class ChunkDone(NamedTuple):
     kernel_cpu: float
 
 
+class RunSpec(NamedTuple):
+    """A sweep of runs: strides per run, the controller's compiled row (run_kernel)."""
+
+    strides: int
+    controller: tuple[float, ...]
+
+
 _LOADED: set[str] = set()  # the integrators this process has called
 
 
-def _simulate(inputs: np.ndarray, options: StrideOptions) -> np.ndarray:
-    """The kernel's output rows (cpod.sim.codes) of strides ``inputs``."""
+def _simulate(
+    inputs: np.ndarray, options: StrideOptions, run: RunSpec | None = None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The kernel's output rows (cpod.sim.codes) of strides ``inputs``; for runs, each
+    run's first stride and the runs' summaries (cpod.sim.run_kernel)."""
     out = np.empty((len(inputs), codes.N_OUT))
     ics = np.ascontiguousarray(inputs[:, :3])
     params = np.ascontiguousarray(inputs[:, 3:])
     opts = options.as_array()
+    if run is not None:
+        from cpod.sim.run_kernel import N_RUN, run_runs
+
+        summary = np.empty((len(inputs), N_RUN))
+        run_runs(ics, params, opts, np.array(run.controller), run.strides, out, summary)
+        return out, summary
     if options.integrator == "scipy":
         from cpod.sim.scipy_path import run_stride_scipy
 
@@ -62,28 +78,36 @@ def _simulate(inputs: np.ndarray, options: StrideOptions) -> np.ndarray:
         from cpod.sim.kernel import run_strides
 
         run_strides(ics, params, opts, out)
-    return out
+    return out, None
 
 
-def load_kernel(options: StrideOptions) -> None:
+def load_kernel(options: StrideOptions, run: RunSpec | None = None) -> None:
     """Load (or compile) the integrator here on a stride of no consequence, not in a chunk."""
-    if options.integrator not in _LOADED:
+    key = f"{options.integrator}{'' if run is None else ' runs'}"
+    if key not in _LOADED:
         params = MODEL_PARAMS[options.model]()
-        _simulate(np.array([[0.36, 0.7, 35.0, *params_array(params)]]), options)
+        _simulate(np.array([[0.36, 0.7, 35.0, *params_array(params)]]), options, run)
         pa.array([0.0])  # (pyarrow imports pandas at its first array: once, here)
-        _LOADED.add(options.integrator)
+        _LOADED.add(key)
 
 
 def run_chunk(
-    start: int, inputs: np.ndarray, options: StrideOptions, folder: str, config_hash: str
+    start: int,
+    inputs: np.ndarray,
+    options: StrideOptions,
+    folder: str,
+    config_hash: str,
+    run: RunSpec | None = None,
 ) -> ChunkDone:
-    """Simulate the strides ``inputs`` (rows start .. of the sweep of config
+    """Simulate the strides (or runs) ``inputs`` (rows start .. of the sweep of config
     ``config_hash``) and save their results table in the chunk folder ``folder``."""
-    load_kernel(options)
+    load_kernel(options, run)
     cpu = time.thread_time()
-    out = _simulate(inputs, options)
+    out, summary = _simulate(inputs, options, run)
     cpu = time.thread_time() - cpu
-    path = save_chunk(Path(folder), start, results_table(inputs, out, options), config_hash)
+    path = save_chunk(
+        Path(folder), start, results_table(inputs, out, options, summary), config_hash
+    )
     return ChunkDone(start, start + len(inputs), str(path), cpu)
 
 

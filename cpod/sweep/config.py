@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -21,7 +22,9 @@ IC_NAMES = ("height", "speed", "angle")
 SAMPLE_METHODS = ("random", "lhs", "sobol")
 SCALES = {"cpod": "r0", "slip": "leg_length"}  # the length unit of each model
 SCALED_NAMES = ("height", "speed")  # lengths and speeds, in units of r0 (and r0 per s)
-TOP_KEYS = ("name", "params", "model", "solver", "grid", "sample", "points")
+TOP_KEYS = ("name", "params", "model", "solver", "run", "grid", "sample", "points")
+RUN_KEYS = ("strides", "controller")
+MAX_RUN_STRIDES = 10_000
 CPOD_ONLY = {"toe_to_rolling": False, "touchdown_angle": "leg"}  # SLIP: only these values
 MODEL_DEFAULTS = {"kind": "cpod", **CPOD_ONLY, "fall_height": 0.05, "t_max": 5.0}
 SOLVER_DEFAULTS = {"integrator": "fast", "rtol": 1.0e-10, "atol": 1.0e-12}
@@ -101,7 +104,10 @@ def _shown(value: Any) -> str:
     return text if len(text) <= 60 else text[:56] + "..."
 
 
-def _mapping(key: str, value: Any, allowed: tuple, required: tuple = (), missing="missing"):
+def checked_mapping(
+    key: str, value: Any, allowed: tuple, required: tuple = (), missing: str = "missing"
+) -> dict:
+    """``value`` if a mapping of ``allowed`` names holding the ``required`` ones."""
     if not isinstance(value, dict):
         raise Refused(key, f"must be a mapping, got {_shown(value)}")
     for k in value:
@@ -115,7 +121,8 @@ def _mapping(key: str, value: Any, allowed: tuple, required: tuple = (), missing
     return value
 
 
-def _number(key: str, value: Any, positive: bool = False) -> float:
+def checked_number(key: str, value: Any, positive: bool = False) -> float:
+    """``value`` as a finite float (> 0 if ``positive``)."""
     text = isinstance(value, str) and _FLOAT_TEXT.match(value.strip())  # YAML 1.1: 1e-8 is text
     if isinstance(value, bool) or not (text or isinstance(value, int | float)):
         raise Refused(key, f"must be a number, got {_shown(value)}")
@@ -130,7 +137,8 @@ def _number(key: str, value: Any, positive: bool = False) -> float:
     return number
 
 
-def _whole(key: str, value: Any, minimum: int, maximum: int | None = None) -> int:
+def checked_whole(key: str, value: Any, minimum: int, maximum: int | None = None) -> int:
+    """``value`` as an int within [minimum, maximum]."""
     if isinstance(value, bool) or not isinstance(value, int):
         raise Refused(key, f"must be a whole number, got {_shown(value)}")
     if value < minimum:
@@ -140,7 +148,8 @@ def _whole(key: str, value: Any, minimum: int, maximum: int | None = None) -> in
     return value
 
 
-def _choice(key: str, value: Any, choices: tuple[str, ...]) -> str:
+def checked_choice(key: str, value: Any, choices: tuple[str, ...]) -> str:
+    """``value`` if one of ``choices``."""
     if value not in choices:
         raise Refused(key, f"must be one of {', '.join(choices)}, got {_shown(value)}")
     return value
@@ -156,7 +165,7 @@ def _count(key: str, count: int, what: str = "strides") -> int:
 
 def _scale(key: str, name: str, scale: Any, kind: str) -> str | None:
     if scale is not None:
-        _choice(_join(key, "scale"), scale, (SCALES[kind],))
+        checked_choice(_join(key, "scale"), scale, (SCALES[kind],))
         if name not in SCALED_NAMES:
             raise Refused(_join(key, "scale"), f"only {' and '.join(SCALED_NAMES)} can be scaled")
     return scale
@@ -172,26 +181,29 @@ def _axis(key: str, name: str, spec: Any, kind: str) -> dict:
     if isinstance(spec, list):
         if not spec:
             raise Refused(key, "must list at least one value")
-        return {"values": [_number(_join(key, i), v) for i, v in enumerate(spec)], "scale": None}
+        return {
+            "values": [checked_number(_join(key, i), v) for i, v in enumerate(spec)],
+            "scale": None,
+        }
     if isinstance(spec, bool | int | float):
-        return {"values": [_number(key, spec)], "scale": None}
+        return {"values": [checked_number(key, spec)], "scale": None}
     if not isinstance(spec, dict):
         shapes = "a list of values, a number or {start, stop, num or step}"
         raise Refused(key, f"must be {shapes}, got {_shown(spec)}")
-    _mapping(key, spec, ("start", "stop", "num", "step", "scale"), ("start", "stop"))
-    start = _number(_join(key, "start"), spec["start"])
-    stop = _number(_join(key, "stop"), spec["stop"])
+    checked_mapping(key, spec, ("start", "stop", "num", "step", "scale"), ("start", "stop"))
+    start = checked_number(_join(key, "start"), spec["start"])
+    stop = checked_number(_join(key, "stop"), spec["stop"])
     scale = _scale(key, name, spec.get("scale"), kind)
     _apart(key, start, stop)
     if ("num" in spec) == ("step" in spec):
         raise Refused(key, "give exactly one of num or step")
     if "num" in spec:
         num_key = _join(key, "num")
-        num = _count(num_key, _whole(num_key, spec["num"], 1), "values")
+        num = _count(num_key, checked_whole(num_key, spec["num"], 1), "values")
         if num == 1 and start != stop:
             raise Refused(num_key, "is 1 but start != stop (give a list instead)")
     else:
-        step = _number(_join(key, "step"), spec["step"], positive=True)
+        step = checked_number(_join(key, "step"), spec["step"], positive=True)
         if stop < start:
             raise Refused(_join(key, "stop"), f"must be >= start with step, got {stop!r}")
         steps = (stop - start) / step
@@ -209,7 +221,7 @@ def _names(key: str, value: Any, kind: str, missing: str = "", ics: tuple = IC_N
         if other is not None and k not in PARAM_DEFAULTS[kind]:
             problem = f"is a parameter of {MODEL_LABELS[other]}, not of model.kind {kind}"
             raise Refused(_join(key, k), f"{problem} ({', '.join(PARAM_DEFAULTS[kind])})")
-    return _mapping(key, value, ics + tuple(PARAM_DEFAULTS[kind]), ics, missing)
+    return checked_mapping(key, value, ics + tuple(PARAM_DEFAULTS[kind]), ics, missing)
 
 
 def _grid(grid: Any, kind: str) -> dict:
@@ -220,24 +232,24 @@ def _grid(grid: Any, kind: str) -> dict:
 
 
 def _sample(sample: Any, kind: str) -> dict:
-    _mapping("sample", sample, ("method", "n", "seed", "ranges"), ("method", "n", "ranges"))
-    method = _choice("sample.method", sample["method"], SAMPLE_METHODS)
-    n = _count("sample.n", _whole("sample.n", sample["n"], 1))
-    seed = _whole("sample.seed", sample.get("seed", 0), 0, MAX_SEED)
+    checked_mapping("sample", sample, ("method", "n", "seed", "ranges"), ("method", "n", "ranges"))
+    method = checked_choice("sample.method", sample["method"], SAMPLE_METHODS)
+    n = _count("sample.n", checked_whole("sample.n", sample["n"], 1))
+    seed = checked_whole("sample.seed", sample.get("seed", 0), 0, MAX_SEED)
     missing = "missing: sample height, speed and angle"
     ranges = _names("sample.ranges", sample["ranges"], kind, missing)
     resolved = {}
     for name, spec in ranges.items():
         key = _join("sample.ranges", name)
         if isinstance(spec, dict):
-            _mapping(key, spec, ("start", "stop", "scale"), ("start", "stop"))
+            checked_mapping(key, spec, ("start", "stop", "scale"), ("start", "stop"))
             low, high = spec["start"], spec["stop"]
             scale = _scale(key, name, spec.get("scale"), kind)
         elif isinstance(spec, list) and len(spec) == 2:
             (low, high), scale = spec, None
         else:
             raise Refused(key, "must be [low, high] or {start, stop, scale}")
-        low, high = _number(key, low), _number(key, high)
+        low, high = checked_number(key, low), checked_number(key, high)
         if high < low:
             raise Refused(key, f"high end {high!r} is below the low end {low!r}")
         _apart(key, low, high)
@@ -253,7 +265,7 @@ def _points(points: Any, kind: str) -> list[dict]:
         key = _join("points", i)
         _names(key, point, kind, "missing")
         # ranges are checked once expanded, with the params the point does not set
-        resolved.append({k: _number(_join(key, k), v) for k, v in point.items()})
+        resolved.append({k: checked_number(_join(key, k), v) for k, v in point.items()})
     return resolved
 
 
@@ -264,20 +276,20 @@ def _section(data: dict, section: str, defaults: dict) -> dict:
     resolved = dict(defaults)
     if name == "params":  # (section: the model)
         _names(name, given, section, ics=())
-    for k, v in _mapping(name, given, tuple(defaults)).items():
+    for k, v in checked_mapping(name, given, tuple(defaults)).items():
         key = _join(name, k)
         if k == "toe_to_rolling":
             if not isinstance(v, bool):
                 raise Refused(key, f"must be true or false, got {_shown(v)}")
             resolved[k] = v
         elif k in CHOICES:
-            resolved[k] = _choice(key, v, CHOICES[k])
+            resolved[k] = checked_choice(key, v, CHOICES[k])
         elif k == "damping":
-            resolved[k] = _number(key, v)
+            resolved[k] = checked_number(key, v)
             if resolved[k] < 0.0:
                 raise Refused(key, f"must be >= 0, got {_shown(v)}")
         else:
-            resolved[k] = _number(key, v, positive=k != "hip_torque")
+            resolved[k] = checked_number(key, v, positive=k != "hip_torque")
     return resolved
 
 
@@ -285,7 +297,7 @@ CHOICES = {"integrator": INTEGRATORS, "kind": MODEL_NAMES, "touchdown_angle": TO
 
 
 def _resolve(data: Any, default_name: str) -> dict:
-    _mapping("", data, TOP_KEYS)
+    checked_mapping("", data, TOP_KEYS)
     name = data.get("name", default_name)
     if not isinstance(name, str) or not _NAME.match(name):
         rule = "must be a plain folder name (up to 100 letters, digits and . _ + -)"
@@ -301,6 +313,8 @@ def _resolve(data: Any, default_name: str) -> dict:
         "model": model,
         "solver": _section(data, "solver", SOLVER_DEFAULTS),
     }
+    if data.get("run") is not None:
+        resolved["run"] = _run(data["run"], resolved["solver"])
     kinds = [k for k in ("grid", "sample", "points") if k in data]
     if not kinds:
         raise Refused("", "no initial conditions: give one of grid, sample or points")
@@ -314,6 +328,31 @@ def _resolve(data: Any, default_name: str) -> dict:
         for axis in resolved["grid"] if given == "grid" else resolved["sample"]["ranges"]:
             resolved["params"].pop(axis, None)
     return resolved
+
+
+def _run(run: Any, solver: dict) -> dict:
+    """The run section: each row a run of up to ``strides`` strides under a built-in
+    controller (cpod.gait.controllers), compiled."""
+    from cpod.gait.controllers import CONTROLLERS, controller_from
+    from cpod.params import ParameterError
+
+    checked_mapping("run", run, RUN_KEYS, ("strides",))
+    strides = checked_whole("run.strides", run["strides"], 1, MAX_RUN_STRIDES)
+    spec = run.get("controller") or "fixed"
+    spec = {"kind": spec} if isinstance(spec, str) else spec
+    checked_mapping("run.controller", spec, ("kind", *{f for c in CONTROLLERS.values()
+             for f in c.__dataclass_fields__}), ("kind",))  # fmt: skip
+    kind = checked_choice("run.controller.kind", spec["kind"], tuple(CONTROLLERS))
+    settings = {
+        k: checked_number(_join("run.controller", k), v) for k, v in spec.items() if k != "kind"
+    }
+    try:
+        controller = controller_from({"kind": kind, **settings})
+    except ParameterError as error:
+        raise Refused("run.controller", str(error)) from None
+    if solver["integrator"] != "fast":
+        raise Refused("run", "runs are compiled: they need solver.integrator fast")
+    return {"strides": strides, "controller": {"kind": kind, **dataclasses.asdict(controller)}}
 
 
 def parse_config(data: Any, source: str, default_name: str = "sweep") -> SweepConfig:
@@ -361,6 +400,16 @@ def load_config(path: str | Path) -> SweepConfig:
     if not isinstance(data, dict):
         raise ConfigError(str(path), "", f"must hold a mapping of sections, got {_shown(data)}")
     return parse_config(data, str(path), default_name=path.stem)
+
+
+def run_settings(config: SweepConfig) -> tuple[int, tuple[float, ...]] | None:
+    """For a sweep of runs, the strides per run and the controller's compiled row."""
+    if "run" not in config.resolved:
+        return None
+    from cpod.gait.controllers import controller_from
+
+    run = config.resolved["run"]
+    return run["strides"], tuple(controller_from(run["controller"]).as_array().tolist())
 
 
 def stride_options(config: SweepConfig) -> StrideOptions:

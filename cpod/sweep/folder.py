@@ -32,7 +32,7 @@ _RECORD_KEYS = {"bytes": int, "crc32": str}  # (file_record)
 # What `cpod report` writes (with --by PARAM, the -by-PARAM variants)
 REPORT_FILE = re.compile(
     r"^((table2|status_counts|ledger)(-by-[A-Za-z0-9_]+)?\.csv|table2(-by-[A-Za-z0-9_]+)?\.md"
-    r"|fig3(-by-[A-Za-z0-9_]+)?\.png|fig2\.png)$"
+    r"|fig3(-by-[A-Za-z0-9_]+)?\.png|fig2\.png|survival\.png)$"
 )
 
 

@@ -18,12 +18,13 @@ from cpod.sweep.chunks import (
     ChunkDone,
     ChunkStore,
     InRowOrder,
+    RunSpec,
     gaps,
     load_kernel,
     run_chunk,
     save_chunk,
 )
-from cpod.sweep.config import SweepConfig, stride_options
+from cpod.sweep.config import SweepConfig, run_settings, stride_options
 from cpod.sweep.executors import EXECUTORS, Pool, default_executor
 from cpod.sweep.folder import (
     MANIFEST,
@@ -228,6 +229,8 @@ def run_sweep(
             store.start(plan)
         plan = store.plan() or plan
         options = stride_options(config)
+        settings = run_settings(config)
+        run = None if settings is None else RunSpec(*settings)
         stored = store.stored(n, config.hash)
         work = chunks_of(gaps(stored, n), chunk_size, workers)
         computed = sum(stop - start for start, stop, _ in work)
@@ -235,11 +238,11 @@ def run_sweep(
         pool = Pool(kind, min(workers, max(1, len(work))), address)  # (no idle workers)
         kernel_cpu: list[float] = []
         facts: dict = {}  # manifest.environment()
-        writer = TableWriter(out_dir, SCHEMAS[config.kind])
+        writer = TableWriter(out_dir, SCHEMAS[config.kind, int(run is not None)])
         tables = InRowOrder(writer, stored, config.hash)
         try:
             if work:
-                load_kernel(options)  # (threads share it, forked workers inherit it)
+                load_kernel(options, run)  # (threads share it, forked workers inherit it)
                 with _progress(n, n - computed, quiet) as bar:
 
                     def keep(done: ChunkDone) -> None:
@@ -250,13 +253,15 @@ def run_sweep(
                         bar.update(done.stop - done.start)
 
                     def give_up(start: int, stop: int) -> None:
-                        table = failed_table(chunk_inputs(config, start, stop), options)
+                        inputs = chunk_inputs(config, start, stop)
+                        table = failed_table(inputs, options, run is not None)
                         tables.add(start, stop, save_chunk(store.dir, start, table, config.hash))
                         bar.update(stop - start)
 
                     def task(start: int, stop: int) -> tuple:
                         inputs = chunk_inputs(config, start, stop)
-                        return run_chunk, start, inputs, options, str(store.dir), config.hash
+                        folder = str(store.dir)
+                        return run_chunk, start, inputs, options, folder, config.hash, run
 
                     try:
                         with suppress(StopRequested):

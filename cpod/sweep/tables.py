@@ -25,21 +25,29 @@ FLOAT_OUTPUTS = {name: getattr(codes, name.upper()) for name in _FLOATS}  # name
 STRING_COLUMNS = ("status", "phases", "stride_class", "message")
 
 
-def result_columns(kind: str) -> tuple[str, ...]:
-    """The columns of a results table of model ``kind`` ('cpod' or 'slip')."""
+RUN_COLUMNS = ("n_ok", "final_status", "final_height", "final_speed")  # a sweep of runs'
+
+
+def result_columns(kind: str, run: bool = False) -> tuple[str, ...]:
+    """The columns of a results table of model ``kind`` ('cpod' or 'slip'); a sweep of
+    runs adds RUN_COLUMNS (the other columns then describe each run's first stride)."""
     labels = ("status", "phases", "stride_class")
-    return (*input_columns(kind), "toe_to_rolling", *labels, *FLOAT_OUTPUTS, "message")
+    strides = (*input_columns(kind), "toe_to_rolling", *labels, *FLOAT_OUTPUTS, "message")
+    return (*strides, *RUN_COLUMNS) if run else strides
 
 
-def schema_for(kind: str) -> pa.Schema:
-    """The results table's schema for model ``kind``."""
-    types = {name: pa.string() for name in STRING_COLUMNS} | {"toe_to_rolling": pa.bool_()}
-    return pa.schema([(name, types.get(name, pa.float64())) for name in result_columns(kind)])
+def schema_for(kind: str, run: bool = False) -> pa.Schema:
+    """The results table's schema for model ``kind`` (of runs: ``run``)."""
+    strings = (*STRING_COLUMNS, "final_status")
+    types = {name: pa.string() for name in strings} | {"toe_to_rolling": pa.bool_()}
+    types["n_ok"] = pa.int64()
+    columns = result_columns(kind, run)
+    return pa.schema([(name, types.get(name, pa.float64())) for name in columns])
 
 
 RESULT_COLUMNS = result_columns("cpod")
 SCHEMA = schema_for("cpod")
-SCHEMAS = {kind: schema_for(kind) for kind in codes.MODEL_NAMES}
+SCHEMAS = {(kind, run): schema_for(kind, run) for kind in codes.MODEL_NAMES for run in (0, 1)}
 ROW_GROUP_ROWS = 16_384  # rows per Parquet row group
 # Raise when the tables' bytes change (columns, Parquet settings): results are recomputed.
 TABLES_VERSION = 4
@@ -57,9 +65,12 @@ def _labels(keys: np.ndarray, label) -> pa.Array:
     return texts.take(pa.array(index.astype(np.int32).ravel()))
 
 
-def results_table(inputs: np.ndarray, out: np.ndarray, options: StrideOptions) -> pa.Table:
-    """The results table (SCHEMAS[options.model]) of strides ``inputs`` (rows of
-    input_columns) whose kernel output rows are ``out`` (cpod.sim.codes' columns)."""
+def results_table(
+    inputs: np.ndarray, out: np.ndarray, options: StrideOptions, runs: np.ndarray | None = None
+) -> pa.Table:
+    """The results table (schema_for) of strides ``inputs`` (rows of input_columns) whose
+    kernel output rows are ``out`` (cpod.sim.codes' columns); with ``runs``, the runs'
+    summaries (cpod.sim.run_kernel's RUN_* columns) too."""
     n = len(inputs)
     status = out[:, codes.STATUS].astype(np.int64)
     phases = out[:, codes.PHASES].astype(np.int64)
@@ -85,16 +96,32 @@ def results_table(inputs: np.ndarray, out: np.ndarray, options: StrideOptions) -
         *(_floats(out[:, code]) for code in FLOAT_OUTPUTS.values()),
         _labels(message_keys, message),
     ]
-    return pa.Table.from_arrays(columns, schema=SCHEMAS[options.model])
+    if runs is not None:
+        from cpod.sim import run_kernel as rk
+
+        final = runs[:, rk.RUN_STATUS].astype(np.int64)
+        columns += [
+            pa.array(runs[:, rk.RUN_N_OK].astype(np.int64)),
+            _labels(final, lambda k: codes.STATUS_NAMES[k]),
+            _floats(runs[:, rk.RUN_HEIGHT]),
+            _floats(runs[:, rk.RUN_SPEED]),
+        ]
+    return pa.Table.from_arrays(columns, schema=SCHEMAS[options.model, int(runs is not None)])
 
 
-def failed_table(inputs: np.ndarray, options: StrideOptions) -> pa.Table:
-    """Rows for strides whose worker failed every time: status error, with a message."""
+def failed_table(inputs: np.ndarray, options: StrideOptions, run: bool = False) -> pa.Table:
+    """Rows for strides (runs) whose worker failed every time: status error, a message."""
+    from cpod.sim import run_kernel as rk
+
     out = np.full((len(inputs), codes.N_OUT), np.nan)
     out[:, codes.STATUS] = codes.ERROR
     out[:, codes.ERR_CODE] = codes.ERR_WORKER_DIED
     out[:, [codes.PHASES, codes.ERR_TIME]] = 0.0
-    return results_table(inputs, out, options)
+    runs = np.zeros((len(inputs), rk.N_RUN)) if run else None
+    if run:  # none of the run reached an apex; it ended in the worker's failure
+        runs[:, rk.RUN_STATUS] = codes.ERROR
+        runs[:, rk.RUN_HEIGHT], runs[:, rk.RUN_SPEED] = inputs[:, 0], inputs[:, 1]
+    return results_table(inputs, out, options, runs)
 
 
 class _Crc32File(io.RawIOBase):

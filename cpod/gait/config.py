@@ -1,0 +1,131 @@
+"""``cpod gaits CONFIG.yaml``: a gait family's config, and the run that writes
+gaits.csv and gaits.png.
+
+    name: slip-seyfarth-angle          # results go to results/<name>/
+    model: {kind: slip}                # model, params and solver as in a sweep config
+    params: {mass: 80, leg_length: 1.0, stiffness: 20000}
+    gait: {angle: 22.0, energy: 1784.8, guess: 0.94}
+    family: {parameter: angle, start: 22.0, stop: 26.0, step: 0.25}
+
+``gait`` holds the fixed touchdown ``angle`` [deg] and either an ``energy`` [J] or a
+``speed`` [m/s] for a conservative model (the height map on that level), or neither
+(the full map); ``guess`` is an apex height, or ``[height, speed]`` for the full map.
+``family.parameter`` is ``angle``, ``energy``, ``speed`` or a parameter of the model.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pandas as pd
+
+from cpod.gait.families import FAMILY_COLUMNS, FAMILY_PARAMETERS, FamilySpec, follow_family
+from cpod.params import MODEL_PARAMS, ParameterError
+from cpod.sweep.config import (
+    PARAM_DEFAULTS,
+    ConfigError,
+    checked_mapping,
+    checked_number,
+    parse_config,
+    stride_options,
+)
+from cpod.sweep.config_yaml import Refused, read_yaml
+
+GAIT_KEYS = ("angle", "energy", "speed", "guess")
+FAMILY_KEYS = ("parameter", "start", "stop", "step")
+
+
+@dataclasses.dataclass(frozen=True)
+class GaitsConfig:
+    """A validated gaits config: its name, model parameters, stride options (as
+    simulate_stride's keywords) and the family to follow."""
+
+    source: str
+    name: str
+    params: object
+    options: dict
+    spec: FamilySpec
+
+
+def load_gaits_config(path: str | Path) -> GaitsConfig:
+    """Read and validate a gaits config; ConfigError (one line: file, key, problem)."""
+    path = Path(path)
+    try:
+        data = read_yaml(path)
+        if not isinstance(data, dict):
+            raise Refused("", "must hold a mapping of sections")
+        rest = {k: v for k, v in data.items() if k not in ("gait", "family")}
+        gait = checked_mapping("gait", data.get("gait"), GAIT_KEYS, ("angle", "guess"))
+        family = checked_mapping("family", data.get("family"), FAMILY_KEYS, FAMILY_KEYS)
+    except Refused as error:
+        raise ConfigError(str(path), error.key, error.problem) from None
+    guess = gait["guess"] if isinstance(gait["guess"], list) else [gait["guess"]]
+    angle = gait["angle"]
+    # model, params and solver as a sweep validates them (with the guess as its point)
+    point = {"height": guess[0], "speed": guess[1] if len(guess) > 1 else 0.0, "angle": angle}
+    sweep = parse_config({**rest, "points": [point]}, str(path), default_name=path.stem)
+    try:
+        spec = _spec(gait, family, guess, sweep.kind)
+    except Refused as error:
+        raise ConfigError(str(path), error.key, error.problem) from None
+    options = dataclasses.asdict(stride_options(sweep))
+    for key in ("model", "max_switches"):
+        options.pop(key)
+    params = MODEL_PARAMS[sweep.kind](**sweep.params)
+    return GaitsConfig(str(path), sweep.name, params, options, spec)
+
+
+def _spec(gait: dict, family: dict, guess: list, kind: str) -> FamilySpec:
+    parameter = family["parameter"]
+    choices = (*FAMILY_PARAMETERS, *PARAM_DEFAULTS[kind])
+    if parameter not in choices:
+        raise Refused("family.parameter", f"must be one of {', '.join(choices)}, got {parameter!r}")
+    start, stop = (checked_number(f"family.{k}", family[k]) for k in ("start", "stop"))
+    step = checked_number("family.step", family["step"], positive=True)
+    energy = checked_number("gait.energy", gait["energy"], True) if "energy" in gait else None
+    speed = checked_number("gait.speed", gait["speed"]) if "speed" in gait else None
+    if energy is not None and speed is not None:
+        raise Refused("gait", "give energy or speed (a conservative model's level), not both")
+    level = energy is not None or speed is not None or parameter in ("energy", "speed")
+    wanted = 1 if level else 2
+    if len(guess) != wanted:
+        shape = "an apex height" if level else "[height, speed] (the full map)"
+        raise Refused("gait.guess", f"must be {shape}")
+    values = [checked_number(f"gait.guess[{i}]", v) for i, v in enumerate(guess)]
+    angle = checked_number("gait.angle", gait["angle"])
+    if not -90.0 < angle < 90.0:
+        raise Refused("gait.angle", f"must be within (-90, 90) degrees, got {angle!r}")
+    return FamilySpec(parameter, start, stop, step, angle, energy, speed, tuple(values))
+
+
+def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Path]]:
+    """Follow the config's family and write gaits.csv and gaits.png into ``out_dir``."""
+    from cpod.report.gaits_plot import save_gaits_plot
+    from cpod.sweep.folder import write_atomic
+
+    try:
+        points = follow_family(config.spec, config.params, **config.options)
+    except ParameterError as error:
+        raise ConfigError(config.source, "gait.guess", str(error)) from None
+    table = pd.DataFrame(points, columns=list(FAMILY_COLUMNS))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    csv = out_dir / "gaits.csv"
+    text = table.to_csv(index=False, lineterminator="\n")
+    write_atomic(csv, lambda handle: handle.write(text.encode()))
+    title = f"{config.name}: periodic gaits along {config.spec.parameter}"
+    png = save_gaits_plot(table, out_dir / "gaits.png", title)
+    return table, [csv, png]
+
+
+def format_gaits(table: pd.DataFrame) -> str:
+    """What ``cpod gaits`` prints: one line per gait, its folds and stability changes."""
+    lines = []
+    for row in table.itertuples(index=False):
+        mark = f"  {row.event}" if row.event else ""
+        lines.append(
+            f"{row.parameter} {row.value:.6g}  height {row.height:.6f} m  speed "
+            f"{row.speed:+.6f} m/s  |lambda| {row.abs_eigenvalue_max:.4g}  "
+            f"{'stable' if row.stable else 'unstable'}{mark}"
+        )
+    return "\n".join(lines)
