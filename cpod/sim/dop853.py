@@ -16,7 +16,7 @@ import numpy as np
 
 from cpod.model._jit import compiled
 from cpod.sim import _dop853_tableau as _tableau
-from cpod.sim.stance import stance_derivatives, stance_rhs
+from cpod.sim.stance import spring_only, stance_derivatives, stance_rhs
 
 N_STAGES = _tableau.N_STAGES  # 12
 N_STAGES_EXTENDED = _tableau.N_STAGES_EXTENDED  # 16
@@ -108,10 +108,17 @@ def initial_step(
 
 @compiled
 def _stage(
-    phase: int, c: float, p: np.ndarray, y: np.ndarray, h: float, K: np.ndarray, row: int
+    phase: int,
+    c: float,
+    p: np.ndarray,
+    y: np.ndarray,
+    h: float,
+    K: np.ndarray,
+    row: int,
+    spring: bool,
 ) -> None:
     """Stage ``row``: K[row] = f(y + h sum_j A[row, j] K[j]), in scalars (f depends on
-    the motion alone, not on the ledger)."""
+    the motion alone, not on the ledger); ``spring`` as cpod.sim.stance.spring_only."""
     s0 = s1 = s2 = s3 = 0.0
     for j in range(row):
         a = A[row, j]
@@ -119,9 +126,12 @@ def _stage(
         s1 += a * K[j, 1]
         s2 += a * K[j, 2]
         s3 += a * K[j, 3]
-    K[row, 0], K[row, 1], K[row, 2], K[row, 3], K[row, 4], K[row, 5], _, _, _ = stance_derivatives(
-        phase, c, p, y[0] + h * s0, y[1] + h * s1, y[2] + h * s2, y[3] + h * s3, False
-    )
+    y0, y1, y2, y3 = y[0] + h * s0, y[1] + h * s1, y[2] + h * s2, y[3] + h * s3
+    if spring:  # (constant flags: see stance_derivatives)
+        d = stance_derivatives(phase, c, p, y0, y1, y2, y3, False, False)
+    else:
+        d = stance_derivatives(phase, c, p, y0, y1, y2, y3, True, False)
+    K[row, 0], K[row, 1], K[row, 2], K[row, 3], K[row, 4], K[row, 5] = d[:6]
 
 
 @compiled
@@ -143,14 +153,15 @@ def attempt_step(
     returns the scaled error norm of the motion (< 1 means the step is accepted)."""
     for i in range(N_STATE):
         K[0, i] = f[i]
+    spring = spring_only(phase, p)
     for s in range(1, N_STAGES):
-        _stage(phase, c, p, y, h, K, s)
+        _stage(phase, c, p, y, h, K, s, spring)
     for i in range(N_STATE):
         acc = 0.0
         for j in range(N_STAGES):
             acc += B[j] * K[j, i]
         y_new[i] = y[i] + h * acc
-    f_new = stance_derivatives(phase, c, p, y_new[0], y_new[1], y_new[2], y_new[3], True)
+    f_new = stance_derivatives(phase, c, p, y_new[0], y_new[1], y_new[2], y_new[3], True, True)
     for i in range(N_STATE):
         K[N_STAGES, i] = f_new[i]
     reaction[0], reaction[1], reaction[2] = f_new[6], f_new[7], f_new[8]
@@ -198,8 +209,9 @@ def dense_coefficients(
     """Three extra stages and the coefficients F of the 7th-order interpolant over the
     step just accepted (K[12] must hold f(y_new))."""
     n = y_old.shape[0]
+    spring = spring_only(phase, p)
     for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
-        _stage(phase, c, p, y_old, h, K, s)
+        _stage(phase, c, p, y_old, h, K, s, spring)
     for i in range(n):
         dy = y_new[i] - y_old[i]
         F[0, i] = dy

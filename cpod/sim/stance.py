@@ -35,9 +35,11 @@ from cpod.model._jit import compiled
 from cpod.model.dynamics import (
     ground_reaction,
     rolling_guard_values,
+    rolling_stance_force,
     rolling_stance_load,
     rolling_stance_rates,
     stance_acceleration,
+    toe_stance_force,
     toe_stance_load,
     toe_stance_rates,
     toe_stance_toe_circle_angle,
@@ -61,16 +63,26 @@ def stance_load(
     y: float,
     vx: float,
     vy: float,
-    with_rate: bool = True,
+    with_rate: bool,
+    damping: float,
 ) -> tuple[float, float, float, float, float]:
-    """The phase's leg force, virtual leg and deflection rate at (xi, y, vx, vy):
-    (F, v_c,x, v_c,y, rho_c, d delta/dt), the model's only part in the dynamics.
-    (Without ``with_rate`` an undamped rolling stance skips the rate: it is 0.)"""
+    """The phase's leg force with ``damping`` (p's, or 0 for the spring alone), virtual
+    leg and deflection rate at (xi, y, vx, vy): (F, v_c,x, v_c,y, rho_c, d delta/dt), the
+    model's only part in the dynamics.  (Without ``with_rate`` an undamped rolling
+    stance skips the rate: it is 0.)"""
     if phase == ROLLING:
-        return rolling_stance_load(xi, y, vx, vy, 0.0, c, p[1], p[2], p[4], with_rate)
+        return rolling_stance_load(xi, y, vx, vy, 0.0, c, p[1], p[2], damping, with_rate)
     if phase == TOE:
-        return toe_stance_load(xi, y, vx, vy, 0.0, p[1], p[2], p[4])
-    return slip_stance_load(xi, y, vx, vy, p[1], p[2], p[4])
+        return toe_stance_load(xi, y, vx, vy, 0.0, p[1], p[2], damping)
+    return slip_stance_load(xi, y, vx, vy, p[1], p[2], damping)
+
+
+@compiled
+def spring_only(phase: int, p: np.ndarray) -> bool:
+    """Whether the C-Pod's leg has neither damper nor hip torque: its stance
+    right-hand side is the spring's alone (SLIP, four times as fast, takes the full
+    path: a third branch there would slow the C-Pod's)."""
+    return p[4] == 0.0 and p[5] == 0.0 and phase != SLIP_STANCE
 
 
 @compiled
@@ -82,18 +94,34 @@ def stance_derivatives(
     y: float,
     vx: float,
     vy: float,
-    with_rate: bool = True,
+    full: bool,
+    extras: bool,
 ) -> tuple[float, float, float, float, float, float, float, float, float]:
-    """d/dt (xi, y, vx, vy, W_damping, W_torque) in stance, then the normal force F_y,
-    the friction ratio |F_x / F_y| (friction_ratio) and the deflection rate d delta/dt
-    (the liftoff guard's rate; 0 for an undamped rolling stance without
-    ``with_rate``).  Scalars in and out: the integrator's inner loop creates no array
-    views (each costs reference counting)."""
-    mass, g, damping, torque = p[0], p[3], p[4], p[5]
-    force, vc_x, vc_y, rho_c, rate = stance_load(phase, c, p, xi, y, vx, vy, with_rate)
+    """d/dt (xi, y, vx, vy, W_damping, W_torque) in stance, then, with ``extras``, the
+    normal force F_y, the friction ratio |F_x / F_y| (friction_ratio) and the
+    deflection rate d delta/dt (the liftoff guard's rate); without, those three are 0.
+
+    Without ``full`` (for a C-Pod leg spring_only says has neither damper nor torque)
+    only the spring's force is computed.  Callers pass both flags as constants: numba then
+    compiles each combination apart, without the other's code, small enough for the
+    spring's functions to be inlined (a run-time test cost the lossless leg a fifth of
+    its speed).  Scalars in and out: the inner loop creates no array views.
+    """
+    mass, g = p[0], p[3]
+    if not full:
+        if phase == ROLLING:
+            force, vc_x, vc_y, rho_c = rolling_stance_force(xi, y, 0.0, c, p[1], p[2])
+        else:
+            force, vc_x, vc_y, rho_c = toe_stance_force(xi, y, 0.0, p[1], p[2])
+        ax, ay = stance_acceleration(vc_x, vc_y, rho_c, force, 0.0, mass, g)
+        return vx, vy, ax, ay, 0.0, 0.0, 0.0, 0.0, 0.0
+    damping, torque = p[4], p[5]
+    force, vc_x, vc_y, rho_c, rate = stance_load(phase, c, p, xi, y, vx, vy, extras, damping)
     ax, ay = stance_acceleration(vc_x, vc_y, rho_c, force, torque, mass, g)
-    fx, fy = ground_reaction(vc_x, vc_y, rho_c, force, torque)
-    ratio = friction_ratio(fx, fy, vc_x, vc_y)
+    fy = ratio = 0.0
+    if extras:
+        fx, fy = ground_reaction(vc_x, vc_y, rho_c, force, torque)
+        ratio = friction_ratio(fx, fy, vc_x, vc_y)
     power = torque_power(vc_x, vc_y, rho_c, torque, vx, vy) if torque != 0.0 else 0.0
     dissipation = damping * rate * rate if damping != 0.0 else 0.0
     return vx, vy, ax, ay, dissipation, power, fy, ratio, rate
@@ -103,7 +131,7 @@ def stance_derivatives(
 def stance_rhs(phase: int, c: float, p: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:
     """d/dt of the stance state into ``out[:6]`` (stance_derivatives on arrays)."""
     out[0], out[1], out[2], out[3], out[4], out[5], _, _, _ = stance_derivatives(
-        phase, c, p, s[0], s[1], s[2], s[3]
+        phase, c, p, s[0], s[1], s[2], s[3], True, False
     )
 
 
@@ -124,7 +152,7 @@ def stance_ground_reaction(
     phase: int, c: float, p: np.ndarray, s: np.ndarray
 ) -> tuple[float, float]:
     """The normal force F_y [N] and the friction ratio at stance state ``s``."""
-    d = stance_derivatives(phase, c, p, s[0], s[1], s[2], s[3], False)
+    d = stance_derivatives(phase, c, p, s[0], s[1], s[2], s[3], True, True)
     return d[6], d[7]
 
 
