@@ -34,6 +34,10 @@ TABLE2 := table2 table2-toe-to-rolling table2-virtual-leg table2-virtual-leg-toe
 reproduce: $(STAMP)
 	for c in $(TABLE2); do $(CPOD) sweep configs/$$c.yaml --force --quiet || exit 1; done
 	$(CPOD) report $(addprefix results/,$(TABLE2))
+	@# docs/gaits.md: a gait family of the full C-Pod and its survival map under control
+	$(CPOD) gaits configs/gaits-cpod-damped.yaml > /dev/null
+	$(CPOD) sweep configs/survival-cpod-raibert.yaml --force --quiet
+	$(CPOD) report results/survival-cpod-raibert > /dev/null
 
 reproduce-quick: $(STAMP)
 	$(CPOD) sweep configs/quick.yaml --force --quiet
@@ -43,6 +47,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_stride.py
 	$(BIN)/python benchmarks/bench_sweep.py
 	$(BIN)/python benchmarks/table2_convergence.py
+	$(BIN)/python benchmarks/bench_run.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache results/quick

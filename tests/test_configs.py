@@ -10,7 +10,16 @@ from cpod.sim.kernel import run_strides
 from cpod.sweep.config import load_config, parse_config, stride_options
 from cpod.sweep.initial_conditions import N_INPUT, chunk_inputs, count_strides, expand_inputs
 
-CONFIGS = sorted(Path(__file__).resolve().parents[1].joinpath("configs").glob("*.yaml"))
+ALL = sorted(Path(__file__).resolve().parents[1].joinpath("configs").glob("*.yaml"))
+GAITS = [p for p in ALL if p.name.startswith("gaits-")]  # cpod gaits configs
+CONFIGS = [p for p in ALL if p not in GAITS]
+
+
+@pytest.mark.parametrize("path", GAITS, ids=lambda p: p.name)
+def test_shipped_gaits_configs_are_valid(path):
+    from cpod.gait.config import load_gaits_config
+
+    assert load_gaits_config(path).name == path.stem
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)

@@ -111,7 +111,7 @@ def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Pa
     table = pd.DataFrame(points, columns=list(FAMILY_COLUMNS))
     out_dir.mkdir(parents=True, exist_ok=True)
     csv = out_dir / "gaits.csv"
-    text = table.to_csv(index=False, lineterminator="\n")
+    text = table.to_csv(index=False, lineterminator="\n", float_format="%.10g")
     write_atomic(csv, lambda handle: handle.write(text.encode()))
     title = f"{config.name}: periodic gaits along {config.spec.parameter}"
     png = save_gaits_plot(table, out_dir / "gaits.png", title)
