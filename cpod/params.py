@@ -11,17 +11,21 @@ class ParameterError(ValueError):
 
 
 def require_positive_finite(name: str, value: object) -> float:
-    """Return ``value`` as a float, or raise ParameterError naming ``name``."""
-    if isinstance(value, bool):
-        raise ParameterError(f"{name} must be a number, got {value!r}")
+    """Return ``value`` as a float > 0, or raise ParameterError naming ``name``."""
+    number = require_finite(name, value)
+    if number <= 0.0:
+        raise ParameterError(f"{name} must be > 0, got {number!r}")
+    return number
+
+
+def require_number(name: str, value: object) -> float:
+    """``value`` as a finite float (any sign), or ParameterError naming ``name``."""
     try:
         number = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise ParameterError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(number):
-        raise ParameterError(f"{name} must be finite, got {number!r}")
-    if number <= 0.0:
-        raise ParameterError(f"{name} must be > 0, got {number!r}")
+    if isinstance(value, bool) or not math.isfinite(number):
+        raise ParameterError(f"{name} must be a finite number, got {value!r}")
     return number
 
 

@@ -10,13 +10,12 @@ sweeps (``as_array``): FixedAngle, RaibertSpeed and EnergyRegulator.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from cpod.params import ParameterError
+from cpod.params import ParameterError, require_number
 from cpod.sim import run_kernel
 
 
@@ -33,16 +32,6 @@ class Apex(NamedTuple):
 
 class Controller(Protocol):
     def __call__(self, apex: Apex) -> tuple[float | None, float | None]: ...
-
-
-def _finite(name: str, value: object) -> float:
-    try:
-        number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number, got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(number):
-        raise ParameterError(f"{name} must be a finite number, got {value!r}")
-    return number
 
 
 class _BuiltIn:
@@ -90,7 +79,7 @@ class RaibertSpeed(_BuiltIn):
 
     def __post_init__(self) -> None:
         for name in ("angle0", "gain", "target_speed", "max_angle"):
-            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+            object.__setattr__(self, name, require_number(name, getattr(self, name)))
         if not 0.0 < self.max_angle < 90.0:
             raise ParameterError(
                 f"max_angle must be within (0, 90) degrees, got {self.max_angle!r}"
@@ -124,7 +113,7 @@ class EnergyRegulator(_BuiltIn):
 
     def __post_init__(self) -> None:
         for name in ("torque0", "gain", "target_energy"):
-            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+            object.__setattr__(self, name, require_number(name, getattr(self, name)))
         if not self.target_energy > 0.0:
             raise ParameterError(f"target_energy must be > 0, got {self.target_energy!r}")
 

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import astuple, dataclass
 
 import numpy as np
 
-from cpod.params import ParameterError, Params, SlipParams, require_positive_finite
+from cpod.params import (
+    ParameterError,
+    Params,
+    SlipParams,
+    require_number,
+    require_positive_finite,
+)
 from cpod.sim import codes
 
 INTEGRATORS = ("fast", "scipy")
@@ -86,15 +91,7 @@ def check_initial_condition(height: object, speed: object, angle: object) -> tup
     """(height, speed, angle) as floats: height > 0 m, speed finite, angle in (-90, 90)
     degrees.  Raises ParameterError naming the offending value."""
     h = require_positive_finite("height", height)
-    values = []
-    for name, value in (("speed", speed), ("angle", angle)):
-        try:
-            number = float(value)  # type: ignore[arg-type]
-        except (TypeError, ValueError):
-            raise ParameterError(f"{name} must be a number, got {value!r}") from None
-        if isinstance(value, bool) or not math.isfinite(number):
-            raise ParameterError(f"{name} must be a finite number, got {value!r}")
-        values.append(number)
-    if not -90.0 < values[1] < 90.0:
-        raise ParameterError(f"angle must be within (-90, 90) degrees, got {values[1]!r}")
-    return h, values[0], values[1]
+    v, a = require_number("speed", speed), require_number("angle", angle)
+    if not -90.0 < a < 90.0:
+        raise ParameterError(f"angle must be within (-90, 90) degrees, got {a!r}")
+    return h, v, a
