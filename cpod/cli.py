@@ -344,12 +344,13 @@ def gaits(
     """
     from cpod.gait.config import format_gaits, load_gaits_config, run_gaits
     from cpod.sweep.config import ConfigError
+    from cpod.sweep.folder import FolderRefused
 
     command = "cpod gaits"
     try:
         loaded = load_gaits_config(config)
         table, files = run_gaits(loaded, out or Path("results") / loaded.name)
-    except ConfigError as error:
+    except (ConfigError, FolderRefused) as error:
         raise InputError(command, str(error)) from None
     except OSError as error:
         raise disk_failed(command, error) from None

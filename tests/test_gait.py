@@ -299,3 +299,21 @@ def test_bad_gaits_configs_are_one_line(capsys, tmp_path, change, key):
     err = capsys.readouterr().err
     assert info.value.code == 2 and len(err.strip().splitlines()) == 1
     assert f"g.yaml: {key}:" in err
+
+
+def test_cpod_gaits_replaces_only_its_own_files(capsys, tmp_path):
+    from cpod.cli import main
+
+    (tmp_path / "g.yaml").write_text(GAITS)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "gaits.csv").write_text("a user's table\n")
+    with pytest.raises(SystemExit) as info:
+        main(["gaits", str(tmp_path / "g.yaml"), "--out", str(out)])
+    assert info.value.code == 2 and "not written by cpod" in capsys.readouterr().err
+    assert (out / "gaits.csv").read_text() == "a user's table\n"
+    (out / "gaits.csv").unlink()
+    for _ in range(2):  # its own files it replaces
+        with pytest.raises(SystemExit) as info:
+            main(["gaits", str(tmp_path / "g.yaml"), "--out", str(out)])
+        assert info.value.code == 0

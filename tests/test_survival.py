@@ -49,13 +49,14 @@ def test_each_row_is_the_run_simulate_run_gives(swept):
     assert set(table.final_status) >= {"ok"} and table.n_ok.min() < 12
 
 
-def test_a_run_sweep_is_byte_identical_across_executors_and_resumes(swept, tmp_path):
+@pytest.mark.parametrize("executor", ["process", "dask"])
+def test_a_run_sweep_is_byte_identical_across_executors_and_resumes(swept, tmp_path, executor):
     config, tmp = swept
-    run_sweep(config, tmp_path / "p", workers=2, executor="process", chunk_size=5, quiet=True)
+    run_sweep(config, tmp_path / "p", workers=2, executor=executor, chunk_size=5, quiet=True)
     for name in ("strides.csv", "strides.parquet"):
         assert (tmp_path / "p" / name).read_bytes() == (tmp / "threads" / name).read_bytes()
     again = run_sweep(config, tmp_path / "p", quiet=True)
-    assert again.up_to_date
+    assert again.up_to_date and "48 runs (first strides:" in again.summary()
 
 
 def test_the_report_draws_the_steps_to_fall_map(swept, tmp_path):

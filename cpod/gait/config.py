@@ -99,10 +99,23 @@ def _spec(gait: dict, family: dict, guess: list, kind: str) -> FamilySpec:
     return FamilySpec(parameter, start, stop, step, angle, energy, speed, tuple(values))
 
 
+GAITS_FILES = ("gaits.csv", "gaits.png")
+
+
 def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Path]]:
-    """Follow the config's family and write gaits.csv and gaits.png into ``out_dir``."""
+    """Follow the config's family and write gaits.csv and gaits.png into ``out_dir``.
+
+    As cpod report does, it replaces only files of those names that an earlier run
+    wrote (the folder's report.json records them), and holds the folder's lock:
+    FolderRefused otherwise."""
     from cpod.report.gaits_plot import save_gaits_plot
-    from cpod.sweep.folder import write_atomic
+    from cpod.sweep.folder import (
+        FolderLock,
+        FolderRefused,
+        read_report_record,
+        write_atomic,
+        write_report_record,
+    )
 
     try:
         points = follow_family(config.spec, config.params, **config.options)
@@ -110,12 +123,26 @@ def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Pa
         raise ConfigError(config.source, "gait.guess", str(error)) from None
     table = pd.DataFrame(points, columns=list(FAMILY_COLUMNS))
     out_dir.mkdir(parents=True, exist_ok=True)
+    recorded = read_report_record(out_dir) or []
+    for name in GAITS_FILES:
+        path = out_dir / name
+        if (path.exists() or path.is_symlink()) and (name not in recorded or not path.is_file()):
+            raise FolderRefused(f"{out_dir / name}: not written by cpod; move it away or use --out")
+    lock = FolderLock(out_dir)
+    lock.acquire()
+    try:
+        write_report_record(out_dir, list(GAITS_FILES))
+        return table, _write_gaits(config, table, out_dir, write_atomic, save_gaits_plot)
+    finally:
+        lock.release()
+
+
+def _write_gaits(config, table, out_dir, write_atomic, save_gaits_plot) -> list[Path]:
     csv = out_dir / "gaits.csv"
     text = table.to_csv(index=False, lineterminator="\n", float_format="%.10g")
     write_atomic(csv, lambda handle: handle.write(text.encode()))
     title = f"{config.name}: periodic gaits along {config.spec.parameter}"
-    png = save_gaits_plot(table, out_dir / "gaits.png", title)
-    return table, [csv, png]
+    return [csv, save_gaits_plot(table, out_dir / "gaits.png", title)]
 
 
 def format_gaits(table: pd.DataFrame) -> str:

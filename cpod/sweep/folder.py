@@ -29,10 +29,10 @@ _PLAN_KEYS = {"config_hash": str, "kernel": str, "tables": str, "n_strides": int
 _MANIFEST_KEYS = {"config_hash": str, "config": dict, "kernel_fingerprint": str}
 _MANIFEST_KEYS |= {"n_strides": int, "status_counts": dict, "outputs": dict}
 _RECORD_KEYS = {"bytes": int, "crc32": str}  # (file_record)
-# What `cpod report` writes (with --by PARAM, the -by-PARAM variants)
+# What `cpod report` writes (with --by PARAM, the -by-PARAM variants), and `cpod gaits`
 REPORT_FILE = re.compile(
     r"^((table2|status_counts|ledger)(-by-[A-Za-z0-9_]+)?\.csv|table2(-by-[A-Za-z0-9_]+)?\.md"
-    r"|fig3(-by-[A-Za-z0-9_]+)?\.png|fig2\.png|survival\.png)$"
+    r"|fig3(-by-[A-Za-z0-9_]+)?\.png|fig2\.png|survival\.png|gaits\.(csv|png))$"
 )
 
 

@@ -87,15 +87,15 @@ class SweepReport:
     wall_time: float  # seconds this run took
     up_to_date: bool  # the results were already complete (nothing was run)
     kernel_cpu: float = 0.0  # CPU s the strides computed now took in the kernel, all workers
+    runs: bool = False  # each row a run of strides (status_counts: of their first strides)
 
     def summary(self) -> str:
         counts = ", ".join(f"{k} {v}" for k, v in self.status_counts.items())
+        rows = f"{self.n_strides} runs (first strides: {counts})" if self.runs else (
+            f"{self.n_strides} strides ({counts})")  # fmt: skip
         if self.up_to_date:
-            return f"{self.out_dir}: up to date, {self.n_strides} strides ({counts})"
-        return (
-            f"{self.n_strides} strides ({counts}) in {self.wall_time:.1f} s; "
-            f"{self.computed} computed now -> {self.out_dir}"
-        )
+            return f"{self.out_dir}: up to date, {rows}"
+        return f"{rows} in {self.wall_time:.1f} s; {self.computed} computed now -> {self.out_dir}"
 
 
 def _existing_state(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -> str:
@@ -224,7 +224,7 @@ def run_sweep(
         state = _existing_state(out_dir, store, plan, force)
         if state == "complete":
             counts = read_manifest(out_dir)["status_counts"]  # type: ignore[index]
-            return SweepReport(shown, n, 0, counts, 0.0, True)
+            return SweepReport(shown, n, 0, counts, 0.0, True, runs="run" in config.resolved)
         if state == "new":
             store.start(plan)
         plan = store.plan() or plan
@@ -297,4 +297,5 @@ def run_sweep(
         write_json(out_dir / MANIFEST, manifest, durable=True)
         store.remove()
         wall = time.perf_counter() - started
-        return SweepReport(shown, n, computed, counts, wall, False, math.fsum(kernel_cpu))
+        cpu = math.fsum(kernel_cpu)
+        return SweepReport(shown, n, computed, counts, wall, False, cpu, run is not None)
