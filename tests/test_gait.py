@@ -317,3 +317,19 @@ def test_cpod_gaits_replaces_only_its_own_files(capsys, tmp_path):
         with pytest.raises(SystemExit) as info:
             main(["gaits", str(tmp_path / "g.yaml"), "--out", str(out)])
         assert info.value.code == 0
+
+
+def test_a_runs_trajectory_is_capped_as_a_strides_is():
+    from cpod.sim.trajectory import TrajectoryTooLong
+
+    with pytest.raises(TrajectoryTooLong, match="give a larger dt"):
+        simulate_run(1.0, 5.0, angle_of_attack(68.0), 10, SEYFARTH, trajectory=True, dt=1e-6)
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [({"energy": math.nan}, "energy must be finite"), ({"guess": "x"}, "guess must be a number")],
+)
+def test_find_periodic_gait_checks_its_arguments(kwargs, words):
+    with pytest.raises(ParameterError, match=words):
+        find_periodic_gait(20.0, SlipParams(), **kwargs)

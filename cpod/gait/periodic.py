@@ -18,7 +18,13 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import brentq
 
-from cpod.params import ParameterError, Params, SlipParams
+from cpod.params import (
+    ParameterError,
+    Params,
+    SlipParams,
+    require_number,
+    require_positive_finite,
+)
 from cpod.sim.stride import simulate_stride
 
 RESIDUAL_TOL = 1e-10  # |height' - height| [m] (and |speed' - speed| [m/s]) at a fixed point
@@ -154,9 +160,18 @@ def find_periodic_gait(
         ``found`` False (with ``message``) where no fixed point was converged.
     """
     params = Params() if params is None else params
+    angle = require_number("angle", angle)
+    if not -90.0 < angle < 90.0:
+        raise ParameterError(f"angle must be within (-90, 90) degrees, got {angle!r}")
+    if guess is not None:
+        values = [guess] if np.ndim(guess) == 0 else list(guess)
+        guess = tuple(require_number("guess", v) for v in values)
+        guess = guess[0] if len(guess) == 1 else guess
     opts = {**opts, "controller": controller}
     if energy is not None:
-        return _on_energy_level(angle, params, float(energy), guess, opts)
+        return _on_energy_level(
+            angle, params, require_positive_finite("energy", energy), guess, opts
+        )
     if guess is None or np.ndim(guess) != 1 or len(guess) != 2:
         raise ParameterError("without energy, give guess=(height, speed) for the full map")
     return _full_map(angle, params, (float(guess[0]), float(guess[1])), opts)

@@ -11,6 +11,7 @@ from cpod.gait.controllers import Apex, Controller, FixedAngle
 from cpod.model.dynamics import mechanical_energy
 from cpod.params import ParameterError, Params, SlipParams
 from cpod.sim.stride import StrideResult, simulate_stride
+from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TRAJECTORY_DT, TrajectoryTooLong
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -128,7 +129,9 @@ def simulate_run(
     ------
     ParameterError
         A bad argument, ``strides`` not a whole number in [1, MAX_RUN_STRIDES], or a
-        controller's angle or torque that is not a usable number (naming the stride).
+        controller's angle or torque that is not a usable number (naming the stride);
+        with ``trajectory``, a run of more than MAX_TRAJECTORY_SAMPLES samples in all
+        (TrajectoryTooLong).
     """
     import pandas as pd
 
@@ -139,6 +142,7 @@ def simulate_run(
     params = Params() if params is None else params
     controller = FixedAngle() if controller is None else controller
     rows, parts = [], []
+    samples = 0
     t0 = x0 = 0.0
     status = "ok"
     for k in range(strides):
@@ -153,6 +157,11 @@ def simulate_run(
         if trajectory and result.trajectory is not None:
             part = result.trajectory.assign(t=result.trajectory.t + t0, x=result.trajectory.x + x0)
             parts.append(part.assign(stride=k))
+            samples += len(part)
+            if (
+                samples > MAX_TRAJECTORY_SAMPLES
+            ):  # (checked as it grows: a run's length is not known)
+                raise TrajectoryTooLong(samples, stride_options.get("dt", TRAJECTORY_DT))
         if result.status != "ok":
             status = result.status
             break
