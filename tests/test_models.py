@@ -220,6 +220,11 @@ def test_the_virtual_leg_reading_sets_the_hip_contact_line_at_touchdown():
         assert repr((r.status, r.phases, r.E1)) == repr((leg.status, leg.phases, leg.E1))
 
 
+def test_slip_has_no_toe_to_rolling():
+    with pytest.raises(ParameterError, match="toe_to_rolling is a C-Pod option"):
+        simulate_stride(0.4, 0.7, 20.0, SlipParams(), toe_to_rolling=True)
+
+
 def test_slip_ignores_the_leg_reading_of_the_touchdown_angle():
     a = simulate_stride(0.4, 0.7, 20.0, SlipParams())
     b = simulate_stride(0.4, 0.7, 20.0, SlipParams(), touchdown_angle="virtual_leg")

@@ -63,6 +63,8 @@ class StrideOptions:
                 raise ParameterError(
                     f"{name} must be one of {', '.join(choices)}, got {getattr(self, name)!r}"
                 )
+        if self.model == "slip" and self.toe_to_rolling:
+            raise ParameterError("toe_to_rolling is a C-Pod option: SLIP has one stance phase")
 
     def as_array(self) -> np.ndarray:
         opts = np.empty(codes.N_OPT)
