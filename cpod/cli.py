@@ -151,8 +151,9 @@ def run(
     controller: Annotated[
         str,
         Option(
-            help="fixed, raibert:angle0=A,gain=G,target_speed=V[,max_angle=M] or "
-            "energy:torque0=T,gain=G,target_energy=E (deg, m/s, N m, J)."
+            help="fixed, raibert:angle0=A,gain=G,target_speed=V[,max_angle=M] (it sets each "
+            "stride's angle) or energy:torque0=T,gain=G,target_energy=E (its hip torque); "
+            "deg, m/s, N m, J."
         ),
     ] = "fixed",
     toe_to_rolling: ToeToRolling = False,
@@ -162,7 +163,8 @@ def run(
         Option(help="Draw the path and the apex per stride into this .png, .pdf or .svg file."),
     ] = None,
     animate: Annotated[
-        Path | None, Option(help="Animate the run into this .gif file (30 frames per second).")
+        Path | None,
+        Option(help="Animate the run into this .gif file (30 frames per second, up to 100 s)."),
     ] = None,
     model: Model = "cpod",
     mass: Mass = 1.5,
@@ -184,6 +186,7 @@ def run(
     from cpod.gait.controllers import controller_from
     from cpod.gait.runs import format_run, simulate_run
     from cpod.params import ParameterError
+    from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TrajectoryTooLong
 
     command = "cpod run"
     picture(command, "--plot", plot, PLOT_FORMATS)
@@ -198,16 +201,24 @@ def run(
             trajectory=plot is not None or animate is not None, toe_to_rolling=toe_to_rolling,
             integrator=integrator, touchdown_angle=touchdown_angle,
         )  # fmt: skip
+    except TrajectoryTooLong as error:
+        flags = "--plot/--animate" if plot and animate else "--plot" if plot else "--animate"
+        too_long = f"{error.samples:.4g} samples 1 ms apart, at most {MAX_TRAJECTORY_SAMPLES:,}"
+        raise InputError(command, f"{flags}: the run is too long to draw ({too_long}): "
+                         "give fewer --strides") from None  # fmt: skip
     except ParameterError as error:
         raise InputError(command, str(error)) from None
-    from cpod.report.run_plot import save_run_animation, save_run_plot
+    from cpod.report.run_plot import AnimationTooLong, save_run_animation, save_run_plot
 
     if plot is not None:
         write_picture(command, "--plot", plot, lambda: save_run_plot(result, plot))
     if animate is not None:
-        write_picture(
-            command, "--animate", animate, lambda: save_run_animation(result, params, animate)
-        )
+        try:
+            write_picture(
+                command, "--animate", animate, lambda: save_run_animation(result, params, animate)
+            )
+        except AnimationTooLong as error:
+            raise InputError(command, f"--animate {animate}: {error}") from None
     if as_json:
         import json
 

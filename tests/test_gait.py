@@ -195,7 +195,9 @@ def test_a_gait_family_passes_its_fold_where_stability_changes():
         ("energy:torque0=0,gain=1,target_energy=-1", "target_energy must be > 0"),
         ("hopper", "controller must be one of"),
         ("raibert:angle0", "write it as name=value"),
-        ("energy:torque0=x,gain=1,target_energy=1", "torque0 must be a number"),
+        ("energy:torque0=x,gain=1,target_energy=1", "torque0: must be a number"),
+        ("raibert:angle0=20,angle0=30,gain=5,target_speed=1", "given twice"),
+        ("energy:torque0=1_0,gain=1,target_energy=1", "must be a number"),
     ],
 )
 def test_bad_controller_settings_are_parameter_errors(spec, words):
@@ -287,7 +289,7 @@ def test_cpod_gaits_writes_the_family(capsys, tmp_path):
         (("guess: 0.94", "guess: [0.94, 5.0]"), "gait.guess"),
         (("stiffness: 20000", "r0: 0.2"), "params.r0"),
         (("step: 0.25", "step: -1"), "family.step"),
-        (("guess: 0.94", "guess: 3.0"), "gait.guess"),
+        (("guess: 0.94", "guess: 3.0"), "gait"),
     ],
 )
 def test_bad_gaits_configs_are_one_line(capsys, tmp_path, change, key):
@@ -333,3 +335,29 @@ def test_a_runs_trajectory_is_capped_as_a_strides_is():
 def test_find_periodic_gait_checks_its_arguments(kwargs, words):
     with pytest.raises(ParameterError, match=words):
         find_periodic_gait(20.0, SlipParams(), **kwargs)
+
+
+def test_a_family_can_start_at_a_parameters_bound():
+    """damping from 0: its differences are one-sided there, not below the bound."""
+    spec = FamilySpec("damping", 0.0, 20.0, 5.0, 22.0, SEYFARTH_ENERGY, None, (0.9403,))
+    points = follow_family(spec, SEYFARTH)
+    assert points[0]["value"] == 0.0 and len(points) > 2
+    assert all(p["residual"] <= 1e-10 for p in points)
+
+
+def test_a_family_says_why_it_ends():
+    spec = FamilySpec("angle", 22.0, 26.0, 1e-9, 22.0, SEYFARTH_ENERGY, None, (0.9403,))
+    points = follow_family(spec, SEYFARTH)
+    assert points[-1]["event"].startswith("ended: 2000 points")
+    with pytest.raises(ParameterError, match="conserves energy"):
+        follow_family(FamilySpec("angle", 22.0, 24.0, 0.5, 22.0, None, None, (0.94, 5.1)),
+                      SEYFARTH)  # fmt: skip
+
+
+def test_an_animation_of_a_run_over_100_s_is_refused():
+    from cpod.report.run_plot import AnimationTooLong, frame_times
+
+    run = simulate_run(1.0, 5.0, angle_of_attack(68.0), 400, SEYFARTH, trajectory=True, dt=0.01)
+    assert run.n_ok == 400
+    with pytest.raises(AnimationTooLong, match="give fewer strides"):
+        frame_times(run)

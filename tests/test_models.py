@@ -225,10 +225,9 @@ def test_slip_has_no_toe_to_rolling():
         simulate_stride(0.4, 0.7, 20.0, SlipParams(), toe_to_rolling=True)
 
 
-def test_slip_ignores_the_leg_reading_of_the_touchdown_angle():
-    a = simulate_stride(0.4, 0.7, 20.0, SlipParams())
-    b = simulate_stride(0.4, 0.7, 20.0, SlipParams(), touchdown_angle="virtual_leg")
-    assert a.E1 == b.E1
+def test_slip_has_no_virtual_leg_reading_of_the_touchdown_angle():
+    with pytest.raises(ParameterError, match="touchdown_angle is a C-Pod option"):
+        simulate_stride(0.4, 0.7, 20.0, SlipParams(), touchdown_angle="virtual_leg")
 
 
 def test_the_damper_force_jumps_where_the_contact_stops_rolling():

@@ -101,3 +101,12 @@ def test_runs_need_the_compiled_integrator():
     text = CONFIG + "solver: {integrator: scipy}\n"
     with pytest.raises(ConfigError, match="run: runs are compiled"):
         parse_config(yaml.safe_load(text), "s.yaml")
+
+
+def test_a_run_sweep_of_one_swept_axis_reports_without_a_map(tmp_path):
+    text = CONFIG.split("grid:")[0] + "grid: {height: [1.0], speed: [5.0], angle: [22, 23]}\n"
+    (tmp_path / "s.yaml").write_text(textwrap.dedent(text))
+    run_sweep(load_config(tmp_path / "s.yaml"), tmp_path / "o", quiet=True)
+    report = make_report(tmp_path / "o", tmp_path / "r")
+    assert "survival.png" not in [p.name for p in report.files]
+    assert "table2.csv" in [p.name for p in report.files]

@@ -32,6 +32,7 @@ from cpod.sweep.config import (
 )
 from cpod.sweep.config_yaml import Refused, read_yaml
 
+TOP_KEYS = ("name", "params", "model", "solver", "gait", "family")
 GAIT_KEYS = ("angle", "energy", "speed", "guess")
 FAMILY_KEYS = ("parameter", "start", "stop", "step")
 
@@ -55,16 +56,17 @@ def load_gaits_config(path: str | Path) -> GaitsConfig:
         data = read_yaml(path)
         if not isinstance(data, dict):
             raise Refused("", "must hold a mapping of sections")
+        checked_mapping("", data, TOP_KEYS, ("gait", "family"))
         rest = {k: v for k, v in data.items() if k not in ("gait", "family")}
-        gait = checked_mapping("gait", data.get("gait"), GAIT_KEYS, ("angle", "guess"))
-        family = checked_mapping("family", data.get("family"), FAMILY_KEYS, FAMILY_KEYS)
+        gait = checked_mapping("gait", data["gait"], GAIT_KEYS, ("angle", "guess"))
+        family = checked_mapping("family", data["family"], FAMILY_KEYS, FAMILY_KEYS)
     except Refused as error:
         raise ConfigError(str(path), error.key, error.problem) from None
     guess = gait["guess"] if isinstance(gait["guess"], list) else [gait["guess"]]
-    angle = gait["angle"]
-    # model, params and solver as a sweep validates them (with the guess as its point)
-    point = {"height": guess[0], "speed": guess[1] if len(guess) > 1 else 0.0, "angle": angle}
-    sweep = parse_config({**rest, "points": [point]}, str(path), default_name=path.stem)
+    # model, params and solver as a sweep validates them (its point a placeholder: the
+    # gait's own values are checked below, under their own keys)
+    placeholder = {"height": 1.0, "speed": 0.0, "angle": 0.0}
+    sweep = parse_config({**rest, "points": [placeholder]}, str(path), default_name=path.stem)
     try:
         spec = _spec(gait, family, guess, sweep.kind)
     except Refused as error:
@@ -93,6 +95,8 @@ def _spec(gait: dict, family: dict, guess: list, kind: str) -> FamilySpec:
         shape = "an apex height" if level else "[height, speed] (the full map)"
         raise Refused("gait.guess", f"must be {shape}")
     values = [checked_number(f"gait.guess[{i}]", v) for i, v in enumerate(guess)]
+    if not values[0] > 0.0:
+        raise Refused("gait.guess", f"the apex height must be > 0, got {values[0]!r}")
     angle = checked_number("gait.angle", gait["angle"])
     if not -90.0 < angle < 90.0:
         raise Refused("gait.angle", f"must be within (-90, 90) degrees, got {angle!r}")
@@ -120,7 +124,7 @@ def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Pa
     try:
         points = follow_family(config.spec, config.params, **config.options)
     except ParameterError as error:
-        raise ConfigError(config.source, "gait.guess", str(error)) from None
+        raise ConfigError(config.source, "gait", str(error)) from None
     table = pd.DataFrame(points, columns=list(FAMILY_COLUMNS))
     out_dir.mkdir(parents=True, exist_ok=True)
     recorded = read_report_record(out_dir) or []

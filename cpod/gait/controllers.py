@@ -10,6 +10,7 @@ sweeps (``as_array``): FixedAngle, RaibertSpeed and EnergyRegulator.
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
@@ -123,6 +124,7 @@ class EnergyRegulator(_BuiltIn):
 
 
 CONTROLLERS = {"fixed": FixedAngle, "raibert": RaibertSpeed, "energy": EnergyRegulator}
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(inf|nan)", re.I)
 
 
 def controller_from(spec: str | dict | None) -> _BuiltIn:
@@ -131,13 +133,17 @@ def controller_from(spec: str | dict | None) -> _BuiltIn:
     if spec is None:
         return FixedAngle()
     if isinstance(spec, str):
-        kind, _, rest = spec.partition(":")
+        kind, colon, rest = spec.partition(":")
         settings: dict = {}
-        for item in filter(None, rest.split(",")):
-            key, eq, value = item.partition("=")
-            if not eq:
+        for item in rest.split(",") if colon else ():
+            key, eq, value = (part.strip() for part in item.partition("="))
+            if not eq or not key:
                 raise ParameterError(f"controller setting {item!r}: write it as name=value")
-            settings[key.strip()] = value.strip()
+            if key in settings:
+                raise ParameterError(f"controller setting {key!r} is given twice")
+            if not _NUMBER.fullmatch(value):
+                raise ParameterError(f"controller setting {key}: must be a number, got {value!r}")
+            settings[key] = value
     else:
         settings = dict(spec)
         kind = settings.pop("kind", None)

@@ -64,6 +64,12 @@ def _residual_function(spec: FamilySpec, params, opts) -> tuple[Callable, int]:
         raise ParameterError(f"family parameter must be one of {choices}, got {spec.parameter!r}")
     conservative = spec.energy is not None or spec.speed is not None or spec.parameter in (
         "energy", "speed")  # fmt: skip
+    if not conservative and _conserves_energy(params):
+        raise ParameterError(
+            "SLIP without damping or hip torque conserves energy: its gaits come in "
+            "families on energy levels (give an energy or a speed), and its full map "
+            "has an eigenvalue of exactly 1"
+        )
 
     def setting(value: float):
         angle, energy, speed, p = spec.angle, spec.energy, spec.speed, params
@@ -78,7 +84,10 @@ def _residual_function(spec: FamilySpec, params, opts) -> tuple[Callable, int]:
         return angle, energy, speed, p
 
     def G(x: np.ndarray, value: float) -> np.ndarray:
-        angle, energy, speed, p = setting(value)
+        try:
+            angle, energy, speed, p = setting(value)
+        except ParameterError:  # (beyond the parameter's range: damping < 0, ...)
+            return np.full(1 if conservative else 2, np.nan)
         if conservative:
             h = x[0]
             v = speed if speed is not None else _speed_on(energy, h, p)
@@ -95,18 +104,32 @@ def _residual_function(spec: FamilySpec, params, opts) -> tuple[Callable, int]:
     return G, 1 if conservative else 2
 
 
+def _conserves_energy(params) -> bool:
+    """A model whose every stride keeps its energy (SLIP without damping or torque)."""
+    return isinstance(params, SlipParams) and params.damping == 0.0 and params.hip_torque == 0.0
+
+
 def _speed_on(energy: float, height: float, params) -> float:
     kinetic = energy / params.mass - params.g * height
     return math.sqrt(2.0 * kinetic) if kinetic >= 0.0 else math.nan
 
 
 def _jacobian(G, z: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """dG/dz by central differences; one-sided where one side is out of range (a
+    parameter at its bound, damping = 0)."""
     n = len(z) - 1
     cols = []
+    centre = None
     for j in range(n + 1):
         dz = np.zeros(n + 1)
         dz[j] = steps[j]
-        cols.append((G(*_split(z + dz)) - G(*_split(z - dz))) / (2 * steps[j]))
+        ahead, behind = G(*_split(z + dz)), G(*_split(z - dz))
+        if np.all(np.isfinite(ahead)) and np.all(np.isfinite(behind)):
+            cols.append((ahead - behind) / (2 * steps[j]))
+            continue
+        centre = G(*_split(z)) if centre is None else centre
+        one_sided = (ahead - centre) if np.all(np.isfinite(ahead)) else (centre - behind)
+        cols.append(one_sided / steps[j])
     return np.column_stack(cols)
 
 
@@ -181,7 +204,10 @@ def follow_family(
     t = _tangent(_jacobian(G, z, steps), direction, scales)
     ds = 0.5
     points = [_point(G, spec, z, steps, "")]
-    while len(points) < MAX_POINTS:
+    while True:
+        if len(points) >= MAX_POINTS:
+            _ended(points, f"ended: {MAX_POINTS} points (a larger step goes further)")
+            break
         z_pred = z + ds * t * scales
         result = _correct(G, z_pred, t, scales, steps)
         t_new = None
@@ -194,13 +220,13 @@ def follow_family(
                 result = None
         if result is None:
             if ds < 1e-4:
-                points[-1]["event"] = "ended: the continuation failed"
+                _ended(points, "ended: the continuation failed")
                 break
             ds *= 0.5
             continue
         z_new, _ = result
         if not low - 1e-12 * span <= z_new[-1] <= high + 1e-12 * span:
-            points[-1]["event"] = points[-1]["event"] or "ended: left the range"
+            _ended(points, "ended: left the range")
             break
         point = _point(G, spec, z_new, steps, "")
         if t_new[-1] * t[-1] < 0:
@@ -211,6 +237,11 @@ def follow_family(
         z, t = z_new, t_new
         ds = min(ds * 1.3, 1.0)
     return points
+
+
+def _ended(points: list[dict], why: str) -> None:
+    """Mark the last point with why the family ends there (after any event of its own)."""
+    points[-1]["event"] = ", ".join(filter(None, (points[-1]["event"], why)))
 
 
 def _correct_fixed(G, x0, value, steps) -> np.ndarray | None:
@@ -244,7 +275,7 @@ def _point(G, spec: FamilySpec, z: np.ndarray, steps: np.ndarray, event: str) ->
         speed = _speed_on(energy, height, p)
     step = apex_map(height, speed, angle, p, **G.opts)
     eigen = _map_eigenvalues(G, z, steps)
-    eigen = np.append(eigen, np.nan) if len(eigen) == 1 else eigen
+    eigen = np.append(eigen, complex(np.nan, np.nan)) if len(eigen) == 1 else eigen
     largest = float(np.nanmax(np.abs(eigen)))
     return {
         "parameter": spec.parameter,

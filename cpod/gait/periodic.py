@@ -165,6 +165,8 @@ def find_periodic_gait(
         raise ParameterError(f"angle must be within (-90, 90) degrees, got {angle!r}")
     if guess is not None:
         values = [guess] if np.ndim(guess) == 0 else list(guess)
+        if len(values) not in (1, 2):
+            raise ParameterError(f"guess must be a height or (height, speed), got {guess!r}")
         guess = tuple(require_number("guess", v) for v in values)
         guess = guess[0] if len(guess) == 1 else guess
     opts = {**opts, "controller": controller}
@@ -174,6 +176,11 @@ def find_periodic_gait(
         )
     if guess is None or np.ndim(guess) != 1 or len(guess) != 2:
         raise ParameterError("without energy, give guess=(height, speed) for the full map")
+    if isinstance(params, SlipParams) and params.damping == 0.0 and params.hip_torque == 0.0:
+        raise ParameterError(
+            "SLIP without damping or hip torque conserves energy: give energy= (its full "
+            "map has an eigenvalue of exactly 1)"
+        )
     return _full_map(angle, params, (float(guess[0]), float(guess[1])), opts)
 
 
@@ -294,7 +301,7 @@ def _full_map(angle, params, guess, opts) -> PeriodicGait:
     error = float(np.max(np.abs(np.sort_complex(np.linalg.eigvals(coarse)) - np.sort_complex(
         np.linalg.eigvals(fine)))))  # fmt: skip
     s = apex_map(z[0], z[1], angle, params, **opts)
-    energy = params.mass * (0.5 * z[1] ** 2 + params.g * z[0])
+    energy = float(params.mass * (0.5 * z[1] ** 2 + params.g * z[0]))
     return PeriodicGait(
         float(z[0]), float(z[1]), angle, energy, eigen, all(abs(e) < 1.0 for e in eigen),
         residual, s.phases, found, error, "converged" if found else f"residual {residual:.2g}",

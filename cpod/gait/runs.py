@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from cpod.gait.controllers import Apex, Controller, FixedAngle
 from cpod.model.dynamics import mechanical_energy
 from cpod.params import ParameterError, Params, SlipParams
+from cpod.sim.options import check_initial_condition
 from cpod.sim.stride import StrideResult, simulate_stride
 from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TRAJECTORY_DT, TrajectoryTooLong
 
@@ -135,12 +137,19 @@ def simulate_run(
     """
     import pandas as pd
 
-    if isinstance(strides, bool) or not isinstance(strides, int):
+    if isinstance(strides, bool) or not isinstance(strides, numbers.Integral):
         raise ParameterError(f"strides must be a whole number, got {strides!r}")
     if not 1 <= strides <= MAX_RUN_STRIDES:
         raise ParameterError(f"strides must be within 1..{MAX_RUN_STRIDES:,}, got {strides}")
+    strides = int(strides)
+    height, speed, angle = check_initial_condition(height, speed, angle)
     params = Params() if params is None else params
+    if not isinstance(params, Params | SlipParams):
+        raise ParameterError(f"params must be Params or SlipParams, got {type(params).__name__}")
     controller = FixedAngle() if controller is None else controller
+    if not callable(controller):
+        raise ParameterError(f"controller must be callable (apex -> (angle, torque)), got "
+                             f"{type(controller).__name__}")  # fmt: skip
     rows, parts = [], []
     samples = 0
     t0 = x0 = 0.0
@@ -196,18 +205,20 @@ def _action(controller: Controller, apex: Apex) -> tuple[float, float]:
         raise ParameterError(
             f"stride {apex.stride}: the controller must return (angle, hip_torque), got {chosen!r}"
         ) from None
-    angle = apex.angle if angle is None else angle
-    torque = apex.hip_torque if torque is None else torque
-    for name, value in (("angle", angle), ("hip_torque", torque)):
+    chosen = []
+    for name, value, own in (("angle", angle, apex.angle), ("hip_torque", torque, apex.hip_torque)):
+        value = own if value is None else value
         try:
-            number = float(value)
+            number = math.nan if isinstance(value, bool | str) else float(value)
         except (TypeError, ValueError):
             number = math.nan
-        if isinstance(value, bool) or not math.isfinite(number):
+        if not math.isfinite(number):
             raise ParameterError(
                 f"stride {apex.stride}: the controller's {name} must be a finite number, "
                 f"got {value!r}"
             )
+        chosen.append(number)
+    angle, torque = chosen
     if not -90.0 < angle < 90.0:
         raise ParameterError(
             f"stride {apex.stride}: the controller's angle must be within (-90, 90) "

@@ -19,7 +19,12 @@ from cpod.params import Params, SlipParams  # noqa: E402
 from cpod.report.stride_plot import PHASE_COLOURS, leg_arc, leg_spring, save_figure  # noqa: E402
 
 FRAMES_PER_SECOND = 30  # of simulated time
-MAX_FRAMES = 3000  # about 100 s of run
+MAX_FRAMES = 3000  # 100 s of run: a longer one is refused (AnimationTooLong)
+PATH_SECONDS = 3.0  # the path drawn behind the body, in simulated seconds
+
+
+class AnimationTooLong(ValueError):
+    """A run of more than MAX_FRAMES frames' time."""
 
 
 def save_run_plot(result: RunResult, path: Path | str) -> Path:
@@ -57,10 +62,16 @@ def _trajectory(result: RunResult):
 
 
 def frame_times(result: RunResult) -> np.ndarray:
-    """The simulated times of the animation's frames, FRAMES_PER_SECOND per second."""
+    """The simulated times of the animation's frames, FRAMES_PER_SECOND per second;
+    AnimationTooLong beyond MAX_FRAMES."""
     traj = _trajectory(result)
     end = float(traj.t.iloc[-1])
-    n = min(int(end * FRAMES_PER_SECOND) + 1, MAX_FRAMES)
+    n = int(end * FRAMES_PER_SECOND) + 1
+    if n > MAX_FRAMES:
+        raise AnimationTooLong(
+            f"the run lasts {end:.4g} s: more than {MAX_FRAMES // FRAMES_PER_SECOND} s, "
+            f"{MAX_FRAMES:,} frames, to animate; give fewer strides"
+        )
     return np.linspace(0.0, end, max(n, 2))
 
 
@@ -71,7 +82,10 @@ def save_run_animation(
     phase; returns the path and the number of frames."""
     traj = _trajectory(result)
     times = frame_times(result)
-    rows = np.minimum(np.searchsorted(traj.t.to_numpy(), times), len(traj) - 1)
+    t = traj.t.to_numpy()
+    rows = np.minimum(np.searchsorted(t, times), len(traj) - 1)
+    first = np.searchsorted(t, times - PATH_SECONDS)  # (the recent path only: frames cost O(1))
+    xs_all, ys_all = traj.x.to_numpy(), traj.y.to_numpy()
     slip = isinstance(params, SlipParams)
     scale = 0.5 * params.leg_length if slip else params.r0
     fig, ax = plt.subplots(figsize=(7, 3.2), dpi=90)
@@ -92,8 +106,7 @@ def save_run_animation(
             leg.set_data(xs, ys)
             leg.set_color(PHASE_COLOURS[row.phase])
             body.set_data([row.x], [row.y])
-            done = traj.iloc[: rows[i] + 1]
-            path_line.set_data(done.x, done.y)
+            path_line.set_data(xs_all[first[i] : rows[i] + 1], ys_all[first[i] : rows[i] + 1])
             ax.set_xlim(row.x - 3 * scale, row.x + 3 * scale)
             label.set_text(f"t {times[i]:.2f} s   stride {int(row.stride)}   {row.phase}")
             return leg, body, path_line, label

@@ -23,14 +23,13 @@ class AxesError(ValueError):
 
 def survival_axes(
     strides: pd.DataFrame, config: dict, axes: tuple[str, str] | None
-) -> tuple[str, str]:
+) -> tuple[str, str] | None:
     """The map's two axes: ``axes`` (two swept inputs), else the first two of the
-    config's axes (grid order) that take more than one value."""
+    config's axes (grid order) that take more than one value (None if fewer do: no
+    map, the rest of the report still)."""
     varied = [name for name in _axis_order(strides, config) if strides[name].nunique() > 1]
     if axes is None:
-        if len(varied) < 2:
-            raise AxesError(f"a survival map needs two swept axes; this sweep varies {varied}")
-        return varied[0], varied[1]
+        return (varied[0], varied[1]) if len(varied) >= 2 else None
     for name in axes:
         if name not in varied:
             raise AxesError(f"--axes {name}: not an axis the sweep varies ({', '.join(varied)})")

@@ -63,8 +63,9 @@ class StrideOptions:
                 raise ParameterError(
                     f"{name} must be one of {', '.join(choices)}, got {getattr(self, name)!r}"
                 )
-        if self.model == "slip" and self.toe_to_rolling:
-            raise ParameterError("toe_to_rolling is a C-Pod option: SLIP has one stance phase")
+        for name, default in (("toe_to_rolling", False), ("touchdown_angle", "leg")):
+            if self.model == "slip" and getattr(self, name) != default:
+                raise ParameterError(f"{name} is a C-Pod option: SLIP has one stance phase")
 
     def as_array(self) -> np.ndarray:
         opts = np.empty(codes.N_OPT)

@@ -149,7 +149,8 @@ def stride_message(row: np.ndarray, options: StrideOptions) -> str:
     if status == codes.SCUFF:
         return "at touchdown the leg would lengthen at once: the contact cannot bear load"
     if status == codes.FALL:
-        return f"hip fell to {options.fall_height:g} r0"
+        unit = "r0" if options.model == "cpod" else "leg_length / 2"
+        return f"hip fell to {options.fall_height:g} {unit}"
     if status == codes.NO_APEX:
         return "lifted off moving downwards (vy <= 0): no next apex"
     if status == codes.NO_LIFTOFF:

@@ -313,7 +313,7 @@ def _resolve(data: Any, default_name: str) -> dict:
         "model": model,
         "solver": _section(data, "solver", SOLVER_DEFAULTS),
     }
-    if data.get("run") is not None:
+    if "run" in data:
         resolved["run"] = _run(data["run"], resolved["solver"])
     kinds = [k for k in ("grid", "sample", "points") if k in data]
     if not kinds:
