@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import math
@@ -23,8 +22,6 @@ SAMPLE_METHODS = ("random", "lhs", "sobol")
 SCALES = {"cpod": "r0", "slip": "leg_length"}  # the length unit of each model
 SCALED_NAMES = ("height", "speed")  # lengths and speeds, in units of r0 (and r0 per s)
 TOP_KEYS = ("name", "params", "model", "solver", "run", "grid", "sample", "points")
-RUN_KEYS = ("strides", "controller")
-MAX_RUN_STRIDES = 10_000
 CPOD_ONLY = {"toe_to_rolling": False, "touchdown_angle": "leg"}  # SLIP: only these values
 MODEL_DEFAULTS = {"kind": "cpod", **CPOD_ONLY, "fall_height": 0.05, "t_max": 5.0}
 SOLVER_DEFAULTS = {"integrator": "fast", "rtol": 1.0e-10, "atol": 1.0e-12}
@@ -313,8 +310,10 @@ def _resolve(data: Any, default_name: str) -> dict:
         "model": model,
         "solver": _section(data, "solver", SOLVER_DEFAULTS),
     }
-    if "run" in data:
-        resolved["run"] = _run(data["run"], resolved["solver"])
+    if "run" in data:  # each row a run of strides (cpod.gait.run_config)
+        from cpod.gait.run_config import resolve_run
+
+        resolved["run"] = resolve_run(data["run"], resolved["solver"])
     kinds = [k for k in ("grid", "sample", "points") if k in data]
     if not kinds:
         raise Refused("", "no initial conditions: give one of grid, sample or points")
@@ -328,31 +327,6 @@ def _resolve(data: Any, default_name: str) -> dict:
         for axis in resolved["grid"] if given == "grid" else resolved["sample"]["ranges"]:
             resolved["params"].pop(axis, None)
     return resolved
-
-
-def _run(run: Any, solver: dict) -> dict:
-    """The run section: each row a run of up to ``strides`` strides under a built-in
-    controller (cpod.gait.controllers), compiled."""
-    from cpod.gait.controllers import CONTROLLERS, controller_from
-    from cpod.params import ParameterError
-
-    checked_mapping("run", run, RUN_KEYS, ("strides",))
-    strides = checked_whole("run.strides", run["strides"], 1, MAX_RUN_STRIDES)
-    spec = run.get("controller") or "fixed"
-    spec = {"kind": spec} if isinstance(spec, str) else spec
-    checked_mapping("run.controller", spec, ("kind", *{f for c in CONTROLLERS.values()
-             for f in c.__dataclass_fields__}), ("kind",))  # fmt: skip
-    kind = checked_choice("run.controller.kind", spec["kind"], tuple(CONTROLLERS))
-    settings = {
-        k: checked_number(_join("run.controller", k), v) for k, v in spec.items() if k != "kind"
-    }
-    try:
-        controller = controller_from({"kind": kind, **settings})
-    except ParameterError as error:
-        raise Refused("run.controller", str(error)) from None
-    if solver["integrator"] != "fast":
-        raise Refused("run", "runs are compiled: they need solver.integrator fast")
-    return {"strides": strides, "controller": {"kind": kind, **dataclasses.asdict(controller)}}
 
 
 def parse_config(data: Any, source: str, default_name: str = "sweep") -> SweepConfig:
@@ -400,16 +374,6 @@ def load_config(path: str | Path) -> SweepConfig:
     if not isinstance(data, dict):
         raise ConfigError(str(path), "", f"must hold a mapping of sections, got {_shown(data)}")
     return parse_config(data, str(path), default_name=path.stem)
-
-
-def run_settings(config: SweepConfig) -> tuple[int, tuple[float, ...]] | None:
-    """For a sweep of runs, the strides per run and the controller's compiled row."""
-    if "run" not in config.resolved:
-        return None
-    from cpod.gait.controllers import controller_from
-
-    run = config.resolved["run"]
-    return run["strides"], tuple(controller_from(run["controller"]).as_array().tolist())
 
 
 def stride_options(config: SweepConfig) -> StrideOptions:

@@ -24,7 +24,7 @@ from cpod.sweep.chunks import (
     run_chunk,
     save_chunk,
 )
-from cpod.sweep.config import SweepConfig, run_settings, stride_options
+from cpod.sweep.config import SweepConfig, stride_options
 from cpod.sweep.executors import EXECUTORS, Pool, default_executor
 from cpod.sweep.folder import (
     MANIFEST,
@@ -229,6 +229,8 @@ def run_sweep(
             store.start(plan)
         plan = store.plan() or plan
         options = stride_options(config)
+        from cpod.gait.run_config import run_settings  # (a sweep of runs' settings)
+
         settings = run_settings(config)
         run = None if settings is None else RunSpec(*settings)
         stored = store.stored(n, config.hash)

@@ -1,0 +1,49 @@
+"""The ``run`` section of a sweep config: each row a run of strides under a built-in
+controller, compiled (cpod.sim.run_kernel), for survival maps."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from cpod.gait.controllers import CONTROLLERS, controller_from
+from cpod.params import ParameterError
+from cpod.sweep.config import (
+    SweepConfig,
+    checked_choice,
+    checked_mapping,
+    checked_number,
+    checked_whole,
+)
+from cpod.sweep.config_yaml import Refused
+
+RUN_KEYS = ("strides", "controller")
+MAX_RUN_STRIDES = 10_000  # per run of a sweep (a sweep holds up to 1e8 of them)
+SETTINGS = tuple(dict.fromkeys(f for c in CONTROLLERS.values() for f in c.__dataclass_fields__))
+
+
+def resolve_run(run: Any, solver: dict) -> dict:
+    """The run section in canonical form: {strides, controller: {kind, settings}};
+    Refused (key, problem) for anything else."""
+    checked_mapping("run", run, RUN_KEYS, ("strides",))
+    strides = checked_whole("run.strides", run["strides"], 1, MAX_RUN_STRIDES)
+    spec = run.get("controller") or "fixed"
+    spec = {"kind": spec} if isinstance(spec, str) else spec
+    checked_mapping("run.controller", spec, ("kind", *SETTINGS), ("kind",))
+    kind = checked_choice("run.controller.kind", spec["kind"], tuple(CONTROLLERS))
+    settings = {k: checked_number(f"run.controller.{k}", v) for k, v in spec.items() if k != "kind"}
+    try:
+        controller = controller_from({"kind": kind, **settings})
+    except ParameterError as error:
+        raise Refused("run.controller", str(error)) from None
+    if solver["integrator"] != "fast":
+        raise Refused("run", "runs are compiled: they need solver.integrator fast")
+    return {"strides": strides, "controller": {"kind": kind, **dataclasses.asdict(controller)}}
+
+
+def run_settings(config: SweepConfig) -> tuple[int, tuple[float, ...]] | None:
+    """For a sweep of runs, the strides per run and the controller's compiled row."""
+    if "run" not in config.resolved:
+        return None
+    run = config.resolved["run"]
+    return run["strides"], tuple(controller_from(run["controller"]).as_array().tolist())
