@@ -322,3 +322,8 @@ def test_a_finely_sampled_trajectory_is_whole(args, status):
     stance = res.trajectory[res.trajectory.phase != "flight"]
     assert res.status == status and len(stance) > 100_000
     assert np.all(np.diff(res.trajectory.t.to_numpy()) >= 0)
+
+
+def test_max_switches_is_bounded_so_the_phase_list_stays_exact():
+    with pytest.raises(ParameterError, match=r"max_switches must be a whole number within 0..24"):
+        simulate_stride(0.36, 0.7, 35.0, max_switches=100)

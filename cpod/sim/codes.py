@@ -47,6 +47,9 @@ ERROR_MESSAGES = {
 
 # Limits of one stance (the switch limit is an option; this is its default).
 MAX_SWITCHES = 20
+# The phase code holds a stance's phases exactly up to 26 of them (2 bits each in a
+# float's 53): switches beyond this would garble its phases.
+MAX_SWITCHES_LIMIT = 24
 MAX_STEPS = 200_000
 
 # Columns of the kernel's output row.

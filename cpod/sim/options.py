@@ -49,10 +49,11 @@ class StrideOptions:
         if (
             isinstance(self.max_switches, bool)
             or not isinstance(self.max_switches, int)
-            or (self.max_switches < 0)
+            or not 0 <= self.max_switches <= codes.MAX_SWITCHES_LIMIT
         ):
             raise ParameterError(
-                f"max_switches must be a whole number >= 0, got {self.max_switches!r}"
+                f"max_switches must be a whole number within 0..{codes.MAX_SWITCHES_LIMIT}, "
+                f"got {self.max_switches!r}"
             )
         for name, choices in (
             ("integrator", INTEGRATORS),

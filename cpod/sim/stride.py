@@ -247,7 +247,7 @@ def simulate_stride(
     t_max : float
         Longest stance [s], > 0; beyond it the status is ``no_liftoff``.
     max_switches : int
-        More rolling/toe switches than this (>= 0) in one stance is status ``zeno``.
+        More rolling/toe switches than this (0..24) in one stance is status ``zeno``.
     dt : float
         Sampling interval of the trajectory [s], > 0 (used with ``trajectory``).
 
