@@ -112,14 +112,8 @@ def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Pa
     As cpod report does, it replaces only files of those names that an earlier run
     wrote (the folder's report.json records them), and holds the folder's lock:
     FolderRefused otherwise."""
-    from cpod.report.gaits_plot import save_gaits_plot
-    from cpod.sweep.folder import (
-        FolderLock,
-        FolderRefused,
-        read_report_record,
-        write_atomic,
-        write_report_record,
-    )
+    from cpod.report.report import ReportError, check_ownership
+    from cpod.sweep.folder import FolderLock, FolderRefused, write_report_record
 
     try:
         points = follow_family(config.spec, config.params, **config.options)
@@ -127,21 +121,24 @@ def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Pa
         raise ConfigError(config.source, "gait", str(error)) from None
     table = pd.DataFrame(points, columns=list(FAMILY_COLUMNS))
     out_dir.mkdir(parents=True, exist_ok=True)
-    recorded = read_report_record(out_dir) or []
-    for name in GAITS_FILES:
-        path = out_dir / name
-        if (path.exists() or path.is_symlink()) and (name not in recorded or not path.is_file()):
-            raise FolderRefused(f"{out_dir / name}: not written by cpod; move it away or use --out")
+    names = list(GAITS_FILES)
     lock = FolderLock(out_dir)
-    lock.acquire()
     try:
-        write_report_record(out_dir, list(GAITS_FILES))
-        return table, _write_gaits(config, table, out_dir, write_atomic, save_gaits_plot)
+        check_ownership(out_dir, names)  # (before writing anything, the lock included)
+        lock.acquire()
+        check_ownership(out_dir, names)
+        write_report_record(out_dir, names)
+        return table, _write_gaits(config, table, out_dir)
+    except ReportError as error:
+        raise FolderRefused(str(error)) from None
     finally:
         lock.release()
 
 
-def _write_gaits(config, table, out_dir, write_atomic, save_gaits_plot) -> list[Path]:
+def _write_gaits(config: GaitsConfig, table: pd.DataFrame, out_dir: Path) -> list[Path]:
+    from cpod.report.gaits_plot import save_gaits_plot
+    from cpod.sweep.folder import write_atomic
+
     csv = out_dir / "gaits.csv"
     text = table.to_csv(index=False, lineterminator="\n", float_format="%.10g")
     write_atomic(csv, lambda handle: handle.write(text.encode()))

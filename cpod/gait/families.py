@@ -16,7 +16,13 @@ from collections.abc import Callable
 
 import numpy as np
 
-from cpod.gait.periodic import RESIDUAL_TOL, _length_scale, apex_map
+from cpod.gait.periodic import (
+    RESIDUAL_TOL,
+    _length_scale,
+    _level_speed,
+    apex_map,
+    conserves_energy,
+)
 from cpod.params import ParameterError, Params, SlipParams
 
 FAMILY_PARAMETERS = ("angle", "energy", "speed")  # and any parameter of the model
@@ -64,7 +70,7 @@ def _residual_function(spec: FamilySpec, params, opts) -> tuple[Callable, int]:
         raise ParameterError(f"family parameter must be one of {choices}, got {spec.parameter!r}")
     conservative = spec.energy is not None or spec.speed is not None or spec.parameter in (
         "energy", "speed")  # fmt: skip
-    if not conservative and _conserves_energy(params):
+    if not conservative and conserves_energy(params):
         raise ParameterError(
             "SLIP without damping or hip torque conserves energy: its gaits come in "
             "families on energy levels (give an energy or a speed), and its full map "
@@ -90,7 +96,7 @@ def _residual_function(spec: FamilySpec, params, opts) -> tuple[Callable, int]:
             return np.full(1 if conservative else 2, np.nan)
         if conservative:
             h = x[0]
-            v = speed if speed is not None else _speed_on(energy, h, p)
+            v = speed if speed is not None else _level_speed(energy, h, p, 1.0)
             step = apex_map(h, v, angle, p, **opts) if math.isfinite(v) else None
             if step is None or step.status != "ok":
                 return np.full(1, np.nan)
@@ -102,16 +108,6 @@ def _residual_function(spec: FamilySpec, params, opts) -> tuple[Callable, int]:
 
     G.setting, G.opts = setting, opts  # type: ignore[attr-defined]
     return G, 1 if conservative else 2
-
-
-def _conserves_energy(params) -> bool:
-    """A model whose every stride keeps its energy (SLIP without damping or torque)."""
-    return isinstance(params, SlipParams) and params.damping == 0.0 and params.hip_torque == 0.0
-
-
-def _speed_on(energy: float, height: float, params) -> float:
-    kinetic = energy / params.mass - params.g * height
-    return math.sqrt(2.0 * kinetic) if kinetic >= 0.0 else math.nan
 
 
 def _jacobian(G, z: np.ndarray, steps: np.ndarray) -> np.ndarray:
@@ -272,7 +268,7 @@ def _point(G, spec: FamilySpec, z: np.ndarray, steps: np.ndarray, event: str) ->
     if len(x) == 2:
         speed = float(x[1])
     elif speed is None:
-        speed = _speed_on(energy, height, p)
+        speed = _level_speed(energy, height, p, 1.0)
     step = apex_map(height, speed, angle, p, **G.opts)
     eigen = _map_eigenvalues(G, z, steps)
     eigen = np.append(eigen, complex(np.nan, np.nan)) if len(eigen) == 1 else eigen

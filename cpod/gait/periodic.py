@@ -116,6 +116,11 @@ def touchdown_height_of(angle: float, params: Params | SlipParams, opts: dict) -
     return float(first_stance(phi, params_array(params), packed)[1])
 
 
+def conserves_energy(params: Params | SlipParams) -> bool:
+    """A model whose every stride keeps its energy (SLIP without damping or torque)."""
+    return isinstance(params, SlipParams) and params.damping == 0.0 and params.hip_torque == 0.0
+
+
 def _length_scale(params: Params | SlipParams) -> float:
     return params.r0 if isinstance(params, Params) else 0.5 * params.leg_length
 
@@ -176,7 +181,7 @@ def find_periodic_gait(
         )
     if guess is None or np.ndim(guess) != 1 or len(guess) != 2:
         raise ParameterError("without energy, give guess=(height, speed) for the full map")
-    if isinstance(params, SlipParams) and params.damping == 0.0 and params.hip_torque == 0.0:
+    if conserves_energy(params):
         raise ParameterError(
             "SLIP without damping or hip torque conserves energy: give energy= (its full "
             "map has an eigenvalue of exactly 1)"

@@ -47,7 +47,7 @@ class Report:
     markdown: str
 
 
-def _check_ownership(out_dir: Path, names: list[str]) -> list[str]:
+def check_ownership(out_dir: Path, names: list[str]) -> list[str]:
     """What ``out_dir``'s report.json records; refuses if writing ``names`` there would
     replace a file that no report of cpod's wrote."""
     record_path = out_dir / REPORT_RECORD
@@ -160,7 +160,7 @@ def _report_locked(
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise ReportError(f"{out_dir}: cannot write the report there: {error.strerror}") from None
-    _check_ownership(out_dir, names)  # (before writing anything there, the lock included)
+    check_ownership(out_dir, names)  # (before writing anything there, the lock included)
     lock = FolderLock(out_dir)  # (a sweep there would remove a report's temporary files)
     try:
         if os.path.realpath(out_dir) != os.path.realpath(results_dir):  # (else it is held)
@@ -168,7 +168,7 @@ def _report_locked(
     except FolderRefused as error:
         raise ReportError(str(error)) from None
     try:
-        recorded = _check_ownership(out_dir, names)
+        recorded = check_ownership(out_dir, names)
         try:
             # Recorded first: a run killed midway leaves only files that report.json names.
             write_report_record(out_dir, names)

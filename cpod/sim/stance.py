@@ -64,17 +64,16 @@ def stance_load(
     vx: float,
     vy: float,
     with_rate: bool,
-    damping: float,
 ) -> tuple[float, float, float, float, float]:
-    """The phase's leg force with ``damping`` (p's, or 0 for the spring alone), virtual
-    leg and deflection rate at (xi, y, vx, vy): (F, v_c,x, v_c,y, rho_c, d delta/dt), the
-    model's only part in the dynamics.  (Without ``with_rate`` an undamped rolling
-    stance skips the rate: it is 0.)"""
+    """The phase's leg force (spring and p's damper), virtual leg and deflection rate
+    at (xi, y, vx, vy): (F, v_c,x, v_c,y, rho_c, d delta/dt), the model's only part in
+    the dynamics.  (Without ``with_rate`` an undamped rolling stance skips the rate:
+    it is 0.)"""
     if phase == ROLLING:
-        return rolling_stance_load(xi, y, vx, vy, 0.0, c, p[1], p[2], damping, with_rate)
+        return rolling_stance_load(xi, y, vx, vy, 0.0, c, p[1], p[2], p[4], with_rate)
     if phase == TOE:
-        return toe_stance_load(xi, y, vx, vy, 0.0, p[1], p[2], damping)
-    return slip_stance_load(xi, y, vx, vy, p[1], p[2], damping)
+        return toe_stance_load(xi, y, vx, vy, 0.0, p[1], p[2], p[4])
+    return slip_stance_load(xi, y, vx, vy, p[1], p[2], p[4])
 
 
 @compiled
@@ -116,7 +115,7 @@ def stance_derivatives(
         ax, ay = stance_acceleration(vc_x, vc_y, rho_c, force, 0.0, mass, g)
         return vx, vy, ax, ay, 0.0, 0.0, 0.0, 0.0, 0.0
     damping, torque = p[4], p[5]
-    force, vc_x, vc_y, rho_c, rate = stance_load(phase, c, p, xi, y, vx, vy, extras, damping)
+    force, vc_x, vc_y, rho_c, rate = stance_load(phase, c, p, xi, y, vx, vy, extras)
     ax, ay = stance_acceleration(vc_x, vc_y, rho_c, force, torque, mass, g)
     fy = ratio = 0.0
     if extras:

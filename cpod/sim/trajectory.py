@@ -108,7 +108,7 @@ def stance_leg_columns(rows: np.ndarray, p: np.ndarray, out: np.ndarray) -> None
             out[i, 0] = virtual_leg_angle(x, y, x_ref, 0.0)
             out[i, 1] = math.nan
             out[i, 2] = x_ref
-        out[i, 3] = stance_load(phase, c, p, x - x_ref, y, vx, vy, True, p[4])[0]
+        out[i, 3] = stance_load(phase, c, p, x - x_ref, y, vx, vy, True)[0]
 
 
 def _flight(t: np.ndarray, t0: float, x0: float, y0: float, vx: float, vy0: float, g: float):
