@@ -167,9 +167,8 @@ def simulate_run(
             part = result.trajectory.assign(t=result.trajectory.t + t0, x=result.trajectory.x + x0)
             parts.append(part.assign(stride=k))
             samples += len(part)
-            if (
-                samples > MAX_TRAJECTORY_SAMPLES
-            ):  # (checked as it grows: a run's length is not known)
+            # (checked as it grows: a run's length is not known before it is run)
+            if samples > MAX_TRAJECTORY_SAMPLES:
                 raise TrajectoryTooLong(samples, stride_options.get("dt", TRAJECTORY_DT))
         if result.status != "ok":
             status = result.status
