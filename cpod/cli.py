@@ -257,9 +257,9 @@ def sweep(
     code 1; Ctrl-C or SIGTERM saves the finished chunks (run the same command again
     to finish), one line and exit code 130 or 143.
     """
+    from cpod.output_folder import FolderRefused
     from cpod.sweep import executors, runner
     from cpod.sweep.config import ConfigError, load_config
-    from cpod.sweep.folder import FolderRefused
 
     command = "cpod sweep"
     chunk_size = runner.DEFAULT_CHUNK_SIZE if chunk_size is None else chunk_size
@@ -354,8 +354,8 @@ def gaits(
     or no periodic gait near its guess, is one line and exit code 2.
     """
     from cpod.gait.config import format_gaits, load_gaits_config, run_gaits
+    from cpod.output_folder import FolderRefused
     from cpod.sweep.config import ConfigError
-    from cpod.sweep.folder import FolderRefused
 
     command = "cpod gaits"
     try:

@@ -13,9 +13,9 @@ import pytest
 import yaml
 
 from cpod.cli import main
+from cpod.config_file import MAX_FILE_BYTES
 from cpod.sweep import initial_conditions
 from cpod.sweep.config import ConfigError, load_config, parse_config, stride_options
-from cpod.sweep.config_yaml import MAX_FILE_BYTES
 from cpod.sweep.initial_conditions import (
     INPUT_COLUMNS,
     N_INPUT,

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from cpod.output_folder import FolderLock, FolderRefused
 from cpod.sweep.config import load_config
-from cpod.sweep.folder import FolderLock, FolderRefused
 from cpod.sweep.runner import SweepRefused, run_sweep
 from tests.test_sweep import GRID, TABLES, same_tables, write
 
@@ -77,7 +77,7 @@ def test_results_whose_manifest_is_gone_or_not_one_are_refused(
 
 
 def test_force_replaces_cpods_results_and_reports_only(reference, tmp_path):
-    from cpod.sweep.folder import write_report_record
+    from cpod.output_folder import write_report_record
 
     config, out = reference
     folder = copy_of(out, tmp_path)

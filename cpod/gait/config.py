@@ -20,17 +20,10 @@ from pathlib import Path
 
 import pandas as pd
 
+from cpod.config_file import ConfigError, Refused, checked_mapping, checked_number, read_yaml
 from cpod.gait.families import FAMILY_COLUMNS, FAMILY_PARAMETERS, FamilySpec, follow_family
 from cpod.params import MODEL_PARAMS, ParameterError
-from cpod.sweep.config import (
-    PARAM_DEFAULTS,
-    ConfigError,
-    checked_mapping,
-    checked_number,
-    parse_config,
-    stride_options,
-)
-from cpod.sweep.config_yaml import Refused, read_yaml
+from cpod.sweep.config import PARAM_DEFAULTS, parse_config, stride_options
 
 TOP_KEYS = ("name", "params", "model", "solver", "gait", "family")
 GAIT_KEYS = ("angle", "energy", "speed", "guess")
@@ -112,8 +105,8 @@ def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Pa
     As cpod report does, it replaces only files of those names that an earlier run
     wrote (the folder's report.json records them), and holds the folder's lock:
     FolderRefused otherwise."""
+    from cpod.output_folder import FolderLock, FolderRefused, write_report_record
     from cpod.report.report import ReportError, check_ownership
-    from cpod.sweep.folder import FolderLock, FolderRefused, write_report_record
 
     try:
         points = follow_family(config.spec, config.params, **config.options)
@@ -136,8 +129,8 @@ def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Pa
 
 
 def _write_gaits(config: GaitsConfig, table: pd.DataFrame, out_dir: Path) -> list[Path]:
+    from cpod.output_folder import write_atomic
     from cpod.report.gaits_plot import save_gaits_plot
-    from cpod.sweep.folder import write_atomic
 
     csv = out_dir / "gaits.csv"
     text = table.to_csv(index=False, lineterminator="\n", float_format="%.10g")

@@ -6,16 +6,10 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from cpod.config_file import Refused, checked_choice, checked_mapping, checked_number, checked_whole
 from cpod.gait.controllers import CONTROLLERS, controller_from
 from cpod.params import ParameterError
-from cpod.sweep.config import (
-    SweepConfig,
-    checked_choice,
-    checked_mapping,
-    checked_number,
-    checked_whole,
-)
-from cpod.sweep.config_yaml import Refused
+from cpod.sweep.config import SweepConfig
 
 RUN_KEYS = ("strides", "controller")
 MAX_RUN_STRIDES = 10_000  # per run of a sweep (a sweep holds up to 1e8 of them)

@@ -15,13 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from cpod.report.fig3 import save_fig3
-from cpod.report.representative import representative_stride, save_fig2
-from cpod.report.results import ReportError, load_results, model_kind
-from cpod.report.survival import AxesError, save_survival_plot, survival_axes
-from cpod.report.table2 import ledger_table, split_by, status_counts, table2, table2_markdown
-from cpod.sweep.config import IC_NAMES
-from cpod.sweep.folder import (
+from cpod.output_folder import (
     CSV,
     PARQUET,
     REPORT_RECORD,
@@ -34,6 +28,12 @@ from cpod.sweep.folder import (
     write_atomic,
     write_report_record,
 )
+from cpod.report.fig3 import save_fig3
+from cpod.report.representative import representative_stride, save_fig2
+from cpod.report.results import ReportError, load_results, model_kind
+from cpod.report.survival import AxesError, save_survival_plot, survival_axes
+from cpod.report.table2 import ledger_table, split_by, status_counts, table2, table2_markdown
+from cpod.sweep.config import IC_NAMES
 from cpod.sweep.initial_conditions import input_columns
 
 

@@ -31,7 +31,7 @@ PNG_METADATA = {"Software": None}
 def save_figure(fig, path: Path) -> Path:
     """Write a figure atomically (a killed run leaves the old file or the new one), in
     the format its suffix names, with no version or date in PNG metadata."""
-    from cpod.sweep.folder import write_atomic
+    from cpod.output_folder import write_atomic
 
     fmt = path.suffix.lstrip(".").lower() or "png"
     metadata = PNG_METADATA if fmt == "png" else None

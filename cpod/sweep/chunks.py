@@ -14,10 +14,7 @@ from typing import NamedTuple
 import numpy as np
 import pyarrow as pa
 
-from cpod.params import MODEL_PARAMS
-from cpod.sim import codes
-from cpod.sim.options import StrideOptions, params_array
-from cpod.sweep.folder import (
+from cpod.output_folder import (
     CHUNK_NAME,
     CHUNKS,
     PLAN,
@@ -29,6 +26,9 @@ from cpod.sweep.folder import (
     write_atomic,
     write_json,
 )
+from cpod.params import MODEL_PARAMS
+from cpod.sim import codes
+from cpod.sim.options import StrideOptions, params_array
 from cpod.sweep.tables import SCHEMAS, TableWriter, results_table
 
 _CONFIG_KEY = "cpod_config_hash"  # in a chunk file's schema metadata

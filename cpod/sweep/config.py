@@ -1,5 +1,5 @@
 """Sweep configs (YAML): schema, defaults and validation. Every problem, in the YAML
-(config_yaml), the values as written (here) or as the strides receive them
+(cpod.config_file), the values as written (here) or as the strides receive them
 (initial_conditions), is one ConfigError naming the file and key (``grid.height.num``)."""
 
 from __future__ import annotations
@@ -12,10 +12,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cpod.config_file import (
+    ConfigError,
+    Refused,
+    checked_choice,
+    checked_mapping,
+    checked_number,
+    checked_whole,
+    join_key,
+    read_yaml,
+    shown_value,
+)
 from cpod.params import MODEL_PARAMS
 from cpod.sim.codes import MODEL_NAMES
 from cpod.sim.options import INTEGRATORS, TOUCHDOWN_ANGLES, StrideOptions
-from cpod.sweep.config_yaml import Refused, read_yaml
 
 IC_NAMES = ("height", "speed", "angle")
 SAMPLE_METHODS = ("random", "lhs", "sobol")
@@ -30,19 +40,6 @@ MODEL_LABELS = {"cpod": "the C-Pod", "slip": "SLIP"}
 MAX_STRIDES = 100_000_000  # a sweep's results are one table: beyond this, split the sweep
 MAX_SEED = 2**64 - 1
 _NAME = re.compile(r"^[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}$")
-_FLOAT_TEXT = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
-
-
-class ConfigError(ValueError):
-    """A config that cannot be run: ``str()`` is the one line to show the user."""
-
-    def __init__(self, source: str, key: str, problem: str) -> None:
-        self.source, self.key, self.problem = source, key, problem
-        shown = key if len(key) <= 200 else key[:196] + "..."
-        line = f"{source}: {shown}: {problem}" if key else f"{source}: {problem}"
-        # control characters (a newline in a file name or a key) shown escaped
-        escaped = (c if c.isprintable() else c.encode("unicode_escape").decode() for c in line)
-        super().__init__("".join(escaped))
 
 
 @dataclass(frozen=True)
@@ -85,73 +82,6 @@ class SweepConfig:
         return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _join(key: str, sub: str | int) -> str:
-    if isinstance(sub, int):
-        return f"{key}[{sub}]"
-    return f"{key}.{sub}" if key else sub
-
-
-def _shown(value: Any) -> str:
-    if isinstance(value, dict | list):
-        return f"a {'mapping' if isinstance(value, dict) else 'list'}"
-    try:
-        text = repr(value)
-    except ValueError:  # an int of more digits than Python converts to text
-        return "a number of thousands of digits"
-    return text if len(text) <= 60 else text[:56] + "..."
-
-
-def checked_mapping(
-    key: str, value: Any, allowed: tuple, required: tuple = (), missing: str = "missing"
-) -> dict:
-    """``value`` if a mapping of ``allowed`` names holding the ``required`` ones."""
-    if not isinstance(value, dict):
-        raise Refused(key, f"must be a mapping, got {_shown(value)}")
-    for k in value:
-        if not isinstance(k, str):
-            raise Refused(key, f"keys must be names, got {_shown(k)}")
-        if k not in allowed:
-            raise Refused(_join(key, k), f"unknown key (expected one of {', '.join(allowed)})")
-    for name in required:
-        if name not in value:
-            raise Refused(_join(key, name), missing)
-    return value
-
-
-def checked_number(key: str, value: Any, positive: bool = False) -> float:
-    """``value`` as a finite float (> 0 if ``positive``)."""
-    text = isinstance(value, str) and _FLOAT_TEXT.match(value.strip())  # YAML 1.1: 1e-8 is text
-    if isinstance(value, bool) or not (text or isinstance(value, int | float)):
-        raise Refused(key, f"must be a number, got {_shown(value)}")
-    try:
-        number = float(value)
-    except OverflowError:  # an int beyond float range
-        raise Refused(key, "must be finite, got a number beyond 1.8e308") from None
-    if not math.isfinite(number):
-        raise Refused(key, f"must be finite, got {number!r}")
-    if positive and number <= 0.0:
-        raise Refused(key, f"must be > 0, got {value!r}")
-    return number
-
-
-def checked_whole(key: str, value: Any, minimum: int, maximum: int | None = None) -> int:
-    """``value`` as an int within [minimum, maximum]."""
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise Refused(key, f"must be a whole number, got {_shown(value)}")
-    if value < minimum:
-        raise Refused(key, f"must be >= {minimum}, got {_shown(value)}")
-    if maximum is not None and value > maximum:
-        raise Refused(key, f"must be <= {maximum}, got {_shown(value)}")
-    return value
-
-
-def checked_choice(key: str, value: Any, choices: tuple[str, ...]) -> str:
-    """``value`` if one of ``choices``."""
-    if value not in choices:
-        raise Refused(key, f"must be one of {', '.join(choices)}, got {_shown(value)}")
-    return value
-
-
 def _count(key: str, count: int, what: str = "strides") -> int:
     if count > MAX_STRIDES:
         shown = f"{count:,}" if count < 10**18 else f"about 10^{int(count.bit_length() * 0.30103)}"
@@ -162,9 +92,11 @@ def _count(key: str, count: int, what: str = "strides") -> int:
 
 def _scale(key: str, name: str, scale: Any, kind: str) -> str | None:
     if scale is not None:
-        checked_choice(_join(key, "scale"), scale, (SCALES[kind],))
+        checked_choice(join_key(key, "scale"), scale, (SCALES[kind],))
         if name not in SCALED_NAMES:
-            raise Refused(_join(key, "scale"), f"only {' and '.join(SCALED_NAMES)} can be scaled")
+            raise Refused(
+                join_key(key, "scale"), f"only {' and '.join(SCALED_NAMES)} can be scaled"
+            )
     return scale
 
 
@@ -179,33 +111,33 @@ def _axis(key: str, name: str, spec: Any, kind: str) -> dict:
         if not spec:
             raise Refused(key, "must list at least one value")
         return {
-            "values": [checked_number(_join(key, i), v) for i, v in enumerate(spec)],
+            "values": [checked_number(join_key(key, i), v) for i, v in enumerate(spec)],
             "scale": None,
         }
     if isinstance(spec, bool | int | float):
         return {"values": [checked_number(key, spec)], "scale": None}
     if not isinstance(spec, dict):
         shapes = "a list of values, a number or {start, stop, num or step}"
-        raise Refused(key, f"must be {shapes}, got {_shown(spec)}")
+        raise Refused(key, f"must be {shapes}, got {shown_value(spec)}")
     checked_mapping(key, spec, ("start", "stop", "num", "step", "scale"), ("start", "stop"))
-    start = checked_number(_join(key, "start"), spec["start"])
-    stop = checked_number(_join(key, "stop"), spec["stop"])
+    start = checked_number(join_key(key, "start"), spec["start"])
+    stop = checked_number(join_key(key, "stop"), spec["stop"])
     scale = _scale(key, name, spec.get("scale"), kind)
     _apart(key, start, stop)
     if ("num" in spec) == ("step" in spec):
         raise Refused(key, "give exactly one of num or step")
     if "num" in spec:
-        num_key = _join(key, "num")
+        num_key = join_key(key, "num")
         num = _count(num_key, checked_whole(num_key, spec["num"], 1), "values")
         if num == 1 and start != stop:
             raise Refused(num_key, "is 1 but start != stop (give a list instead)")
     else:
-        step = checked_number(_join(key, "step"), spec["step"], positive=True)
+        step = checked_number(join_key(key, "step"), spec["step"], positive=True)
         if stop < start:
-            raise Refused(_join(key, "stop"), f"must be >= start with step, got {stop!r}")
+            raise Refused(join_key(key, "stop"), f"must be >= start with step, got {stop!r}")
         steps = (stop - start) / step
         if not steps < MAX_STRIDES:
-            raise Refused(_join(key, "step"), f"gives more than {MAX_STRIDES:,} values")
+            raise Refused(join_key(key, "step"), f"gives more than {MAX_STRIDES:,} values")
         num = int(math.floor(steps * (1 + 1e-12) + 1e-9)) + 1
         stop = start + (num - 1) * step
     return {"start": start, "stop": stop, "num": num, "scale": scale}
@@ -217,13 +149,13 @@ def _names(key: str, value: Any, kind: str, missing: str = "", ics: tuple = IC_N
         other = next((o for o in PARAM_DEFAULTS if o != kind and k in PARAM_DEFAULTS[o]), None)
         if other is not None and k not in PARAM_DEFAULTS[kind]:
             problem = f"is a parameter of {MODEL_LABELS[other]}, not of model.kind {kind}"
-            raise Refused(_join(key, k), f"{problem} ({', '.join(PARAM_DEFAULTS[kind])})")
+            raise Refused(join_key(key, k), f"{problem} ({', '.join(PARAM_DEFAULTS[kind])})")
     return checked_mapping(key, value, ics + tuple(PARAM_DEFAULTS[kind]), ics, missing)
 
 
 def _grid(grid: Any, kind: str) -> dict:
     _names("grid", grid, kind, "missing: a grid needs height, speed and angle")
-    axes = {name: _axis(_join("grid", name), name, spec, kind) for name, spec in grid.items()}
+    axes = {name: _axis(join_key("grid", name), name, spec, kind) for name, spec in grid.items()}
     _count("grid", math.prod(a["num"] if "num" in a else len(a["values"]) for a in axes.values()))
     return axes
 
@@ -237,7 +169,7 @@ def _sample(sample: Any, kind: str) -> dict:
     ranges = _names("sample.ranges", sample["ranges"], kind, missing)
     resolved = {}
     for name, spec in ranges.items():
-        key = _join("sample.ranges", name)
+        key = join_key("sample.ranges", name)
         if isinstance(spec, dict):
             checked_mapping(key, spec, ("start", "stop", "scale"), ("start", "stop"))
             low, high = spec["start"], spec["stop"]
@@ -259,10 +191,10 @@ def _points(points: Any, kind: str) -> list[dict]:
         raise Refused("points", "must be a non-empty list of {height, speed, angle} mappings")
     resolved = []
     for i, point in enumerate(points):
-        key = _join("points", i)
+        key = join_key("points", i)
         _names(key, point, kind, "missing")
         # ranges are checked once expanded, with the params the point does not set
-        resolved.append({k: checked_number(_join(key, k), v) for k, v in point.items()})
+        resolved.append({k: checked_number(join_key(key, k), v) for k, v in point.items()})
     return resolved
 
 
@@ -274,17 +206,17 @@ def _section(data: dict, section: str, defaults: dict) -> dict:
     if name == "params":  # (section: the model)
         _names(name, given, section, ics=())
     for k, v in checked_mapping(name, given, tuple(defaults)).items():
-        key = _join(name, k)
+        key = join_key(name, k)
         if k == "toe_to_rolling":
             if not isinstance(v, bool):
-                raise Refused(key, f"must be true or false, got {_shown(v)}")
+                raise Refused(key, f"must be true or false, got {shown_value(v)}")
             resolved[k] = v
         elif k in CHOICES:
             resolved[k] = checked_choice(key, v, CHOICES[k])
         elif k == "damping":
             resolved[k] = checked_number(key, v)
             if resolved[k] < 0.0:
-                raise Refused(key, f"must be >= 0, got {_shown(v)}")
+                raise Refused(key, f"must be >= 0, got {shown_value(v)}")
         else:
             resolved[k] = checked_number(key, v, positive=k != "hip_torque")
     return resolved
@@ -298,12 +230,12 @@ def _resolve(data: Any, default_name: str) -> dict:
     name = data.get("name", default_name)
     if not isinstance(name, str) or not _NAME.match(name):
         rule = "must be a plain folder name (up to 100 letters, digits and . _ + -)"
-        raise Refused("name", f"{rule}, got {_shown(name)}")
+        raise Refused("name", f"{rule}, got {shown_value(name)}")
     model = _section(data, "model", MODEL_DEFAULTS)
     kind = model["kind"]
     for k, default in CPOD_ONLY.items():  # C-Pod options other than their defaults
         if kind == "slip" and model[k] != default:
-            raise Refused(_join("model", k), "is a C-Pod option: SLIP has one stance phase")
+            raise Refused(join_key("model", k), "is a C-Pod option: SLIP has one stance phase")
     resolved = {
         "name": name,
         "params": _section(data, kind, PARAM_DEFAULTS[kind]),
@@ -349,7 +281,7 @@ def load_config(path: str | Path) -> SweepConfig:
     Parameters
     ----------
     path : str or Path
-        A YAML file of at most ``config_yaml.MAX_FILE_BYTES`` (the sections are
+        A YAML file of at most ``cpod.config_file.MAX_FILE_BYTES`` (the sections are
         described in README.md, *Config*).
 
     Returns
@@ -372,7 +304,9 @@ def load_config(path: str | Path) -> SweepConfig:
     if data is None:
         raise ConfigError(str(path), "", "is empty")
     if not isinstance(data, dict):
-        raise ConfigError(str(path), "", f"must hold a mapping of sections, got {_shown(data)}")
+        raise ConfigError(
+            str(path), "", f"must hold a mapping of sections, got {shown_value(data)}"
+        )
     return parse_config(data, str(path), default_name=path.stem)
 
 

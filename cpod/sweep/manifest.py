@@ -11,8 +11,8 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from cpod import __version__
+from cpod.output_folder import TABLES
 from cpod.sweep.config import SweepConfig
-from cpod.sweep.folder import TABLES
 from cpod.sweep.tables import TABLES_VERSION
 
 PACKAGES = ("numpy", "numba", "llvmlite", "scipy", "pandas", "pyarrow", "dask", "distributed")

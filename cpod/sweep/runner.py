@@ -14,19 +14,7 @@ from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
 
-from cpod.sweep.chunks import (
-    ChunkDone,
-    ChunkStore,
-    InRowOrder,
-    RunSpec,
-    gaps,
-    load_kernel,
-    run_chunk,
-    save_chunk,
-)
-from cpod.sweep.config import SweepConfig, stride_options
-from cpod.sweep.executors import EXECUTORS, Pool, default_executor
-from cpod.sweep.folder import (
+from cpod.output_folder import (
     MANIFEST,
     REPORT_RECORD,
     TABLES,
@@ -39,6 +27,18 @@ from cpod.sweep.folder import (
     remove_leftovers,
     write_json,
 )
+from cpod.sweep.chunks import (
+    ChunkDone,
+    ChunkStore,
+    InRowOrder,
+    RunSpec,
+    gaps,
+    load_kernel,
+    run_chunk,
+    save_chunk,
+)
+from cpod.sweep.config import SweepConfig, stride_options
+from cpod.sweep.executors import EXECUTORS, Pool, default_executor
 from cpod.sweep.initial_conditions import chunk_inputs, count_strides
 from cpod.sweep.manifest import build_manifest, environment, kernel_fingerprint, tables_fingerprint
 from cpod.sweep.schedule import (  # (SweepWorkersFailing: raised through run_sweep)

@@ -13,10 +13,10 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
+from cpod.output_folder import CSV, PARQUET, temporary_path
 from cpod.sim import codes
 from cpod.sim.options import StrideOptions
 from cpod.sim.stride import stride_message
-from cpod.sweep.folder import CSV, PARQUET, temporary_path
 from cpod.sweep.initial_conditions import input_columns
 
 LEDGER_COLUMNS = ("W_damping", "W_torque", "E_model", "min_normal_force", "max_friction_ratio")

@@ -1,10 +1,14 @@
-"""A sweep config file as plain YAML data (name-keyed mappings, lists, numbers, text,
-true/false, null), or one Refused naming the key and the problem.  The file and then
-the node tree are checked first: no YAML shape ends in a traceback, a hang or no memory."""
+"""Reading a config file (sweep and gaits configs alike) and checking its values.
+The file is plain YAML data (name-keyed mappings, lists, numbers, text, true/false,
+null): the file and then the node tree are checked first, so that no YAML shape ends
+in a traceback, a hang or no memory.  A problem is a Refused naming the key; the
+caller turns it into one ConfigError line naming the file too."""
 
 from __future__ import annotations
 
+import math
 import os
+import re
 import stat
 from pathlib import Path
 from typing import Any
@@ -24,6 +28,7 @@ _TAG = "tag:yaml.org,2002:"
 _SCALAR_TAGS = {_TAG + t for t in ("str", "int", "float", "bool", "null")}
 _CONTAINER_TAGS = {_TAG + "seq", _TAG + "map"}
 _NOT_REGULAR = "is not a regular file (a FIFO, device or socket?)"
+_FLOAT_TEXT = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 
 
 class Refused(Exception):
@@ -136,3 +141,82 @@ def _short(text: str, limit: int = 60) -> str:
 
 def _reason(error: BaseException) -> str:
     return getattr(error, "strerror", None) or str(error) or type(error).__name__
+
+
+class ConfigError(ValueError):
+    """A config that cannot be run: ``str()`` is the one line to show the user."""
+
+    def __init__(self, source: str, key: str, problem: str) -> None:
+        self.source, self.key, self.problem = source, key, problem
+        shown = key if len(key) <= 200 else key[:196] + "..."
+        line = f"{source}: {shown}: {problem}" if key else f"{source}: {problem}"
+        # control characters (a newline in a file name or a key) shown escaped
+        escaped = (c if c.isprintable() else c.encode("unicode_escape").decode() for c in line)
+        super().__init__("".join(escaped))
+
+
+def join_key(key: str, sub: str | int) -> str:
+    if isinstance(sub, int):
+        return f"{key}[{sub}]"
+    return f"{key}.{sub}" if key else sub
+
+
+def shown_value(value: Any) -> str:
+    if isinstance(value, dict | list):
+        return f"a {'mapping' if isinstance(value, dict) else 'list'}"
+    try:
+        text = repr(value)
+    except ValueError:  # an int of more digits than Python converts to text
+        return "a number of thousands of digits"
+    return text if len(text) <= 60 else text[:56] + "..."
+
+
+def checked_mapping(
+    key: str, value: Any, allowed: tuple, required: tuple = (), missing: str = "missing"
+) -> dict:
+    """``value`` if a mapping of ``allowed`` names holding the ``required`` ones."""
+    if not isinstance(value, dict):
+        raise Refused(key, f"must be a mapping, got {shown_value(value)}")
+    for k in value:
+        if not isinstance(k, str):
+            raise Refused(key, f"keys must be names, got {shown_value(k)}")
+        if k not in allowed:
+            raise Refused(join_key(key, k), f"unknown key (expected one of {', '.join(allowed)})")
+    for name in required:
+        if name not in value:
+            raise Refused(join_key(key, name), missing)
+    return value
+
+
+def checked_number(key: str, value: Any, positive: bool = False) -> float:
+    """``value`` as a finite float (> 0 if ``positive``)."""
+    text = isinstance(value, str) and _FLOAT_TEXT.match(value.strip())  # YAML 1.1: 1e-8 is text
+    if isinstance(value, bool) or not (text or isinstance(value, int | float)):
+        raise Refused(key, f"must be a number, got {shown_value(value)}")
+    try:
+        number = float(value)
+    except OverflowError:  # an int beyond float range
+        raise Refused(key, "must be finite, got a number beyond 1.8e308") from None
+    if not math.isfinite(number):
+        raise Refused(key, f"must be finite, got {number!r}")
+    if positive and number <= 0.0:
+        raise Refused(key, f"must be > 0, got {value!r}")
+    return number
+
+
+def checked_whole(key: str, value: Any, minimum: int, maximum: int | None = None) -> int:
+    """``value`` as an int within [minimum, maximum]."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise Refused(key, f"must be a whole number, got {shown_value(value)}")
+    if value < minimum:
+        raise Refused(key, f"must be >= {minimum}, got {shown_value(value)}")
+    if maximum is not None and value > maximum:
+        raise Refused(key, f"must be <= {maximum}, got {shown_value(value)}")
+    return value
+
+
+def checked_choice(key: str, value: Any, choices: tuple[str, ...]) -> str:
+    """``value`` if one of ``choices``."""
+    if value not in choices:
+        raise Refused(key, f"must be one of {', '.join(choices)}, got {shown_value(value)}")
+    return value
