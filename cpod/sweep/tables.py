@@ -4,8 +4,6 @@ decides their bytes: CSV is formatted row by row, Parquet gets ROW_GROUP_ROWS-ro
 
 from __future__ import annotations
 
-import io
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +11,7 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
-from cpod.output_folder import CSV, PARQUET, temporary_path
+from cpod.output_folder import CSV, PARQUET, file_record, temporary_path
 from cpod.sim import codes
 from cpod.sim.options import StrideOptions
 from cpod.sim.stride import stride_message
@@ -124,28 +122,6 @@ def failed_table(inputs: np.ndarray, options: StrideOptions, run: bool = False) 
     return results_table(inputs, out, options, runs)
 
 
-class _Crc32File(io.RawIOBase):
-    """A file keeping the size and CRC-32 of what is written: the manifest's record."""
-
-    def __init__(self, path: Path) -> None:
-        self._file = open(path, "wb", buffering=0)  # noqa: SIM115 (closed by close())
-        self.crc32, self.size = 0, 0
-
-    def writable(self) -> bool:
-        return True
-
-    def write(self, data) -> int:
-        view = memoryview(data).cast("B")
-        self.crc32 = zlib.crc32(view, self.crc32)
-        self.size += len(view)
-        self._file.write(view)  # (unbuffered: writes all of it to a regular file)
-        return len(view)
-
-    def close(self) -> None:
-        self._file.close()
-        super().close()
-
-
 class TableWriter:
     """Writes tables of ``schema``, in row order, to temporary strides.parquet and .csv."""
 
@@ -154,7 +130,8 @@ class TableWriter:
         self.paths = {PARQUET: temporary_path(folder, PARQUET), CSV: temporary_path(folder, CSV)}
         self._pending: list[pa.Table] = []
         self._held = 0
-        self._files = {name: _Crc32File(path) for name, path in self.paths.items()}
+        # (OSFile: a local path, never read as a URI)
+        self._files = {name: pa.OSFile(str(path), "wb") for name, path in self.paths.items()}
         self._parquet = pq.ParquetWriter(
             self._files[PARQUET],
             schema,
@@ -163,16 +140,11 @@ class TableWriter:
             use_dictionary=list(STRING_COLUMNS),
             write_statistics=[n for n in schema.names if n not in STRING_COLUMNS],
         )
-        self._write_csv(schema.empty_table(), header=True)
-
-    def _write_csv(self, table: pa.Table, header: bool = False) -> None:
-        sink = pa.BufferOutputStream()
-        pa_csv.write_csv(table, sink, pa_csv.WriteOptions(include_header=header))
-        self._files[CSV].write(sink.getvalue())
+        self._csv = pa_csv.CSVWriter(self._files[CSV], schema)
 
     def write(self, table: pa.Table) -> None:
         """Append the rows of ``table`` (of the writer's schema)."""
-        self._write_csv(table)
+        self._csv.write_table(table)
         for item in table.column("status").value_counts().to_pylist():
             self.counts[item["values"]] = self.counts.get(item["values"], 0) + item["counts"]
         self._pending.append(table)
@@ -190,16 +162,17 @@ class TableWriter:
 
     def finish(self) -> tuple[dict[str, Path], dict[str, dict], dict[str, int]]:
         """Write the rest, close both files; returns their temporary paths, their records
-        (folder.file_record) and the counts per status, sorted by name."""
+        (output_folder.file_record) and the counts per status, sorted by name."""
         if self._held:
             self._write_row_group(self._held)
         self._close()
-        records = {k: {"bytes": f.size, "crc32": f"{f.crc32:08x}"} for k, f in self._files.items()}
+        records = {name: file_record(path) for name, path in self.paths.items()}
         return self.paths, records, {k: self.counts[k] for k in sorted(self.counts)}
 
     def _close(self) -> None:
         try:
             self._parquet.close()
+            self._csv.close()
         finally:
             for file in self._files.values():
                 file.close()
