@@ -115,6 +115,13 @@ def test_no_more_workers_than_chunks(reference, tmp_path):
     assert manifest["executor"] == "process pool, 1 worker"
 
 
+def test_an_address_without_dask_is_refused_before_anything_runs(reference, tmp_path):
+    config, _, _ = reference
+    with pytest.raises(ValueError, match="needs executor='dask'"):
+        run_sweep(config, tmp_path / "o", address="tcp://127.0.0.1:8786", quiet=True)
+    assert not (tmp_path / "o").exists()
+
+
 def test_a_rerun_is_up_to_date_and_another_build_computes_again(reference, tmp_path, monkeypatch):
     import shutil
 

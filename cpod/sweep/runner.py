@@ -178,7 +178,7 @@ def run_sweep(
         By default threads, or processes for the scipy integrator.
     address : str, optional
         A dask scheduler, ``tcp://HOST:PORT`` (its workers must see ``out_dir``);
-        without it, ``dask`` starts a LocalCluster.
+        only with ``executor="dask"``, which without it starts a LocalCluster.
     chunk_size : int
         Most strides per chunk of work.
     force : bool
@@ -202,6 +202,8 @@ def run_sweep(
     """
     if executor is not None and executor not in EXECUTORS:
         raise ValueError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
+    if address is not None and executor != "dask":
+        raise ValueError(f"address {address!r} needs executor='dask', got {executor!r}")
     if chunk_size < 1 or workers < 1:
         raise ValueError(f"chunk_size and workers must be >= 1, got {chunk_size}, {workers}")
     started = time.perf_counter()
