@@ -1,5 +1,5 @@
 """run_sweep: a config's strides, in chunks, on an executor, into the results tables.
-The folder is checked and locked (folder), the strides not yet saved run (executors,
+The folder is checked and locked (cpod.output_folder), the strides not yet saved run (executors,
 schedule) into chunk files (chunks), in row order into the tables, then manifest.json."""
 
 from __future__ import annotations
