@@ -86,6 +86,22 @@ def read_yaml(path: Path) -> Any:
         loader.dispose()
 
 
+def read_sections(path: Path) -> dict:
+    """A config file's mapping of sections; ConfigError for any problem with the file,
+    its YAML, or a document that is empty or not a mapping."""
+    try:
+        data = read_yaml(path)
+    except Refused as error:
+        raise ConfigError(str(path), error.key, error.problem) from None
+    if data is None:
+        raise ConfigError(str(path), "", "is empty")
+    if not isinstance(data, dict):
+        raise ConfigError(
+            str(path), "", f"must hold a mapping of sections, got {shown_value(data)}"
+        )
+    return data
+
+
 def _check(node: yaml.Node, key: str, depth: int, parents: frozenset, sizes: dict) -> int:
     """How many values ``node`` holds once constructed, after checking what they are.
     ``sizes`` (by node id) checks each node once however often aliases repeat it."""

@@ -303,6 +303,19 @@ def test_bad_gaits_configs_are_one_line(capsys, tmp_path, change, key):
     assert f"g.yaml: {key}:" in err
 
 
+@pytest.mark.parametrize(
+    "text, problem", [("", "is empty"), ("[1]", "must hold a mapping of sections, got a list")]
+)
+def test_a_gaits_config_that_is_no_mapping_is_one_line(capsys, tmp_path, text, problem):
+    from cpod.cli import main
+
+    (tmp_path / "g.yaml").write_text(text)
+    with pytest.raises(SystemExit) as info:
+        main(["gaits", str(tmp_path / "g.yaml"), "--out", str(tmp_path / "out")])
+    assert info.value.code == 2
+    assert capsys.readouterr().err.strip().endswith(f"g.yaml: {problem}")
+
+
 def test_cpod_gaits_replaces_only_its_own_files(capsys, tmp_path):
     from cpod.cli import main
 

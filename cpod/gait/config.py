@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from cpod.config_file import ConfigError, Refused, checked_mapping, checked_number, read_yaml
+from cpod.config_file import ConfigError, Refused, checked_mapping, checked_number, read_sections
 from cpod.gait.families import FAMILY_COLUMNS, FAMILY_PARAMETERS, FamilySpec, follow_family
 from cpod.params import MODEL_PARAMS, ParameterError
 from cpod.sweep.config import PARAM_DEFAULTS, parse_config, stride_options
@@ -45,10 +45,8 @@ class GaitsConfig:
 def load_gaits_config(path: str | Path) -> GaitsConfig:
     """Read and validate a gaits config; ConfigError (one line: file, key, problem)."""
     path = Path(path)
+    data = read_sections(path)
     try:
-        data = read_yaml(path)
-        if not isinstance(data, dict):
-            raise Refused("", "must hold a mapping of sections")
         checked_mapping("", data, TOP_KEYS, ("gait", "family"))
         rest = {k: v for k, v in data.items() if k not in ("gait", "family")}
         gait = checked_mapping("gait", data["gait"], GAIT_KEYS, ("angle", "guess"))

@@ -20,7 +20,7 @@ from cpod.config_file import (
     checked_number,
     checked_whole,
     join_key,
-    read_yaml,
+    read_sections,
     shown_value,
 )
 from cpod.params import MODEL_PARAMS
@@ -297,17 +297,7 @@ def load_config(path: str | Path) -> SweepConfig:
         runs: ``str()`` is one line, "FILE: KEY: problem".
     """
     path = Path(path)
-    try:
-        data = read_yaml(path)
-    except Refused as error:
-        raise ConfigError(str(path), error.key, error.problem) from None
-    if data is None:
-        raise ConfigError(str(path), "", "is empty")
-    if not isinstance(data, dict):
-        raise ConfigError(
-            str(path), "", f"must hold a mapping of sections, got {shown_value(data)}"
-        )
-    return parse_config(data, str(path), default_name=path.stem)
+    return parse_config(read_sections(path), str(path), default_name=path.stem)
 
 
 def stride_options(config: SweepConfig) -> StrideOptions:
