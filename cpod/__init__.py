@@ -3,6 +3,7 @@ with the half-circular compliant leg of the RHex robot.
 
     from cpod import Params, simulate_stride
     res = simulate_stride(height=0.36, speed=0.7, angle=35.0)
+    run = simulate_run(height=0.36, speed=0.7, angle=35.0, strides=10)
 
 Every name here is loaded on first use, so ``import cpod`` (and the ``cpod``
 command's start, which installs its signal handlers just after it) costs nothing.
@@ -13,7 +14,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from cpod.params import ParameterError, Params
+    from cpod.gait.runs import RunResult, simulate_run
+    from cpod.params import ParameterError, Params, SlipParams
     from cpod.sim.options import StrideOptions
     from cpod.sim.stride import HipState, StrideResult, simulate_stride
 
@@ -23,15 +25,21 @@ __all__ = [
     "HipState",
     "ParameterError",
     "Params",
+    "RunResult",
+    "SlipParams",
     "StrideOptions",
     "StrideResult",
     "__version__",
+    "simulate_run",
     "simulate_stride",
 ]
 
 _LAZY = {
     "ParameterError": "cpod.params",
     "Params": "cpod.params",
+    "SlipParams": "cpod.params",
+    "simulate_run": "cpod.gait.runs",
+    "RunResult": "cpod.gait.runs",
     "simulate_stride": "cpod.sim.stride",
     "StrideResult": "cpod.sim.stride",
     "HipState": "cpod.sim.stride",
