@@ -26,11 +26,10 @@ import time
 
 import numpy as np
 
-from cpod.params import Params, SlipParams
+from cpod import Params, SlipParams
 from cpod.sim import codes
-from cpod.sim.kernel import run_strides
-from cpod.sim.options import StrideOptions, params_array
-from cpod.sim.scipy_path import run_stride_scipy
+from cpod.sim.batch import stride_rows
+from cpod.sim.options import StrideOptions
 
 FRESH_PROCESS = """
 import json, time
@@ -60,14 +59,14 @@ def feasible_table2_ics(n: int, seed: int, r0: float) -> np.ndarray:
     return np.array(rows)
 
 
-def best_time(ics, table, opts, out, repeat: int) -> float:
-    """The shortest of ``repeat`` runs of the compiled path [s]."""
+def best_time(ics, table, options, repeat: int) -> tuple[float, np.ndarray]:
+    """The shortest of ``repeat`` runs of the compiled path [s], and its rows."""
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        run_strides(ics, table, opts, out)
+        out = stride_rows(ics, table, options)
         times.append(time.perf_counter() - t0)
-    return min(times)
+    return min(times), out
 
 
 def other_models(ics, args, t_lossless: float, steps_lossless: float) -> list[str]:
@@ -79,11 +78,10 @@ def other_models(ics, args, t_lossless: float, steps_lossless: float) -> list[st
         ("SLIP (equivalent)", SlipParams(), "slip"),
     )  # fmt: skip
     for name, params, model in models:
-        table = np.tile(params_array(params), (len(ics), 1))
-        opts = StrideOptions(model=model).as_array()
-        out = np.empty((len(ics), codes.N_OUT))
-        run_strides(ics[:2], table[:2], opts, out[:2])
-        t = best_time(ics, table, opts, out, args.repeat)
+        table = np.tile(params.record(), (len(ics), 1))
+        options = StrideOptions(model=model)
+        stride_rows(ics[:2], table[:2], options)  # load or compile
+        t, out = best_time(ics, table, options, args.repeat)
         steps = float(out[:, codes.N_STEPS].sum())
         ok = np.mean(out[:, codes.STATUS] == codes.OK)
         lines.append(
@@ -105,18 +103,14 @@ def main() -> None:
 
     params = Params()
     ics = feasible_table2_ics(args.n, args.seed, params.r0)
-    p = params_array(params)
-    opts = StrideOptions().as_array()
-    table = np.tile(p, (len(ics), 1))
-    out_fast = np.empty((len(ics), codes.N_OUT))
-    run_strides(ics[:2], table[:2], opts, out_fast[:2])  # load or compile
+    table = np.tile(params.record(), (len(ics), 1))
+    options = StrideOptions()
+    stride_rows(ics[:2], table[:2], options)  # load or compile
 
-    t_fast = best_time(ics, table, opts, out_fast, args.repeat)
+    t_fast, out_fast = best_time(ics, table, options, args.repeat)
 
-    out_scipy = np.empty_like(out_fast)
     t0 = time.perf_counter()
-    for i, (h, v, a) in enumerate(ics):
-        run_stride_scipy(h, v, a, 0.0, p, opts, out_scipy[i])
+    out_scipy = stride_rows(ics, table, StrideOptions(integrator="scipy"))
     t_scipy = time.perf_counter() - t0
 
     ok = (out_fast[:, codes.STATUS] == codes.OK) & (out_scipy[:, codes.STATUS] == codes.OK)

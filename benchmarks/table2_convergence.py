@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from cpod.models import cpod as cpod_model
 from cpod.sim import codes
-from cpod.sim.kernel import run_strides
+from cpod.sim.batch import stride_rows
 from cpod.sweep.config import load_config, parse_config, stride_options
 from cpod.sweep.initial_conditions import expand_inputs
 
@@ -36,13 +37,11 @@ def refined(resolved: dict, times: int) -> dict:
 
 def group_means(config) -> tuple[int, dict[str, float]]:
     inputs = expand_inputs(config)
-    out = np.empty((len(inputs), codes.N_OUT))
-    run_strides(np.ascontiguousarray(inputs[:, :3]), np.ascontiguousarray(inputs[:, 3:]),
-                stride_options(config).as_array(), out)  # fmt: skip
+    out = stride_rows(inputs[:, :3], inputs[:, 3:], stride_options(config))
     ok = out[:, codes.STATUS] == codes.OK
     pe, phases = out[ok, codes.PE], out[ok, codes.PHASES]
-    groups = {"all": np.ones(len(pe), bool), "rolling_only": phases == codes.ROLLING,
-              "toe_only": phases == codes.TOE}  # fmt: skip
+    groups = {"all": np.ones(len(pe), bool), "rolling_only": phases == cpod_model.ROLLING,
+              "toe_only": phases == cpod_model.TOE}  # fmt: skip
     groups["both"] = ~(groups["rolling_only"] | groups["toe_only"])
     return len(inputs), {k: float(pe[m].mean()) if m.any() else float("nan")
                          for k, m in groups.items()}  # fmt: skip

@@ -15,7 +15,9 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from cpod.gait.runs import RunResult, simulate_run
-    from cpod.params import ParameterError, Params, SlipParams
+    from cpod.models.cpod import Params
+    from cpod.models.slip import Params as SlipParams
+    from cpod.params import ParameterError
     from cpod.sim.options import StrideOptions
     from cpod.sim.stride import HipState, StrideResult, simulate_stride
 
@@ -36,8 +38,8 @@ __all__ = [
 
 _LAZY = {
     "ParameterError": "cpod.params",
-    "Params": "cpod.params",
-    "SlipParams": "cpod.params",
+    "Params": "cpod.models.cpod",
+    "SlipParams": "cpod.models.slip",
     "simulate_run": "cpod.gait.runs",
     "RunResult": "cpod.gait.runs",
     "simulate_stride": "cpod.sim.stride",
@@ -62,7 +64,8 @@ def __getattr__(name: str) -> Any:
     elif name in _LAZY:
         import importlib
 
-        value = getattr(importlib.import_module(_LAZY[name]), name)
+        module = importlib.import_module(_LAZY[name])
+        value = getattr(module, "Params" if name == "SlipParams" else name)
     else:
         raise AttributeError(f"module 'cpod' has no attribute {name!r}")
     globals()[name] = value  # (looked up once)

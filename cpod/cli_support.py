@@ -27,7 +27,8 @@ def InputError(command: str, message: str) -> CommandFailed:  # noqa: N802 (rais
 
 def model_from_flags(command: str, model: str, **values):
     """The Params or SlipParams the flags give, or InputError."""
-    from cpod.params import ParameterError, model_params
+    from cpod.models import model_params
+    from cpod.params import ParameterError
 
     try:
         return model_params(model, **values)

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from cpod.params import Params
+from cpod import Params
 
 R0 = 0.19
 L0 = np.pi * R0

@@ -12,7 +12,7 @@ from pathlib import Path
 import numba
 
 from cpod import simulate_stride
-from cpod.model import _jit
+from cpod.models import _jit
 
 PROBE = """
 import json
@@ -64,7 +64,7 @@ def test_two_processes_share_a_cache_under_numba_cache_dir(tmp_path):
     """With NUMBA_CACHE_DIR set (as for a read-only install), the first process
     compiles into <NUMBA_CACHE_DIR>/<fingerprint[:16]> and the next one loads it."""
     (tmp_path / "small_module.py").write_text(
-        "from cpod.model._jit import compiled\n\n\n@compiled\ndef add_one(x):\n    return x + 1\n"
+        "from cpod.models._jit import compiled\n\n\n@compiled\ndef add_one(x):\n    return x + 1\n"
     )
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     first = probe(SMALL, str(tmp_path), env=env)

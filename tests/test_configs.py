@@ -5,8 +5,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cpod.models import cpod as cpod_model
 from cpod.sim import codes
-from cpod.sim.kernel import run_strides
+from cpod.sim.batch import stride_rows
 from cpod.sweep.config import load_config, parse_config, stride_options
 from cpod.sweep.initial_conditions import N_INPUT, chunk_inputs, count_strides, expand_inputs
 
@@ -36,14 +37,7 @@ def test_shipped_configs_are_valid(path):
 def simulated(config) -> tuple[np.ndarray, np.ndarray]:
     """(inputs, kernel output rows) of every stride of a config."""
     inputs = expand_inputs(config)
-    out = np.empty((len(inputs), codes.N_OUT))
-    run_strides(
-        np.ascontiguousarray(inputs[:, :3]),
-        np.ascontiguousarray(inputs[:, 3:]),
-        stride_options(config).as_array(),
-        out,
-    )
-    return inputs, out
+    return inputs, stride_rows(inputs[:, :3], inputs[:, 3:], stride_options(config))
 
 
 def mean_pe(config) -> float:
@@ -73,8 +67,9 @@ def test_rolling_only_loss_peaks_at_the_domain_corner_below_the_papers_maximum()
     4.32 % (the paper reports 5.92 %); the largest loss is at its corner."""
     inputs, out = simulated(load_config(CONFIGS[0].parent / "rolling-only-edge.yaml"))
     ok = out[:, codes.STATUS] == codes.OK
-    rolling_only = ok & (out[:, codes.PHASES] == codes.ROLLING)
-    assert codes.decode_phases(codes.ROLLING) == "rolling" and rolling_only.sum() > 30_000
+    rolling_only = ok & (out[:, codes.PHASES] == cpod_model.ROLLING)
+    assert codes.decode_phases(cpod_model.ROLLING, cpod_model.PHASE_NAMES) == "rolling"
+    assert rolling_only.sum() > 30_000
     worst = np.flatnonzero(rolling_only)[np.argmax(out[rolling_only, codes.PE])]
     assert 4.31 < out[worst, codes.PE] < 4.33
     assert inputs[worst, 0] == 2 * 0.19 and inputs[worst, 2] == 45.0

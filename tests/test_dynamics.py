@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from cpod.model.dynamics import (
+from cpod.models.c_leg import (
     rolling_deflection,
     rolling_stance_force,
     rolling_stance_rates,
@@ -14,7 +14,7 @@ from cpod.model.dynamics import (
     toe_stance_rates,
     toe_stance_toe_circle_angle,
 )
-from cpod.model.geometry import rolling_half_arc_angle
+from cpod.models.geometry import rolling_half_arc_angle
 
 from .conftest import L0, R0
 

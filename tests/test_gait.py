@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cpod import ParameterError, Params, simulate_stride
+from cpod import ParameterError, Params, SlipParams, simulate_stride
 from cpod.gait import (
     EnergyRegulator,
     FixedAngle,
@@ -20,9 +20,9 @@ from cpod.gait import (
 )
 from cpod.gait.controllers import controller_from
 from cpod.gait.families import FamilySpec, follow_family
-from cpod.params import SlipParams
 from cpod.sim import codes, run_kernel
-from cpod.sim.options import StrideOptions, params_array
+from cpod.sim.batch import run_rows
+from cpod.sim.options import StrideOptions
 
 # Seyfarth, Geyer, Guenther & Blickhan, J. Biomech. 35:649 (2002): m = 80 kg, l0 = 1 m,
 # k = 20 kN/m, the energy of 5 m/s at 1 m apex height; alpha0 from the horizontal.
@@ -160,11 +160,9 @@ def test_the_compiled_run_is_the_python_run(controller):
     params = SlipParams(damping=0.2)
     python = simulate_run(0.4, 0.9, 15.0, 8, params, controller)
     ics = np.array([[0.4, 0.9, 15.0]])
-    out = np.empty((1, codes.N_OUT))
-    summary = np.empty((1, run_kernel.N_RUN))
-    opts = StrideOptions(model="slip").as_array()
-    table = params_array(params)[None, :]
-    run_kernel.run_runs(ics, table, opts, controller.as_array(), 8, out, summary)
+    table = np.array([params.record()])
+    options = StrideOptions(model="slip")
+    out, summary = run_rows(ics, table, options, controller.as_array(), 8)
     assert summary[0, run_kernel.RUN_N_OK] == python.n_ok
     assert codes.STATUS_NAMES[int(summary[0, run_kernel.RUN_STATUS])] == python.status
     assert summary[0, run_kernel.RUN_HEIGHT] == python.final_height

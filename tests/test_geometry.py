@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from cpod.model.geometry import (
+from cpod.models.geometry import (
     compressed_arc_length,
     leg_circle_centre,
     rolling_constraint_ratio,

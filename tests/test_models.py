@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from cpod import ParameterError, Params, simulate_stride
-from cpod.params import SlipParams
+from cpod import ParameterError, Params, SlipParams, simulate_stride
 
 # Strides of the lossless C-Pod as cpod computed them before damping, torque and the
 # ledger existed: (height, speed, angle, toe_to_rolling, phases, E1, next apex height,

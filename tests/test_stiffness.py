@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from cpod.model.stiffness import (
+from cpod.models.stiffness import (
     castigliano_denominator,
     castigliano_stiffness,
     leg_force,

@@ -8,20 +8,23 @@ import pytest
 from scipy.integrate import quad
 
 from cpod import ParameterError, Params, simulate_stride
-from cpod.model.dynamics import toe_stance_force
+from cpod.models import cpod as cpod_model
+from cpod.models.c_leg import toe_stance_force
 from cpod.sim import codes
-from cpod.sim.kernel import run_stride, run_strides
-from cpod.sim.options import StrideOptions, params_array
+from cpod.sim.batch import stride_rows
+from cpod.sim.integrate import Samples
+from cpod.sim.kernel import run_stride
+from cpod.sim.options import StrideOptions
 from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TrajectoryTooLong
 
 from .conftest import R0, table2_domain_sample
 
-P = params_array(Params())
-NO_TRAJ = np.empty((0, codes.N_TRAJ))
+P = np.array(Params().record())
+NO_SAMPLES = Samples(np.empty((0, codes.N_TRAJ)), 0.0)
 
 
-def opts(toe_to_rolling=False, rtol=1e-10, atol=1e-12):
-    return StrideOptions(toe_to_rolling=toe_to_rolling, rtol=rtol, atol=atol).as_array()
+def opts(toe_to_rolling=False, rtol=1e-10, atol=1e-12, integrator="fast"):
+    return StrideOptions(toe_to_rolling=toe_to_rolling, rtol=rtol, atol=atol, integrator=integrator)
 
 
 @pytest.fixture(scope="module")
@@ -30,9 +33,7 @@ def domain_results():
     ics = table2_domain_sample(4000, seed=7)
     results = {}
     for ttr in (False, True):
-        out = np.empty((len(ics), codes.N_OUT))
-        run_strides(ics, np.tile(P, (len(ics), 1)), opts(ttr), out)
-        results[ttr] = out
+        results[ttr] = stride_rows(ics, np.tile(P, (len(ics), 1)), opts(ttr))
     return ics, results
 
 
@@ -82,7 +83,7 @@ def test_toe_only_strides_conserve_energy(domain_results):
     ics, results = domain_results
     out = results[False]
     ok = out[:, codes.STATUS] == codes.OK
-    toe_only = ok & (out[:, codes.PHASES] == codes.TOE)
+    toe_only = ok & (out[:, codes.PHASES] == cpod_model.TOE)  # toe stance alone
     assert toe_only.sum() > 50
     assert np.max(out[toe_only, codes.PE]) < 1e-7
 
@@ -130,11 +131,9 @@ def test_paths_agree(domain_results):
     for ttr in (False, True):
         out = results[ttr]
         feasible = np.where(out[:, codes.STATUS] != codes.INFEASIBLE)[0]
-        for i in rng.choice(feasible, 25, replace=False):
-            row = np.empty(codes.N_OUT)
-            from cpod.sim.scipy_path import run_stride_scipy
-
-            run_stride_scipy(*ics[i], 0.0, P, opts(ttr), row)
+        chosen = rng.choice(feasible, 25, replace=False)
+        rows = stride_rows(ics[chosen], np.tile(P, (25, 1)), opts(ttr, integrator="scipy"))
+        for row, i in zip(rows, chosen, strict=True):
             assert row[codes.STATUS] == out[i, codes.STATUS]
             assert row[codes.PHASES] == out[i, codes.PHASES]
             if row[codes.STATUS] == codes.OK:
@@ -158,8 +157,9 @@ def test_strides_do_not_depend_on_the_x_origin():
         (0.299879, -1.375502, -38.5322, True),
     ]:
         a, b = np.empty(codes.N_OUT), np.empty(codes.N_OUT)
-        run_stride(height, speed, angle, 0.0, P, opts(ttr), a, NO_TRAJ, 0.0)
-        run_stride(height, speed, angle, 1234.5, P, opts(ttr), b, NO_TRAJ, 0.0)
+        p, o = Params().record(), opts(ttr).as_record()
+        run_stride(cpod_model.KERNEL, (height, speed, angle, 0.0), p, o, a, NO_SAMPLES)
+        run_stride(cpod_model.KERNEL, (height, speed, angle, 1234.5), p, o, b, NO_SAMPLES)
         assert a[codes.STATUS] == b[codes.STATUS] and a[codes.PHASES] == b[codes.PHASES]
         # stance is integrated relative to the contact: everything but x is identical
         for k in (codes.PE, codes.APEX_HEIGHT_NEXT, codes.APEX_SPEED_NEXT, codes.T_STANCE):

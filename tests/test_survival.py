@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 import yaml
 
+from cpod import SlipParams
 from cpod.gait import RaibertSpeed, simulate_run
-from cpod.params import SlipParams
 from cpod.report.report import ReportError, make_report
 from cpod.sweep.config import ConfigError, load_config, parse_config
 from cpod.sweep.runner import run_sweep

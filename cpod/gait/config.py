@@ -22,7 +22,8 @@ import pandas as pd
 
 from cpod.config_file import ConfigError, Refused, checked_mapping, checked_number, read_sections
 from cpod.gait.families import FAMILY_COLUMNS, FAMILY_PARAMETERS, FamilySpec, follow_family
-from cpod.params import MODEL_PARAMS, ParameterError
+from cpod.models import model_module
+from cpod.params import ParameterError
 from cpod.sweep.config import PARAM_DEFAULTS, parse_config, stride_options
 
 TOP_KEYS = ("name", "params", "model", "solver", "gait", "family")
@@ -65,7 +66,7 @@ def load_gaits_config(path: str | Path) -> GaitsConfig:
     options = dataclasses.asdict(stride_options(sweep))
     for key in ("model", "max_switches"):
         options.pop(key)
-    params = MODEL_PARAMS[sweep.kind](**sweep.params)
+    params = model_module(sweep.kind).Params(**sweep.params)
     return GaitsConfig(str(path), sweep.name, params, options, spec)
 
 

@@ -23,7 +23,9 @@ from cpod.gait.periodic import (
     apex_map,
     conserves_energy,
 )
-from cpod.params import ParameterError, Params, SlipParams
+from cpod.models.cpod import Params
+from cpod.models.slip import Params as SlipParams
+from cpod.params import ParameterError
 
 FAMILY_PARAMETERS = ("angle", "energy", "speed")  # and any parameter of the model
 MAX_POINTS = 2000

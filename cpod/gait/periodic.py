@@ -18,13 +18,9 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import brentq
 
-from cpod.params import (
-    ParameterError,
-    Params,
-    SlipParams,
-    require_number,
-    require_positive_finite,
-)
+from cpod.models.cpod import Params
+from cpod.models.slip import Params as SlipParams
+from cpod.params import ParameterError, require_number, require_positive_finite
 from cpod.sim.stride import simulate_stride
 
 RESIDUAL_TOL = 1e-10  # |height' - height| [m] (and |speed' - speed| [m/s]) at a fixed point
@@ -107,13 +103,13 @@ def apex_map(
 def touchdown_height_of(angle: float, params: Params | SlipParams, opts: dict) -> float:
     """The hip height at which the leg at touchdown angle ``angle`` meets the ground
     (below it no stride is feasible), as the kernel computes it."""
-    from cpod.sim.hybrid import first_stance, touchdown_leg_angle
-    from cpod.sim.options import StrideOptions, model_of, params_array
+    from cpod.models import model_of
+    from cpod.sim.options import StrideOptions
 
+    model = model_of(params)
     reading = opts.get("touchdown_angle", "leg")
-    packed = StrideOptions(touchdown_angle=reading, model=model_of(params)).as_array()
-    phi = touchdown_leg_angle(float(angle), packed)
-    return float(first_stance(phi, params_array(params), packed)[1])
+    packed = StrideOptions(touchdown_angle=reading, model=model.NAME).as_record()
+    return float(model.KERNEL.touchdown(float(angle), params.record(), packed).y)
 
 
 def conserves_energy(params: Params | SlipParams) -> bool:

@@ -9,8 +9,10 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from cpod.gait.controllers import Apex, Controller, FixedAngle
-from cpod.model.dynamics import mechanical_energy
-from cpod.params import ParameterError, Params, SlipParams
+from cpod.models.cpod import Params
+from cpod.models.point_mass import mechanical_energy
+from cpod.models.slip import Params as SlipParams
+from cpod.params import ParameterError
 from cpod.sim.options import check_initial_condition
 from cpod.sim.stride import StrideResult, simulate_stride
 from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TRAJECTORY_DT, TrajectoryTooLong

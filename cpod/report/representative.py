@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from cpod.params import MODEL_PARAMS
+from cpod.models import model_module
 from cpod.report.stride_plot import save_stride_plot
 
 
@@ -32,7 +32,7 @@ def save_fig2(strides: pd.DataFrame, config: dict, path: Path) -> tuple[Path, pd
     if row is None:
         return None
     model, solver = config["model"], config["solver"]
-    cls = MODEL_PARAMS[model["kind"]]
+    cls = model_module(model["kind"]).Params
     params = cls(**{name: float(row[name]) for name in cls.__dataclass_fields__})
     result = simulate_stride(
         row["height"],

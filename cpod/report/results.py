@@ -12,8 +12,9 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
+from cpod.models import MODEL_NAMES
 from cpod.output_folder import CSV, MANIFEST, PARQUET, read_manifest
-from cpod.sim.codes import MODEL_NAMES, STATUS_NAMES
+from cpod.sim.codes import STATUS_NAMES
 from cpod.sweep.initial_conditions import input_columns
 from cpod.sweep.tables import SCHEMA as STRIDES_SCHEMA
 from cpod.sweep.tables import SCHEMAS, STRING_COLUMNS

@@ -15,7 +15,8 @@ import numpy as np  # noqa: E402
 from matplotlib import animation  # noqa: E402
 
 from cpod.gait.runs import RunResult  # noqa: E402
-from cpod.params import Params, SlipParams  # noqa: E402
+from cpod.models.cpod import Params  # noqa: E402
+from cpod.models.slip import Params as SlipParams  # noqa: E402
 from cpod.report.stride_plot import PHASE_COLOURS, leg_arc, leg_spring, save_figure  # noqa: E402
 
 FRAMES_PER_SECOND = 30  # of simulated time

@@ -14,7 +14,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from cpod.params import Params, SlipParams  # noqa: E402
+from cpod.models.cpod import Params  # noqa: E402
+from cpod.models.slip import Params as SlipParams  # noqa: E402
 from cpod.sim.stride import StrideResult  # noqa: E402
 
 PHASE_NUMERALS = {"flight": "I", "rolling": "II", "toe": "III", "stance": "II"}

@@ -1,42 +1,51 @@
-"""Plain integer codes shared by the compiled kernel and the Python layers.
-
-The kernel writes one float64 row per stride; the column indices and the codes for
-phases and statuses live here so that every layer reads the same layout.
+"""The kernel's output row and the codes in it, shared by the compiled kernel and the
+Python layers: statuses and solver errors (IntEnums), the row's columns, the
+trajectory buffer's.  Phases are each model's own (cpod.models).
 """
 
 from __future__ import annotations
 
-# Models (the kernel's opts[OPT_MODEL]).
-CPOD = 0
-SLIP = 1
-MODEL_NAMES = ("cpod", "slip")
+from enum import IntEnum
 
-# Phases: the C-Pod's rolling and toe stance, SLIP's one stance.
-FLIGHT = 0
-ROLLING = 1
-TOE = 2
-SLIP_STANCE = 3
-PHASE_TOKENS = {ROLLING: "rolling", TOE: "toe", SLIP_STANCE: "stance"}
-PHASE_BASE = 4  # the phase code's digits, one per stance phase
 
 # Stride outcomes (a physical outcome is a status, never an exception).
-OK = 0
-INFEASIBLE = 1
-SCUFF = 2
-FALL = 3
-NO_APEX = 4
-NO_LIFTOFF = 5
-ZENO = 6
-ERROR = 7
-STATUS_NAMES = ("ok", "infeasible", "scuff", "fall", "no_apex", "no_liftoff", "zeno", "error")
+class Status(IntEnum):
+    """How a stride ended (the output row's STATUS column)."""
 
-# Solver failures behind status ERROR.
-ERR_NONE = 0
-ERR_STEP_TOO_SMALL = 1
-ERR_NOT_FINITE = 2
-ERR_TOO_MANY_STEPS = 3
-ERR_TRAJECTORY_FULL = 4
-ERR_WORKER_DIED = 5
+    OK = 0
+    INFEASIBLE = 1
+    SCUFF = 2
+    FALL = 3
+    NO_APEX = 4
+    NO_LIFTOFF = 5
+    ZENO = 6
+    ERROR = 7
+
+
+# (plain ints for compiled code, which cannot store an IntEnum member in a float row)
+OK, INFEASIBLE, SCUFF, FALL, NO_APEX, NO_LIFTOFF, ZENO, ERROR = map(int, Status)
+STATUS_NAMES = tuple(status.name.lower() for status in Status)
+
+
+class SolverError(IntEnum):
+    """Why the solver failed, behind status ERROR (the row's ERR_CODE column)."""
+
+    NONE = 0
+    STEP_TOO_SMALL = 1
+    NOT_FINITE = 2
+    TOO_MANY_STEPS = 3
+    TRAJECTORY_FULL = 4
+    WORKER_DIED = 5
+
+
+(
+    ERR_NONE,
+    ERR_STEP_TOO_SMALL,
+    ERR_NOT_FINITE,
+    ERR_TOO_MANY_STEPS,
+    ERR_TRAJECTORY_FULL,
+    ERR_WORKER_DIED,
+) = map(int, SolverError)
 ERROR_MESSAGES = {
     ERR_STEP_TOO_SMALL: "step size fell below the floating-point resolution",
     ERR_NOT_FINITE: "the stance dynamics returned a non-finite value (no leg configuration)",
@@ -54,7 +63,7 @@ MAX_STEPS = 200_000
 
 # Columns of the kernel's output row.
 STATUS = 0
-PHASES = 1  # base-4 digits, first phase least significant: 1 rolling, 2 toe, 3 stance
+PHASES = 1  # the model's phase numbers as digits, first phase least significant
 N_SWITCHES = 2
 E0 = 3
 E1 = 4
@@ -83,44 +92,26 @@ MIN_NORMAL_FORCE = 26  # smallest vertical ground reaction in stance [N]
 MAX_FRICTION_RATIO = 27  # largest |F_x / F_y| in stance
 N_OUT = 28
 
-# Options vector given to the kernel (floats, so a sweep passes one array).
-OPT_TOE_TO_ROLLING = 0
-OPT_FALL_HEIGHT = 1  # in units of r0
-OPT_T_MAX = 2
-OPT_RTOL = 3
-OPT_ATOL = 4
-OPT_MAX_SWITCHES = 5  # more rolling/toe switches than this in one stance: zeno
-OPT_MODEL = 6  # CPOD or SLIP
-OPT_VIRTUAL_LEG_ANGLE = 7  # 1: the touchdown angle is the hip-contact line's
-N_OPT = 8
-
 # Trajectory buffer columns.
 # (x_ref and c are the phase's contact data: x_c,td and l_td rolling, x_t toe.)
 TRAJ_T, TRAJ_X, TRAJ_Y, TRAJ_VX, TRAJ_VY, TRAJ_PHASE, TRAJ_X_REF, TRAJ_C = range(8)
 N_TRAJ = 8
 
-# What a stance phase ended with: a guard index (cpod.sim.stance), or one of these.
-REACHED_END = 3
-FAILED = 4
+
+class Ending(IntEnum):
+    """How a stance phase ended (cpod.sim.integrate.PhaseEnd)."""
+
+    GUARD = 0  # one of the model's guards fired
+    REACHED_END = 1  # t_max
+    FAILED = 2  # the solver failed (a SolverError)
 
 
-def decode_phases(code: int) -> str:
-    """'rolling>toe'-style string from the base-4 phase code."""
+def decode_phases(code: int, names: tuple[str, ...]) -> str:
+    """'rolling>toe'-style string from a phase code whose digits (base len(names) + 1)
+    number the model's phases ``names`` from 1."""
+    base = len(names) + 1
     tokens = []
     while code > 0:
-        tokens.append(PHASE_TOKENS[code % PHASE_BASE])
-        code //= PHASE_BASE
+        tokens.append(names[code % base - 1])
+        code //= base
     return ">".join(tokens)
-
-
-def stride_class(phases: str) -> str:
-    """Table 2's groups: rolling_only, toe_only or both ('' when there was no stance,
-    and for SLIP, whose one stance phase has no group of its own)."""
-    tokens = set(phases.split(">")) - {""}
-    if tokens == {"rolling"}:
-        return "rolling_only"
-    if tokens == {"toe"}:
-        return "toe_only"
-    if tokens == {"rolling", "toe"}:
-        return "both"
-    return ""

@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
-from cpod.model._jit import compiled
+from cpod.models._jit import compiled
 from cpod.sim import _dop853_tableau as _tableau
-from cpod.sim.stance import spring_only, stance_derivatives, stance_rhs
+from cpod.sim.stance import StancePhase, stance_rhs
 
 N_STAGES = _tableau.N_STAGES  # 12
 N_STAGES_EXTENDED = _tableau.N_STAGES_EXTENDED  # 16
@@ -72,20 +72,12 @@ def rms_norm(v: np.ndarray, scale: np.ndarray) -> float:
 
 @compiled
 def initial_step(
-    phase: int,
-    c: float,
-    p: np.ndarray,
-    y0: np.ndarray,
-    f0: np.ndarray,
-    interval: float,
-    rtol: float,
-    atol: float,
-    scale: np.ndarray,
-    y1: np.ndarray,
-    work: np.ndarray,
+    model, st: StancePhase, y0: np.ndarray, f0: np.ndarray, interval: float, opts, ws
 ) -> float:
     """First step size by Hairer's heuristic (as scipy's select_initial_step), on the
-    controlled components."""
+    controlled components; ``ws`` is the workspace (new_workspace)."""
+    rtol, atol = opts.rtol, opts.atol
+    scale, y1, work = ws[ROW_SCALE], ws[ROW_Y1], ws[ROW_TMP]
     n = N_CONTROLLED
     for i in range(n):
         scale[i] = atol + abs(y0[i]) * rtol
@@ -95,7 +87,7 @@ def initial_step(
     h0 = min(h0, interval)
     for i in range(n):
         y1[i] = y0[i] + h0 * f0[i]
-    stance_rhs(phase, c, p, y1, work)
+    stance_rhs(model, st, y1, work)
     for i in range(n):
         work[i] -= f0[i]
     d2 = rms_norm(work, scale) / h0
@@ -108,17 +100,10 @@ def initial_step(
 
 @compiled
 def _stage(
-    phase: int,
-    c: float,
-    p: np.ndarray,
-    y: np.ndarray,
-    h: float,
-    K: np.ndarray,
-    row: int,
-    spring: bool,
+    model, st: StancePhase, y: np.ndarray, h: float, K: np.ndarray, row: int, spring: bool
 ) -> None:
     """Stage ``row``: K[row] = f(y + h sum_j A[row, j] K[j]), in scalars (f depends on
-    the motion alone, not on the ledger); ``spring`` as cpod.sim.stance.spring_only."""
+    the motion alone, not on the ledger); ``spring``: the model's lossless."""
     s0 = s1 = s2 = s3 = 0.0
     for j in range(row):
         a = A[row, j]
@@ -127,41 +112,34 @@ def _stage(
         s2 += a * K[j, 2]
         s3 += a * K[j, 3]
     y0, y1, y2, y3 = y[0] + h * s0, y[1] + h * s1, y[2] + h * s2, y[3] + h * s3
-    if spring:  # (constant flags: see stance_derivatives)
-        d = stance_derivatives(phase, c, p, y0, y1, y2, y3, False, False)
+    if spring:  # (constant flags: each combination is compiled apart, and inlined)
+        d = model.derivatives(st.phase, st.c, st.p, y0, y1, y2, y3, False, False)
     else:
-        d = stance_derivatives(phase, c, p, y0, y1, y2, y3, True, False)
+        d = model.derivatives(st.phase, st.c, st.p, y0, y1, y2, y3, True, False)
     K[row, 0], K[row, 1], K[row, 2], K[row, 3], K[row, 4], K[row, 5] = d[:6]
 
 
 @compiled
-def attempt_step(
-    phase: int,
-    c: float,
-    p: np.ndarray,
-    y: np.ndarray,
-    f: np.ndarray,
-    h: float,
-    rtol: float,
-    atol: float,
-    K: np.ndarray,
-    y_new: np.ndarray,
-    reaction: np.ndarray,
-) -> float:
-    """One DOP853 step of size h from (y, f): writes y_new, its derivative in K[12],
-    the normal force, friction ratio and deflection rate there in reaction[:3], and
-    returns the scaled error norm of the motion (< 1 means the step is accepted)."""
+def attempt_step(model, st: StancePhase, y: np.ndarray, h: float, opts, ws) -> float:
+    """One DOP853 step of size h from (y, ws[ROW_F0]): writes ws[ROW_Y_NEW], its
+    derivative in K[12], the normal force, friction ratio and deflection rate there in
+    ws[ROW_REACTION][:3], and returns the scaled error norm of the motion (< 1 means the
+    step is accepted)."""
+    rtol, atol = opts.rtol, opts.atol
+    f, K, y_new, reaction = ws[ROW_F0], ws[ROW_K:ROW_F], ws[ROW_Y_NEW], ws[ROW_REACTION]
     for i in range(N_STATE):
         K[0, i] = f[i]
-    spring = spring_only(phase, p)
+    spring = model.lossless(st.phase, st.p)
     for s in range(1, N_STAGES):
-        _stage(phase, c, p, y, h, K, s, spring)
+        _stage(model, st, y, h, K, s, spring)
     for i in range(N_STATE):
         acc = 0.0
         for j in range(N_STAGES):
             acc += B[j] * K[j, i]
         y_new[i] = y[i] + h * acc
-    f_new = stance_derivatives(phase, c, p, y_new[0], y_new[1], y_new[2], y_new[3], True, True)
+    f_new = model.derivatives(
+        st.phase, st.c, st.p, y_new[0], y_new[1], y_new[2], y_new[3], True, True
+    )
     for i in range(N_STATE):
         K[N_STAGES, i] = f_new[i]
     reaction[0], reaction[1], reaction[2] = f_new[6], f_new[7], f_new[8]
@@ -195,23 +173,15 @@ def step_factor(error_norm: float, rejected_before: bool) -> float:
 
 
 @compiled
-def dense_coefficients(
-    phase: int,
-    c: float,
-    p: np.ndarray,
-    y_old: np.ndarray,
-    y_new: np.ndarray,
-    h: float,
-    K: np.ndarray,
-    F: np.ndarray,
-    tmp: np.ndarray,
-) -> None:
-    """Three extra stages and the coefficients F of the 7th-order interpolant over the
-    step just accepted (K[12] must hold f(y_new))."""
+def dense_coefficients(model, st: StancePhase, y_old: np.ndarray, h: float, ws) -> None:
+    """Three extra stages and the coefficients ws[ROW_F:ROW_TMP] of the 7th-order
+    interpolant over the step just accepted from ``y_old`` to ws[ROW_Y_NEW] (K[12] must
+    hold f(y_new))."""
+    y_new, K, F = ws[ROW_Y_NEW], ws[ROW_K:ROW_F], ws[ROW_F:ROW_TMP]
     n = y_old.shape[0]
-    spring = spring_only(phase, p)
+    spring = model.lossless(st.phase, st.p)
     for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
-        _stage(phase, c, p, y_old, h, K, s, spring)
+        _stage(model, st, y_old, h, K, s, spring)
     for i in range(n):
         dy = y_new[i] - y_old[i]
         F[0, i] = dy

@@ -9,11 +9,13 @@ is found by first_dip, on the same interpolant.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
-from cpod.model._jit import compiled
+from cpod.models._jit import compiled
 from cpod.sim.dop853 import dense_state
-from cpod.sim.stance import phase_guard
+from cpod.sim.stance import StancePhase, phase_guard
 
 _XTOL = 4.0 * 2.220446049250313e-16
 
@@ -21,42 +23,30 @@ _XTOL = 4.0 * 2.220446049250313e-16
 N_DIP_SAMPLES = 16  # fractions of a step searched for a guard's dip below zero
 
 
+class Step(NamedTuple):
+    """An accepted step as the event locator reads it: its dense-output coefficients
+    ``F``, the state ``y_old`` at its start, scratch ``tmp``, the time ``since`` the
+    phase start at its start [s] and its size ``h`` [s]."""
+
+    F: np.ndarray
+    y_old: np.ndarray
+    tmp: np.ndarray
+    since: float
+    h: float
+
+
 @compiled
 def guard_on_step(
-    phase: int,
-    k: int,
-    c: float,
-    r0: float,
-    fall_y: float,
-    F: np.ndarray,
-    y_old: np.ndarray,
-    x: float,
-    tmp: np.ndarray,
-    since: float,
-    h: float,
-    zero_at_start: int,
-    rate_at_start: float,
+    model, st: StancePhase, k: int, step: Step, x: float, rate_at_start: float
 ) -> float:
     """Guard k (as cpod.sim.stance.phase_guard) at the fraction x of the step."""
-    dense_state(F, y_old, x, tmp)
-    return phase_guard(phase, k, c, r0, fall_y, tmp, since + x * h, zero_at_start, rate_at_start)
+    dense_state(step.F, step.y_old, x, step.tmp)
+    return phase_guard(model, st, k, step.tmp, step.since + x * step.h, rate_at_start)
 
 
 @compiled
 def first_dip(
-    phase: int,
-    k: int,
-    c: float,
-    r0: float,
-    fall_y: float,
-    F: np.ndarray,
-    y_old: np.ndarray,
-    g_start: float,
-    tmp: np.ndarray,
-    since: float,
-    h: float,
-    zero_at_start: int,
-    rate_at_start: float,
+    model, st: StancePhase, k: int, step: Step, g_start: float, rate_at_start: float
 ) -> tuple[float, float, float, float]:
     """A bracket (x_a, g_a, x_b, g_b) of the first zero of guard k inside a step whose
     ends are both on its quiet side (> 0), from N_DIP_SAMPLES fractions of the step;
@@ -64,9 +54,7 @@ def first_dip(
     xa, ga = 0.0, g_start
     for j in range(1, N_DIP_SAMPLES):
         xb = j / N_DIP_SAMPLES
-        gb = guard_on_step(
-            phase, k, c, r0, fall_y, F, y_old, xb, tmp, since, h, zero_at_start, rate_at_start
-        )
+        gb = guard_on_step(model, st, k, step, xb, rate_at_start)
         if gb <= 0.0:
             return xa, ga, xb, gb
         xa, ga = xb, gb
@@ -75,27 +63,18 @@ def first_dip(
 
 @compiled
 def locate_guard_zero(
-    phase: int,
+    model,
+    st: StancePhase,
     k: int,
-    c: float,
-    r0: float,
-    fall_y: float,
-    F: np.ndarray,
-    y_old: np.ndarray,
-    x_start: float,
-    g_start: float,
-    x_end: float,
-    g_end: float,
-    tmp: np.ndarray,
-    since: float,
-    h: float,
-    zero_at_start: int,
+    step: Step,
+    bracket: tuple[float, float, float, float],
     rate_at_start: float,
 ) -> float:
     """Step fraction in (x_start, x_end] where guard k (as cpod.sim.stance.phase_guard)
-    crosses zero, given its values there (of opposite sign or zero at the end);
-    ``since`` is the time from the phase start to the step start.  Brent's method, as
+    crosses zero, given ``bracket`` = (x_start, g_start, x_end, g_end), its values
+    there of opposite sign or zero at the end.  Brent's method, as
     scipy.optimize.brentq, with xtol = rtol = 4 eps."""
+    x_start, g_start, x_end, g_end = bracket
     xa, xb = x_start, x_end
     fa, fb = g_start, g_end
     if fb == 0.0:
@@ -141,7 +120,5 @@ def locate_guard_zero(
             xb += d
         else:
             xb += tol if m > 0.0 else -tol
-        fb = guard_on_step(
-            phase, k, c, r0, fall_y, F, y_old, xb, tmp, since, h, zero_at_start, rate_at_start
-        )
+        fb = guard_on_step(model, st, k, step, xb, rate_at_start)
     return min(max(xb, x_start), x_end)

@@ -1,4 +1,4 @@
-"""Integrate one stance phase until its first guard fires (compiled).
+"""Integrate one stance phase of any model until its first guard fires (compiled).
 
 The loop is scipy.integrate.solve_ivp's, specialised: adaptive DOP853 steps, the
 guards checked after every accepted step, and a crossing located on that step's
@@ -8,18 +8,20 @@ dense output.  Trajectory samples, when asked for, come from the same interpolan
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
-from cpod.model._jit import compiled
+from cpod.models._jit import compiled
+from cpod.models.protocol import GuardAction
 from cpod.sim.codes import (
+    ERR_NONE,
     ERR_NOT_FINITE,
     ERR_STEP_TOO_SMALL,
     ERR_TOO_MANY_STEPS,
     ERR_TRAJECTORY_FULL,
-    FAILED,
     MAX_STEPS,
-    REACHED_END,
+    Ending,
 )
 from cpod.sim.dop853 import (
     ROW_CROSSED,
@@ -31,9 +33,7 @@ from cpod.sim.dop853 import (
     ROW_K,
     ROW_RATE0,
     ROW_REACTION,
-    ROW_SCALE,
     ROW_TMP,
-    ROW_Y1,
     ROW_Y_NEW,
     attempt_step,
     dense_coefficients,
@@ -41,21 +41,39 @@ from cpod.sim.dop853 import (
     initial_step,
     step_factor,
 )
-from cpod.sim.events import first_dip, locate_guard_zero
+from cpod.sim.events import Step, first_dip, locate_guard_zero
 from cpod.sim.stance import (
-    GUARD_LIFTOFF,
-    GUARD_SWITCH,
-    N_GUARDS,
+    StancePhase,
     as_seen,
     guard_crossed,
-    guard_direction,
     note_ground_reaction,
+    note_reaction_at,
     phase_guard,
-    stance_ground_reaction,
-    stance_guard_rate,
     stance_guards,
     stance_rhs,
 )
+
+
+class PhaseEnd(NamedTuple):
+    """How a stance phase ended: ``ending`` (cpod.sim.codes.Ending), the ``guard`` that
+    fired (with Ending.GUARD; else -1), the time ``t`` [s], the ``steps`` taken, the
+    trajectory rows written so far ``n_traj`` (-1: its buffer is full) and, with
+    Ending.FAILED, the ``error`` (cpod.sim.codes.SolverError)."""
+
+    ending: int
+    guard: int
+    t: float
+    steps: int
+    n_traj: int
+    error: int
+
+
+class Samples(NamedTuple):
+    """Where a stance's trajectory samples go: rows of ``traj`` (codes.TRAJ_*), ``dt``
+    seconds apart and at every phase end (none when dt <= 0)."""
+
+    traj: np.ndarray
+    dt: float
 
 
 @compiled
@@ -67,183 +85,200 @@ def _all_finite(v: np.ndarray) -> bool:
 
 
 @compiled
-def record_sample(
-    traj: np.ndarray, n: int, t: float, x_ref: float, s: np.ndarray, phase: int, c: float
-) -> int:
+def record_sample(samples: Samples, n: int, t: float, st: StancePhase, s: np.ndarray) -> int:
     """Append one trajectory row (absolute x); -1 once the buffer is full."""
+    traj = samples.traj
     if n < 0 or n >= traj.shape[0]:
         return -1
     traj[n, 0] = t
-    traj[n, 1] = x_ref + s[0]
+    traj[n, 1] = st.x_ref + s[0]
     traj[n, 2] = s[1]
     traj[n, 3] = s[2]
     traj[n, 4] = s[3]
-    traj[n, 5] = phase
-    traj[n, 6] = x_ref
-    traj[n, 7] = c
+    traj[n, 5] = st.phase
+    traj[n, 6] = st.x_ref
+    traj[n, 7] = st.c
     return n + 1
 
 
 @compiled
-def integrate_stance(
-    phase: int,
-    c: float,
-    p: np.ndarray,
-    fall_y: float,
-    switch_active: bool,
-    zero_at_start: int,
-    t0: float,
-    t_end: float,
-    y: np.ndarray,
-    rtol: float,
-    atol: float,
-    traj: np.ndarray,
-    n_traj: int,
-    traj_dt: float,
-    x_ref: float,
-    work: np.ndarray,
-) -> tuple[int, float, int, int, int]:
-    """Integrate stance ``phase`` from (t0, y) until a guard fires or t_end.
+def liftoff_guard(model) -> int:
+    """The index of the model's liftoff guard (GuardAction.LIFTOFF)."""
+    for k in range(model.n_guards()):
+        if model.guard_action(k) == GuardAction.LIFTOFF:
+            return k
+    return -1
 
-    Bit k of ``zero_at_start`` marks guard k as zero by construction at t0 (see
-    cpod.sim.stance.phase_guard).  ``work`` is scratch space from new_workspace; its
-    ROW_GROUND keeps the extremes of the ground reaction at the phase's start, at
-    every accepted step and where the phase ends (note_ground_reaction).
 
-    ``y`` is overwritten with the state at the end.  Returns (what, t, steps, n_traj,
-    error) where ``what`` is the guard index that fired, REACHED_END or FAILED (then
-    ``error`` is an ERR_* code).
-    """
-    r0 = p[1]
-    K = work[ROW_K:ROW_F]
-    F = work[ROW_F:ROW_TMP]
-    tmp = work[ROW_TMP]
-    f = work[ROW_F0]
-    y_new = work[ROW_Y_NEW]
-    g_old = work[ROW_G_OLD, :N_GUARDS]
-    g_new = work[ROW_G_NEW, :N_GUARDS]
-    rate0 = work[ROW_RATE0, :N_GUARDS]
-    crossed = work[ROW_CROSSED, :N_GUARDS]
-    reaction = work[ROW_REACTION]
-    ground = work[ROW_GROUND]
-    n = y.shape[0]
-    recording = traj_dt > 0.0
-    stance_rhs(phase, c, p, y, f)
+@compiled
+def accepted_step(
+    model, st: StancePhase, y: np.ndarray, t: float, t_end: float, h_abs: float, opts, ws
+) -> tuple[float, float, float]:
+    """Attempt steps from (t, y) until one meets the tolerances: (the time it ends at,
+    its size h, the next step size to try); h = 0 where the step size fell below the
+    resolution of t."""
+    min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+    h_abs = max(h_abs, min_step)
+    rejected = False
+    while True:
+        if h_abs < min_step:
+            return t, 0.0, h_abs
+        t_new = min(t + h_abs, t_end)
+        h = t_new - t
+        err = attempt_step(model, st, y, h, opts, ws)
+        if not math.isfinite(err):
+            # An unusable trial point (no leg configuration there): shrink.
+            h_abs *= 0.25
+            rejected = True
+            continue
+        h_abs = h * step_factor(err, rejected)
+        if err < 1.0:
+            return t_new, h, h_abs
+        rejected = True
+
+
+@compiled
+def crossed_guards(model, st: StancePhase, elapsed: float, opts, ws) -> bool:
+    """The guards at the accepted step's end into ws[ROW_G_NEW] (as the locator sees
+    them), and in ws[ROW_CROSSED] 1 for each that crossed in its direction over the
+    step; whether any did."""
+    g_old, g_new = ws[ROW_G_OLD], ws[ROW_G_NEW]
+    rate0, crossed = ws[ROW_RATE0], ws[ROW_CROSSED]
+    any_crossed = False
+    stance_guards(model, st, ws[ROW_Y_NEW], g_new)
+    for k in range(model.n_guards()):
+        g_new[k] = as_seen(g_new[k], k, elapsed, st.zero_guards, rate0[k])
+        hit = model.guard_active(st.phase, k, opts) and guard_crossed(
+            model.guard_direction(st.phase, k), g_old[k], g_new[k]
+        )
+        crossed[k] = 1.0 if hit else 0.0
+        any_crossed = any_crossed or hit
+    return any_crossed
+
+
+@compiled
+def first_event(model, st: StancePhase, step: Step, dips: bool, ws) -> tuple[int, float]:
+    """The earliest guard zero inside an accepted step (its dense output in ``step``):
+    (guard, step fraction), guard -1 if none.  With ``dips`` the liftoff guard, quiet
+    at both ends, is searched for a dip below zero between them (first_dip)."""
+    g_old, g_new = ws[ROW_G_OLD], ws[ROW_G_NEW]
+    rate0, crossed = ws[ROW_RATE0], ws[ROW_CROSSED]
+    lift = liftoff_guard(model)
+    lift_bracket = (0.0, g_old[lift], 1.0, g_new[lift])
+    if dips:
+        found = first_dip(model, st, lift, step, g_old[lift], rate0[lift])
+        if found[2] > 0.0:
+            crossed[lift] = 1.0
+            lift_bracket = found
+    fired = -1
+    x_fire = 2.0
+    for k in range(model.n_guards()):
+        if crossed[k] != 0.0:
+            bracket = lift_bracket if k == lift else (0.0, g_old[k], 1.0, g_new[k])
+            xk = locate_guard_zero(model, st, k, step, bracket, rate0[k])
+            if xk < x_fire:
+                x_fire = xk
+                fired = k
+    return fired, x_fire
+
+
+@compiled
+def record_step_samples(
+    samples: Samples, n_traj: int, st: StancePhase, step: Step, t: float, t_stop: float
+) -> int:
+    """The trajectory samples at multiples of samples.dt in (t, t_stop), from the step's
+    dense output (which starts at t)."""
+    dt = samples.dt
+    k0 = math.floor(t / dt) + 1.0
+    while k0 * dt < t_stop:
+        dense_state(step.F, step.y_old, (k0 * dt - t) / step.h, step.tmp)
+        n_traj = record_sample(samples, n_traj, k0 * dt, st, step.tmp)
+        k0 += 1.0
+    return n_traj
+
+
+@compiled
+def start_phase(
+    model, st: StancePhase, t0: float, y: np.ndarray, samples: Samples, n_traj: int, ws
+) -> tuple[bool, int]:
+    """f(y) into ws[ROW_F0], the guards' rates and values at the phase start, its
+    first sample and ground reaction: (whether f(y) is finite, n_traj)."""
+    f, rate0, g_old = ws[ROW_F0], ws[ROW_RATE0], ws[ROW_G_OLD]
+    stance_rhs(model, st, y, f)
     if not _all_finite(f):
-        return FAILED, t0, 0, n_traj, ERR_NOT_FINITE
-    for k in range(N_GUARDS):
-        rate0[k] = stance_guard_rate(phase, k, c, r0, y)
-        g_old[k] = phase_guard(phase, k, c, r0, fall_y, y, 0.0, zero_at_start, rate0[k])
-    if recording:
-        n_traj = record_sample(traj, n_traj, t0, x_ref, y, phase, c)
-    fy, ratio = stance_ground_reaction(phase, c, p, y)
-    note_ground_reaction(ground, fy, ratio, p[5])
-    h_abs = initial_step(
-        phase, c, p, y, f, t_end - t0, rtol, atol, work[ROW_SCALE], work[ROW_Y1], tmp
-    )
+        return False, n_traj
+    for k in range(model.n_guards()):
+        rate0[k] = model.guard_rate(st.phase, k, st.c, st.p, y)
+        g_old[k] = phase_guard(model, st, k, y, 0.0, rate0[k])
+    if samples.dt > 0.0:
+        n_traj = record_sample(samples, n_traj, t0, st, y)
+    note_reaction_at(model, st, y, ws[ROW_GROUND])
+    return True, n_traj
+
+
+@compiled
+def integrate_stance(
+    model, st: StancePhase, t0: float, t_end: float, y: np.ndarray, opts, samples, ws
+) -> PhaseEnd:
+    """Integrate stance phase ``st`` from (t0, y) until a guard fires or t_end.
+
+    ``samples`` is (Samples, rows written so far).  ``ws`` is scratch space from
+    new_workspace; its ROW_GROUND keeps the extremes of the ground reaction at the
+    phase's start, at every accepted step and where the phase ends
+    (note_ground_reaction).  ``y`` is overwritten with the state at the end.
+    """
+    rec, n_traj = samples
+    recording = rec.dt > 0.0
+    finite, n_traj = start_phase(model, st, t0, y, rec, n_traj, ws)
+    if not finite:
+        return PhaseEnd(Ending.FAILED, -1, t0, 0, n_traj, ERR_NOT_FINITE)
+    f, K, y_new, reaction = ws[ROW_F0], ws[ROW_K:ROW_F], ws[ROW_Y_NEW], ws[ROW_REACTION]
+    g_old, g_new, tmp = ws[ROW_G_OLD], ws[ROW_G_NEW], ws[ROW_TMP]
+    n = y.shape[0]
+    h_abs = initial_step(model, st, y, f, t_end - t0, opts, ws)
+    F = ws[ROW_F:ROW_TMP]
     t = t0
     steps = 0
-    lift_rate = rate0[GUARD_LIFTOFF]  # d delta/dt at the step's start
+    lift = liftoff_guard(model)
+    lift_rate = ws[ROW_RATE0, lift]  # d delta/dt at the step's start
     while True:
         if t >= t_end:
-            return REACHED_END, t, steps, n_traj, 0
+            return PhaseEnd(Ending.REACHED_END, -1, t, steps, n_traj, ERR_NONE)
         if steps >= MAX_STEPS:
-            return FAILED, t, steps, n_traj, ERR_TOO_MANY_STEPS
-        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
-        h_abs = max(h_abs, min_step)
-        rejected = False
-        while True:
-            if h_abs < min_step:
-                return FAILED, t, steps, n_traj, ERR_STEP_TOO_SMALL
-            t_new = min(t + h_abs, t_end)
-            h = t_new - t
-            err = attempt_step(phase, c, p, y, f, h, rtol, atol, K, y_new, reaction)
-            if not math.isfinite(err):
-                # An unusable trial point (no leg configuration there): shrink.
-                h_abs *= 0.25
-                rejected = True
-                continue
-            factor = step_factor(err, rejected)
-            h_abs = h * factor
-            if err < 1.0:
-                break
-            rejected = True
+            return PhaseEnd(Ending.FAILED, -1, t, steps, n_traj, ERR_TOO_MANY_STEPS)
+        t_new, h, h_abs = accepted_step(model, st, y, t, t_end, h_abs, opts, ws)
+        if h == 0.0:
+            return PhaseEnd(Ending.FAILED, -1, t, steps, n_traj, ERR_STEP_TOO_SMALL)
         steps += 1
-        any_crossed = False
-        stance_guards(phase, c, r0, fall_y, y_new, g_new)
-        for k in range(N_GUARDS):
-            g_new[k] = as_seen(g_new[k], k, t_new - t0, zero_at_start, rate0[k])
-            hit = (k != GUARD_SWITCH or switch_active) and guard_crossed(
-                guard_direction(phase, k), g_old[k], g_new[k]
-            )
-            crossed[k] = 1.0 if hit else 0.0
-            any_crossed = any_crossed or hit
+        any_crossed = crossed_guards(model, st, t_new - t0, opts, ws)
         # delta has a minimum inside the step (its rate turns from < 0 to > 0): it may
         # have dipped below zero and back, a liftoff the step's ends do not show.
-        dips = crossed[GUARD_LIFTOFF] == 0.0 and lift_rate < 0.0 < reaction[2]
+        dips = ws[ROW_CROSSED, lift] == 0.0 and lift_rate < 0.0 < reaction[2]
         lift_rate = reaction[2]
+        fired, x_fire = -1, 2.0
+        step = Step(F, y, tmp, t - t0, h)
         if any_crossed or recording or dips:
-            dense_coefficients(phase, c, p, y, y_new, h, K, F, tmp)
-        x_a, g_a, x_b, g_b = 0.0, g_old[GUARD_LIFTOFF], 1.0, g_new[GUARD_LIFTOFF]
-        if dips:
-            k = GUARD_LIFTOFF
-            x_a, g_a, x_b, g_b = first_dip(
-                phase, k, c, r0, fall_y, F, y, g_a, tmp, t - t0, h, zero_at_start, rate0[k]
-            )
-            if x_b > 0.0:
-                crossed[k] = 1.0
-            else:
-                x_a, g_a, x_b, g_b = 0.0, g_old[k], 1.0, g_new[k]
-        fired = -1
-        x_fire = 2.0
-        for k in range(N_GUARDS):
-            if crossed[k] != 0.0:
-                lift = k == GUARD_LIFTOFF
-                xk = locate_guard_zero(
-                    phase,
-                    k,
-                    c,
-                    r0,
-                    fall_y,
-                    F,
-                    y,
-                    x_a if lift else 0.0,
-                    g_a if lift else g_old[k],
-                    x_b if lift else 1.0,
-                    g_b if lift else g_new[k],
-                    tmp,
-                    t - t0,
-                    h,
-                    zero_at_start,
-                    rate0[k],
-                )
-                if xk < x_fire:
-                    x_fire = xk
-                    fired = k
+            dense_coefficients(model, st, y, h, ws)
+            fired, x_fire = first_event(model, st, step, dips, ws)
         t_stop = t_new if fired < 0 else t + x_fire * h
         if recording:
-            k0 = math.floor(t / traj_dt) + 1.0
-            while k0 * traj_dt < t_stop:
-                dense_state(F, y, (k0 * traj_dt - t) / h, tmp)
-                n_traj = record_sample(traj, n_traj, k0 * traj_dt, x_ref, tmp, phase, c)
-                k0 += 1.0
+            n_traj = record_step_samples(rec, n_traj, st, step, t, t_stop)
         if fired >= 0:
             dense_state(F, y, x_fire, tmp)
             for i in range(n):
                 y[i] = tmp[i]
-            fy, ratio = stance_ground_reaction(phase, c, p, y)
-            note_ground_reaction(ground, fy, ratio, p[5])
+            note_reaction_at(model, st, y, ws[ROW_GROUND])
             if recording:
-                n_traj = record_sample(traj, n_traj, t_stop, x_ref, y, phase, c)
+                n_traj = record_sample(rec, n_traj, t_stop, st, y)
                 if n_traj < 0:
-                    return FAILED, t_stop, steps, n_traj, ERR_TRAJECTORY_FULL
-            return fired, t_stop, steps, n_traj, 0
-        note_ground_reaction(ground, reaction[0], reaction[1], p[5])
+                    return PhaseEnd(Ending.FAILED, -1, t_stop, steps, n_traj, ERR_TRAJECTORY_FULL)
+            return PhaseEnd(Ending.GUARD, fired, t_stop, steps, n_traj, ERR_NONE)
+        note_ground_reaction(ws[ROW_GROUND], reaction[0], reaction[1], st.p.hip_torque)
         for i in range(n):
             y[i] = y_new[i]
             f[i] = K[12, i]
-        for k in range(N_GUARDS):
+        for k in range(model.n_guards()):
             g_old[k] = g_new[k]
         t = t_new
         if recording and n_traj < 0:
-            return FAILED, t, steps, n_traj, ERR_TRAJECTORY_FULL
+            return PhaseEnd(Ending.FAILED, -1, t, steps, n_traj, ERR_TRAJECTORY_FULL)

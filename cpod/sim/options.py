@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import astuple, dataclass
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from cpod.params import (
-    ParameterError,
-    Params,
-    SlipParams,
-    require_number,
-    require_positive_finite,
-)
+from cpod.models import MODEL_NAMES
+from cpod.models.protocol import typed_once
+from cpod.params import ParameterError, require_number, require_positive_finite
 from cpod.sim import codes
 
 INTEGRATORS = ("fast", "scipy")
@@ -58,7 +55,7 @@ class StrideOptions:
         for name, choices in (
             ("integrator", INTEGRATORS),
             ("touchdown_angle", TOUCHDOWN_ANGLES),
-            ("model", codes.MODEL_NAMES),
+            ("model", MODEL_NAMES),
         ):
             if getattr(self, name) not in choices:
                 raise ParameterError(
@@ -68,27 +65,35 @@ class StrideOptions:
             if self.model == "slip" and getattr(self, name) != default:
                 raise ParameterError(f"{name} is a C-Pod option: SLIP has one stance phase")
 
-    def as_array(self) -> np.ndarray:
-        opts = np.empty(codes.N_OPT)
-        opts[codes.OPT_TOE_TO_ROLLING] = 1.0 if self.toe_to_rolling else 0.0
-        opts[codes.OPT_FALL_HEIGHT] = self.fall_height
-        opts[codes.OPT_T_MAX] = self.t_max
-        opts[codes.OPT_RTOL] = self.rtol
-        opts[codes.OPT_ATOL] = self.atol
-        opts[codes.OPT_MAX_SWITCHES] = self.max_switches
-        opts[codes.OPT_MODEL] = codes.MODEL_NAMES.index(self.model)
-        opts[codes.OPT_VIRTUAL_LEG_ANGLE] = 1.0 if self.touchdown_angle == "virtual_leg" else 0.0
-        return opts
+    def as_record(self) -> KernelOptions:
+        """The options the compiled kernel reads (KernelOptions)."""
+        return KernelOptions(
+            self.toe_to_rolling,
+            self.touchdown_angle == "virtual_leg",
+            float(self.fall_height),
+            float(self.t_max),
+            float(self.rtol),
+            float(self.atol),
+            int(self.max_switches),
+        )
 
 
-def params_array(params: Params | SlipParams) -> np.ndarray:
-    """The kernel's parameter vector: the fields in order (cpod.sim.stance's p)."""
-    return np.array(astuple(params), dtype=float)
+@typed_once
+class KernelOptions(NamedTuple):
+    """The options record the compiled kernel takes (numba compiles it to a struct).
 
+    toe_to_rolling, virtual_leg_angle: the C-Pod's re-entry and touchdown-angle
+    reading (models read the options that are theirs); fall_height: in the model's
+    length unit; t_max [s]; rtol, atol: the integrator's tolerances; max_switches:
+    phase switches in one stance beyond which the status is zeno."""
 
-def model_of(params: Params | SlipParams) -> str:
-    """The model kind a parameter set is for: 'cpod' or 'slip'."""
-    return "slip" if isinstance(params, SlipParams) else "cpod"
+    toe_to_rolling: bool
+    virtual_leg_angle: bool
+    fall_height: float
+    t_max: float
+    rtol: float
+    atol: float
+    max_switches: int
 
 
 def check_initial_condition(height: object, speed: object, angle: object) -> tuple[float, ...]:

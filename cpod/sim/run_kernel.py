@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 
-from cpod.model._jit import compiled
-from cpod.model.dynamics import mechanical_energy
+from cpod.models._jit import compiled
 from cpod.sim import codes
 from cpod.sim.dop853 import new_workspace
+from cpod.sim.integrate import Samples
 from cpod.sim.kernel import run_stride_in
 
 # Controllers: a float row (kind, a, b, c, max_angle).
@@ -56,34 +56,34 @@ def control(
 
 @compiled
 def run_strides_of(
-    height: float,
-    speed: float,
-    angle: float,
+    model,
+    start: tuple[float, float, float],
     n_strides: int,
-    p: np.ndarray,
-    opts: np.ndarray,
+    p,
+    opts,
     controller: np.ndarray,
     rows: np.ndarray,
     summary: np.ndarray,
-    work: np.ndarray,
 ) -> None:
-    """A run of up to ``n_strides`` strides from the apex (height, speed).  The first
-    ``rows.shape[0]`` strides' kernel rows go into ``rows`` (one, for a sweep's table;
-    n_strides for a whole run), the run's summary (RUN_* columns) into ``summary``.
-    Each stride starts where the last apex was; only the hip torque of ``p`` changes
-    from stride to stride (ENERGY_REGULATOR)."""
-    q = p.copy()
+    """A run of ``model`` of up to ``n_strides`` strides from the apex ``start`` =
+    (height, speed, angle).  The first ``rows.shape[0]`` strides' kernel rows go into
+    ``rows`` (one, for a sweep's table; n_strides for a whole run), the run's summary
+    (RUN_* columns) into ``summary``.  Each stride starts where the last apex was;
+    only the hip torque of ``p`` changes from stride to stride (ENERGY_REGULATOR)."""
+    height, speed, angle = start
+    work = new_workspace()
     out = np.empty(codes.N_OUT)
-    no_traj = np.empty((0, codes.N_TRAJ))
+    no_samples = Samples(np.empty((0, codes.N_TRAJ)), 0.0)
     x0 = 0.0
     n_ok = 0
     status = codes.OK
     w_damping = 0.0
     w_torque = 0.0
     for k in range(n_strides):
-        energy = mechanical_energy(height, speed, 0.0, p[0], p[3])
-        a, q[5] = control(controller, angle, p[5], height, speed, energy)
-        run_stride_in(height, speed, a, x0, q, opts, out, no_traj, 0.0, work)
+        energy = model.energy(height, speed, 0.0, p)
+        a, torque = control(controller, angle, p.hip_torque, height, speed, energy)
+        q = model.with_hip_torque(p, torque)
+        run_stride_in(model, (height, speed, a, x0), q, opts, out, no_samples, work)
         if k < rows.shape[0]:
             rows[k, :] = out
         status = int(out[codes.STATUS])
@@ -106,28 +106,19 @@ def run_strides_of(
 
 @compiled
 def run_runs(
+    model,
     ics: np.ndarray,
     params: np.ndarray,
-    opts: np.ndarray,
+    opts,
     controller: np.ndarray,
     n_strides: int,
     out: np.ndarray,
     summary: np.ndarray,
 ) -> None:
-    """Runs from rows of initial conditions (height, speed, angle) and parameters:
-    each run's first stride into ``out``, its summary into ``summary`` (the sweep's
-    inner loop for survival maps)."""
-    work = new_workspace()
+    """Runs of ``model`` from rows of initial conditions (height, speed, angle) and
+    parameters (its parameter fields in order): each run's first stride into ``out``,
+    its summary into ``summary`` (the sweep's inner loop for survival maps)."""
     for i in range(ics.shape[0]):
-        run_strides_of(
-            ics[i, 0],
-            ics[i, 1],
-            ics[i, 2],
-            n_strides,
-            params[i],
-            opts,
-            controller,
-            out[i : i + 1],
-            summary[i],
-            work,
-        )
+        start = (ics[i, 0], ics[i, 1], ics[i, 2])
+        p = model.record_of_row(params[i])
+        run_strides_of(model, start, n_strides, p, opts, controller, out[i : i + 1], summary[i])

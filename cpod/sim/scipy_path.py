@@ -13,121 +13,103 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from cpod.sim import codes
+from cpod.sim.codes import Ending
 from cpod.sim.dop853 import N_CONTROLLED, N_STATE
 from cpod.sim.events import N_DIP_SAMPLES
 from cpod.sim.hybrid import (
     append_phase,
     begin_stride,
     end_of_stance_phase,
-    fall_level,
-    switch_guard_active,
+    phase_base,
+    record_stance,
 )
-from cpod.sim.kernel import check_layout
+from cpod.sim.integrate import PhaseEnd, liftoff_guard
+from cpod.sim.kernel import check_row
 from cpod.sim.stance import (
-    GUARD_LIFTOFF,
-    GUARD_SWITCH,
-    N_GUARDS,
-    guard_direction,
+    StancePhase,
     note_ground_reaction,
     phase_guard,
     stance_ground_reaction,
-    stance_guard_rate,
     stance_rhs,
 )
 
 
-def _stance_events(
-    phase: int,
-    c: float,
-    r0: float,
-    fall_y: float,
-    switch_active: bool,
-    zero_at_start: int,
-    t0: float,
-    s0: np.ndarray,
-) -> tuple[list, list[int]]:
+def _stance_events(model, st: StancePhase, opts, t0: float, s0: np.ndarray) -> tuple[list, list]:
     events, which = [], []
-    for k in range(N_GUARDS):
-        if k == GUARD_SWITCH and not switch_active:
+    for k in range(model.n_guards()):
+        if not model.guard_active(st.phase, k, opts):
             continue
-        rate0 = stance_guard_rate(phase, k, c, r0, s0)
+        rate0 = model.guard_rate(st.phase, k, st.c, st.p, s0)
 
         def event(t: float, y: np.ndarray, k: int = k, rate0: float = rate0) -> float:
-            return phase_guard(phase, k, c, r0, fall_y, y, t - t0, zero_at_start, rate0)
+            return phase_guard(model, st, k, y, t - t0, rate0)
 
         event.terminal = True
-        event.direction = guard_direction(phase, k)
+        event.direction = model.guard_direction(st.phase, k)
         events.append(event)
         which.append(k)
     return events, which
 
 
+def _note_reactions(model, st: StancePhase, states, ground: np.ndarray) -> None:
+    for state in states:
+        fy, ratio = stance_ground_reaction(model, st, state)
+        note_ground_reaction(ground, fy, ratio, st.p.hip_torque)
+
+
 def _integrate_stance_scipy(
-    phase: int,
-    c: float,
-    p: np.ndarray,
-    fall_y: float,
-    switch_active: bool,
-    zero_at_start: int,
-    t0: float,
-    t_end: float,
-    s: np.ndarray,
-    rtol: float,
-    atol: float,
-    ground: np.ndarray,
-) -> tuple[int, float, int, int]:
-    """One stance phase by solve_ivp: (what, t, steps, error) as integrate_stance.
+    model, st: StancePhase, t0: float, t_end: float, s: np.ndarray, opts, ground: np.ndarray
+) -> PhaseEnd:
+    """One stance phase by solve_ivp: a PhaseEnd, as integrate_stance.
 
     The energy ledger is integrated (and error-controlled, unlike the compiled path)
     only where the model has damping or a hip torque; it is 0 otherwise."""
-    n = N_STATE if (p[4] != 0.0 or p[5] != 0.0) else N_CONTROLLED
+    p = st.p
+    n = N_STATE if (p.damping != 0.0 or p.hip_torque != 0.0) else N_CONTROLLED
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         out = np.empty(N_STATE)
-        stance_rhs(phase, c, p, y, out)
+        stance_rhs(model, st, y, out)
         return out[:n]
 
-    events, which = _stance_events(
-        phase, c, float(p[1]), fall_y, switch_active, zero_at_start, t0, s.copy()
-    )
+    events, which = _stance_events(model, st, opts, t0, s.copy())
     sol = solve_ivp(
         rhs,
         (t0, t_end),
         s[:n],
         method="DOP853",
-        rtol=rtol,
-        atol=atol,
+        rtol=opts.rtol,
+        atol=opts.atol,
         events=events,
         dense_output=True,
     )
-    dip = _liftoff_dip(sol, events[which.index(GUARD_LIFTOFF)], phase, c, p)
+    lift = int(liftoff_guard(model))
+    dip = _liftoff_dip(sol, events[which.index(lift)], model, st, lift)
     if dip is not None:  # a liftoff inside a step, before whatever solve_ivp stopped at
         t_dip, steps = dip
         s[:n] = sol.sol(t_dip)
-        for state in (*sol.y.T[: steps + 1], s):
-            note_ground_reaction(ground, *stance_ground_reaction(phase, c, p, state), p[5])
-        return GUARD_LIFTOFF, t_dip, steps + 1, 0
+        _note_reactions(model, st, (*sol.y.T[: steps + 1], s), ground)
+        return PhaseEnd(Ending.GUARD, lift, t_dip, steps + 1, 0, 0)
     steps = len(sol.t) - 1
     # the ground reaction at the start, at every step and where the phase ends
-    for state in sol.y.T:
-        note_ground_reaction(ground, *stance_ground_reaction(phase, c, p, state), p[5])
+    _note_reactions(model, st, sol.y.T, ground)
     if sol.status == -1:
-        return codes.FAILED, float(sol.t[-1]), steps, codes.ERR_STEP_TOO_SMALL
+        return PhaseEnd(Ending.FAILED, -1, float(sol.t[-1]), steps, 0, codes.ERR_STEP_TOO_SMALL)
     if sol.status == 0:
         s[:n] = sol.y[:, -1]
-        return codes.REACHED_END, float(sol.t[-1]), steps, 0
+        return PhaseEnd(Ending.REACHED_END, -1, float(sol.t[-1]), steps, 0, 0)
     fired = min((float(te[0]), k) for te, k in zip(sol.t_events, which, strict=True) if len(te))
     index = which.index(fired[1])
     s[:n] = sol.y_events[index][0]
-    return fired[1], fired[0], steps, 0
+    return PhaseEnd(Ending.GUARD, fired[1], fired[0], steps, 0, 0)
 
 
-def _liftoff_dip(sol, guard, phase: int, c: float, p: np.ndarray) -> tuple[float, int] | None:
+def _liftoff_dip(sol, guard, model, st: StancePhase, lift: int) -> tuple[float, int] | None:
     """The first zero of the liftoff guard inside a step whose ends are both above
     zero (delta's rate turning from < 0 to > 0 shows a minimum there), found as the
     compiled path finds it (cpod.sim.events.first_dip): (time, index of the step)."""
     times = sol.t
-    rates = [stance_guard_rate(phase, GUARD_LIFTOFF, c, float(p[1]), y) for y in sol.y.T]
+    rates = [model.guard_rate(st.phase, lift, st.c, st.p, y) for y in sol.y.T]
     for i in range(len(times) - 1):
         a, b = float(times[i]), float(times[i + 1])
         if not (rates[i] < 0.0 < rates[i + 1]):
@@ -145,49 +127,29 @@ def _liftoff_dip(sol, guard, phase: int, c: float, p: np.ndarray) -> tuple[float
     return None
 
 
-def run_stride_scipy(
-    height: float,
-    speed: float,
-    angle_deg: float,
-    x0: float,
-    p: np.ndarray,
-    opts: np.ndarray,
-    out: np.ndarray,
-) -> None:
+def run_stride_scipy(model, apex: tuple[float, float, float, float], p, opts, out) -> None:
     """cpod.sim.kernel.run_stride with solve_ivp for the stance phases."""
-    check_layout(p, opts, out)
-    fall_y = float(fall_level(p, opts))
+    check_row(out)
     s = np.empty(N_STATE)
     ground = np.empty(3)
-    going, phase, c, x_ref, t, n_sw, zero_at_start = begin_stride(
-        height, speed, angle_deg, x0, p, opts, out, s, ground
-    )
-    if not going:
+    start = begin_stride(model, apex, p, opts, out, s, ground)
+    if start.done:
         return
-    t_td = t
-    t_end = t_td + float(opts[codes.OPT_T_MAX])
-    code, n_tokens, last = 0.0, 0, codes.FLIGHT
+    at = start.contact
+    t = t_td = float(out[codes.T_TOUCHDOWN])
+    t_end = t_td + opts.t_max
+    fall_y = float(model.fall_level(p, opts))
+    base = phase_base(model)
+    code, n_tokens, last = 0.0, 0, 0
     steps = 0
     while True:
-        code, n_tokens, last = append_phase(code, n_tokens, last, phase)
-        switch_active = bool(switch_guard_active(phase, opts))
-        what, t, n, err = _integrate_stance_scipy(
-            phase,
-            c,
-            p,
-            fall_y,
-            switch_active,
-            zero_at_start,
-            t,
-            t_end,
-            s,
-            float(opts[codes.OPT_RTOL]),
-            float(opts[codes.OPT_ATOL]),
-            ground,
-        )
-        steps += n
-        done, phase, c, x_ref, n_sw, zero_at_start = end_of_stance_phase(
-            what, err, t, t_td, phase, c, s, x_ref, p, opts, n_sw, code, steps, ground, out
-        )
-        if done:
+        code, n_tokens, last = append_phase(code, n_tokens, last, at.phase, base)
+        st = StancePhase(at.phase, at.c, p, fall_y, at.zero_guards, at.x_ref)
+        end = _integrate_stance_scipy(model, st, t, t_end, s, opts, ground)
+        t = end.t
+        steps += end.steps
+        record_stance(out, s, ground, code, steps, at.n_switches)
+        following = end_of_stance_phase(model, end, t_td, at, s, p, opts, out)
+        if following.done:
             break
+        at = following.contact

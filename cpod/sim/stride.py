@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from types import ModuleType
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cpod.params import ParameterError, Params, SlipParams
+from cpod.models import model_of
+from cpod.models.cpod import Params
+from cpod.models.slip import Params as SlipParams
+from cpod.params import ParameterError
 from cpod.sim import codes
-from cpod.sim.options import StrideOptions, check_initial_condition, model_of, params_array
+from cpod.sim.integrate import Samples
+from cpod.sim.options import StrideOptions, check_initial_condition
 from cpod.sim.trajectory import (
     MAX_TRAJECTORY_SAMPLES,
     TRAJECTORY_DT,
@@ -149,7 +154,9 @@ def stride_message(row: np.ndarray, options: StrideOptions) -> str:
     if status == codes.SCUFF:
         return "at touchdown the leg would lengthen at once: the contact cannot bear load"
     if status == codes.FALL:
-        unit = "r0" if options.model == "cpod" else "leg_length / 2"
+        from cpod.models import model_module
+
+        unit = model_module(options.model).LENGTH_UNIT
         return f"hip fell to {options.fall_height:g} {unit}"
     if status == codes.NO_APEX:
         return "lifted off moving downwards (vy <= 0): no next apex"
@@ -170,12 +177,13 @@ def result_from_row(
 ) -> StrideResult:
     """A StrideResult from one kernel output row."""
     status = int(row[codes.STATUS])
-    phases = codes.decode_phases(int(row[codes.PHASES]))
+    model = model_of(params)
+    phases = codes.decode_phases(int(row[codes.PHASES]), model.PHASE_NAMES)
     t_td = float(row[codes.T_TOUCHDOWN])
     return StrideResult(
         status=codes.STATUS_NAMES[status],
         phases=phases,
-        stride_class=codes.stride_class(phases) if status == codes.OK else None,
+        stride_class=model.stride_class(phases) if status == codes.OK else None,
         E0=float(row[codes.E0]),
         E1=float(row[codes.E1]),
         PE=float(row[codes.PE]),
@@ -270,8 +278,7 @@ def simulate_stride(
 
     height, speed, angle = check_initial_condition(height, speed, angle)
     params = Params() if params is None else params
-    if not isinstance(params, Params | SlipParams):
-        raise ParameterError(f"params must be Params or SlipParams, got {type(params).__name__}")
+    model = model_of(params)
     options = StrideOptions(
         toe_to_rolling,
         fall_height,
@@ -281,42 +288,36 @@ def simulate_stride(
         integrator,
         max_switches,
         touchdown_angle,
-        model_of(params),
+        model.NAME,
     )
-    _check_scales(height, speed, params)
+    _check_scales(height, speed, params, model)
     if trajectory:
         dt = check_dt(dt)
-    p = params_array(params)
+    apex = (height, speed, angle, 0.0)
+    p, opts = params.record(), options.as_record()
     row = np.empty(codes.N_OUT)
+    fast = row
     if integrator == "scipy":
         from cpod.sim.scipy_path import run_stride_scipy
 
-        run_stride_scipy(height, speed, angle, 0.0, p, options.as_array(), row)
-        table = None
-        if trajectory:  # the samples come from the compiled path's dense output
-            fast = np.empty(codes.N_OUT)
-            run_stride(height, speed, angle, 0.0, p, options.as_array(), fast, _NO_TRAJ, 0.0)
-            table = _trajectory(height, speed, angle, p, options, dt, fast)
-        return result_from_row(row, height, params, options, table)
-    run_stride(height, speed, angle, 0.0, p, options.as_array(), row, _NO_TRAJ, 0.0)
-    table = _trajectory(height, speed, angle, p, options, dt, row) if trajectory else None
+        run_stride_scipy(model.KERNEL, apex, p, opts, row)
+        fast = np.empty(codes.N_OUT)  # the samples come from the compiled path's dense output
+        if trajectory:
+            run_stride(model.KERNEL, apex, p, opts, fast, _NO_SAMPLES)
+    else:
+        run_stride(model.KERNEL, apex, p, opts, row, _NO_SAMPLES)
+    table = _trajectory(model, apex[:3], params, options, dt, fast) if trajectory else None
     return result_from_row(row, height, params, options, table)
 
 
-def _check_scales(height: float, speed: float, params: Params | SlipParams) -> None:
+def _check_scales(height: float, speed: float, params: object, model: ModuleType) -> None:
     """ParameterError if the apex energy, the fall from the apex or the leg's
     stiffness overflows (or underflows to 0): the stride's numbers would not be finite
     from the start."""
     m, g = params.mass, params.g
-    if isinstance(params, Params):
-        r0, EI = params.r0, params.EI
-        cube = r0 * r0 * r0  # (not r0**3, which raises on overflow)
-        stiffness = EI / cube if cube > 0.0 else math.inf
-        if not (math.isfinite(stiffness) and stiffness > 0.0):
-            raise ParameterError(
-                f"the leg's stiffness scale EI / r0^3 is not a finite number > 0: "
-                f"EI {EI!r} N m^2, r0 {r0!r} m"
-            )
+    problem = model.scale_problem(params)
+    if problem is not None:
+        raise ParameterError(problem)
     energy = m * (0.5 * speed * speed + g * height)
     if not math.isfinite(energy):
         raise ParameterError(
@@ -331,15 +332,14 @@ def _check_scales(height: float, speed: float, params: Params | SlipParams) -> N
         )
 
 
-_NO_TRAJ = np.empty((0, codes.N_TRAJ))
+_NO_SAMPLES = Samples(np.empty((0, codes.N_TRAJ)), 0.0)
 _FIRST_ROWS = 4096  # room for a typical stance when its length is not known
 
 
 def _trajectory(
-    height: float,
-    speed: float,
-    angle: float,
-    p: np.ndarray,
+    model: ModuleType,
+    apex: tuple[float, float, float],
+    params: object,
     options: StrideOptions,
     dt: float,
     row: np.ndarray,
@@ -348,19 +348,19 @@ def _trajectory(
     (run without samples), from which they are counted before any is taken."""
     from cpod.sim.kernel import run_stride
 
-    opts = options.as_array()
     n_flight, n_stance = flight_samples(row, dt), stance_samples(row, dt)
     n_known = n_flight + (0.0 if math.isnan(n_stance) else n_stance)
     if n_known > MAX_TRAJECTORY_SAMPLES:
         raise TrajectoryTooLong(n_known, dt)
     # The stance's samples are known where it lifted off; else the room grows.
     rows = _FIRST_ROWS if math.isnan(n_stance) else int(n_stance)
+    p, opts = params.record(), options.as_record()
     while True:
         buffer = np.empty((rows, codes.N_TRAJ))
-        n = run_stride(height, speed, angle, 0.0, p, opts, row, buffer, dt)
+        n = run_stride(model.KERNEL, (*apex, 0.0), p, opts, row, Samples(buffer, dt))
         full = row[codes.STATUS] == codes.ERROR and row[codes.ERR_CODE] == codes.ERR_TRAJECTORY_FULL
         if not full:
-            return assemble_trajectory(height, speed, angle, p, opts, row, buffer[:n], dt)
+            return assemble_trajectory(model, apex, params, options, row, buffer[:n], dt)
         if rows >= MAX_TRAJECTORY_SAMPLES:
             raise TrajectoryTooLong(n_flight + rows, dt)
         rows = min(8 * rows, MAX_TRAJECTORY_SAMPLES)

@@ -10,17 +10,14 @@ anything that size is allocated (an apex of 1e10 m falls for 45,000 s).
 from __future__ import annotations
 
 import math
+from types import ModuleType
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cpod.model._jit import compiled
-from cpod.model.dynamics import rolling_leg_shape, toe_leg_shape
-from cpod.model.geometry import PI, rolling_contact_x, toe_stance_leg_angle, virtual_leg_angle
+from cpod.models._jit import compiled
 from cpod.params import ParameterError
 from cpod.sim import codes
-from cpod.sim.hybrid import touchdown_leg_angle
-from cpod.sim.stance import stance_load
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -28,7 +25,6 @@ if TYPE_CHECKING:
 TRAJECTORY_DT = 1.0e-3
 # About 2,000 s of stride at the default dt; some 200 MB of table.
 MAX_TRAJECTORY_SAMPLES = 2_000_000
-PHASE_NAMES = {codes.FLIGHT: "flight", **codes.PHASE_TOKENS}
 COLUMNS = ("t", "x", "y", "vx", "vy", "phase", "leg_angle", "r", "contact_x", "force")
 
 
@@ -84,31 +80,17 @@ def stance_samples(row: np.ndarray, dt: float) -> float:
 
 
 @compiled
-def stance_leg_columns(rows: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
-    """Leg angle [rad], radius (NaN for SLIP's straight leg), contact x and leg force
-    (spring and damper) for recorded stance rows; p as cpod.sim.stance's."""
-    r0 = p[1]
-    l0 = PI * r0
+def stance_leg_columns(model, rows: np.ndarray, p, out: np.ndarray) -> None:
+    """Leg angle [rad], radius (NaN for a straight leg), contact x and leg force
+    (spring and damper) for recorded stance rows (the model's leg_columns)."""
     for i in range(rows.shape[0]):
         x, y = rows[i, codes.TRAJ_X], rows[i, codes.TRAJ_Y]
         vx, vy = rows[i, codes.TRAJ_VX], rows[i, codes.TRAJ_VY]
         x_ref, c = rows[i, codes.TRAJ_X_REF], rows[i, codes.TRAJ_C]
         phase = int(rows[i, codes.TRAJ_PHASE])
-        if phase == codes.ROLLING:
-            u, _, _, r, l, _ = rolling_leg_shape(x, y, x_ref, c)
-            out[i, 0] = PI - 2.0 * u
-            out[i, 1] = r
-            out[i, 2] = rolling_contact_x(l, c, x_ref)
-        elif phase == codes.TOE:
-            s, _, _, r, _ = toe_leg_shape(x, y, x_ref, l0)
-            out[i, 0] = toe_stance_leg_angle(virtual_leg_angle(x, y, x_ref, 0.0), s)
-            out[i, 1] = r
-            out[i, 2] = x_ref
-        else:
-            out[i, 0] = virtual_leg_angle(x, y, x_ref, 0.0)
-            out[i, 1] = math.nan
-            out[i, 2] = x_ref
-        out[i, 3] = stance_load(phase, c, p, x - x_ref, y, vx, vy, True)[0]
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = model.leg_columns(
+            phase, c, p, x_ref, x, y, vx, vy
+        )
 
 
 def _flight(t: np.ndarray, t0: float, x0: float, y0: float, vx: float, vy0: float, g: float):
@@ -137,16 +119,17 @@ def _flight_rows(t, t0, state, g, leg_angle, r0) -> pd.DataFrame:
 
 
 def assemble_trajectory(
-    height: float,
-    speed: float,
-    angle: float,
-    p: np.ndarray,
-    opts: np.ndarray,
+    model: ModuleType,
+    apex: tuple[float, float, float],
+    params: object,
+    options: object,
     row: np.ndarray,
     stance: np.ndarray,
     dt: float,
 ) -> pd.DataFrame:
-    """The stride's table (COLUMNS; leg_angle in degrees, SI otherwise).
+    """The stride's table (COLUMNS; leg_angle in degrees, SI otherwise) of ``model``
+    (a model module) from the apex (height, speed, angle), its Params and its
+    StrideOptions, the kernel's output ``row`` and its stance samples ``stance``.
 
     Raises
     ------
@@ -158,18 +141,20 @@ def assemble_trajectory(
     n = flight_samples(row, dt) + len(stance)
     if n > MAX_TRAJECTORY_SAMPLES:
         raise TrajectoryTooLong(n, dt)
-    g = float(p[3])
-    # in flight the leg is at rest: radius r0 (SLIP's straight leg has none), at the
-    # touchdown leg angle (with the virtual-leg reading, not the angle given)
-    r0 = float(p[1]) if opts[codes.OPT_MODEL] == codes.CPOD else math.nan
-    angle = math.degrees(touchdown_leg_angle(angle, opts))
+    height, speed, angle = apex
+    g = params.g
+    # in flight the leg is at rest (the model's rest radius), at the touchdown leg
+    # angle (with the virtual-leg reading, not the angle given)
+    r0 = model.rest_radius(params)
+    angle = math.degrees(model.touchdown_leg_angle(angle, options.as_record()))
+    names = ("flight", *model.PHASE_NAMES)
     t_td = float(row[codes.T_TOUCHDOWN])
     # no touchdown (infeasible): the apex only
     t = np.arange(0.0, t_td, dt) if math.isfinite(t_td) else np.array([0.0])
     parts = [_flight_rows(t, 0.0, (0.0, height, speed, 0.0), g, angle, r0)]
     if len(stance):
         legs = np.empty((len(stance), 4))
-        stance_leg_columns(stance, p, legs)
+        stance_leg_columns(model.KERNEL, stance, params.record(), legs)
         parts.append(
             pd.DataFrame(
                 {
@@ -178,7 +163,7 @@ def assemble_trajectory(
                     "y": stance[:, codes.TRAJ_Y],
                     "vx": stance[:, codes.TRAJ_VX],
                     "vy": stance[:, codes.TRAJ_VY],
-                    "phase": [PHASE_NAMES[int(k)] for k in stance[:, codes.TRAJ_PHASE]],
+                    "phase": [names[int(k)] for k in stance[:, codes.TRAJ_PHASE]],
                     "leg_angle": np.degrees(legs[:, 0]),
                     "r": legs[:, 1],
                     "contact_x": legs[:, 2],
@@ -191,6 +176,7 @@ def assemble_trajectory(
             t_apex = float(row[codes.T_APEX_NEXT])
             t_up = np.append(np.arange(math.floor(t_lo / dt) * dt + dt, t_apex, dt), t_apex)
             state = tuple(float(row[k]) for k in (codes.LO_X, codes.LO_Y, codes.LO_VX, codes.LO_VY))
-            parts.append(_flight_rows(t_up, t_lo, state, g, float(legs[-1, 0] * 180.0 / PI), r0))
+            last_angle = float(legs[-1, 0] * 180.0 / math.pi)
+            parts.append(_flight_rows(t_up, t_lo, state, g, last_angle, r0))
     table = pd.concat(parts, ignore_index=True)
     return table[list(COLUMNS)]

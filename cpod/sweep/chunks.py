@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 import pyarrow as pa
 
+from cpod.models import model_module
 from cpod.output_folder import (
     CHUNK_NAME,
     CHUNKS,
@@ -26,9 +27,8 @@ from cpod.output_folder import (
     write_atomic,
     write_json,
 )
-from cpod.params import MODEL_PARAMS
-from cpod.sim import codes
-from cpod.sim.options import StrideOptions, params_array
+from cpod.sim.batch import run_rows, stride_rows
+from cpod.sim.options import StrideOptions
 from cpod.sweep.tables import SCHEMAS, TableWriter, results_table
 
 _CONFIG_KEY = "cpod_config_hash"  # in a chunk file's schema metadata
@@ -59,34 +59,18 @@ def _simulate(
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """The kernel's output rows (cpod.sim.codes) of strides ``inputs``; for runs, each
     run's first stride and the runs' summaries (cpod.sim.run_kernel)."""
-    out = np.empty((len(inputs), codes.N_OUT))
-    ics = np.ascontiguousarray(inputs[:, :3])
-    params = np.ascontiguousarray(inputs[:, 3:])
-    opts = options.as_array()
+    ics, params = inputs[:, :3], inputs[:, 3:]
     if run is not None:
-        from cpod.sim.run_kernel import N_RUN, run_runs
-
-        summary = np.empty((len(inputs), N_RUN))
-        run_runs(ics, params, opts, np.array(run.controller), run.strides, out, summary)
-        return out, summary
-    if options.integrator == "scipy":
-        from cpod.sim.scipy_path import run_stride_scipy
-
-        for i in range(len(inputs)):
-            run_stride_scipy(*ics[i], 0.0, params[i].copy(), opts, out[i])
-    else:
-        from cpod.sim.kernel import run_strides
-
-        run_strides(ics, params, opts, out)
-    return out, None
+        return run_rows(ics, params, options, np.array(run.controller), run.strides)
+    return stride_rows(ics, params, options), None
 
 
 def load_kernel(options: StrideOptions, run: RunSpec | None = None) -> None:
     """Load (or compile) the integrator here on a stride of no consequence, not in a chunk."""
     key = f"{options.integrator}{'' if run is None else ' runs'}"
     if key not in _LOADED:
-        params = MODEL_PARAMS[options.model]()
-        _simulate(np.array([[0.36, 0.7, 35.0, *params_array(params)]]), options, run)
+        params = model_module(options.model).Params()
+        _simulate(np.array([[0.36, 0.7, 35.0, *params.record()]]), options, run)
         pa.array([0.0])  # (pyarrow imports pandas at its first array: once, here)
         _LOADED.add(key)
 

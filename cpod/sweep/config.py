@@ -23,8 +23,7 @@ from cpod.config_file import (
     read_sections,
     shown_value,
 )
-from cpod.params import MODEL_PARAMS
-from cpod.sim.codes import MODEL_NAMES
+from cpod.models import MODEL_NAMES, model_module
 from cpod.sim.options import INTEGRATORS, TOUCHDOWN_ANGLES, StrideOptions
 
 IC_NAMES = ("height", "speed", "angle")
@@ -35,7 +34,7 @@ TOP_KEYS = ("name", "params", "model", "solver", "run", "grid", "sample", "point
 CPOD_ONLY = {"toe_to_rolling": False, "touchdown_angle": "leg"}  # SLIP: only these values
 MODEL_DEFAULTS = {"kind": "cpod", **CPOD_ONLY, "fall_height": 0.05, "t_max": 5.0}
 SOLVER_DEFAULTS = {"integrator": "fast", "rtol": 1.0e-10, "atol": 1.0e-12}
-PARAM_DEFAULTS = {kind: cls().as_dict() for kind, cls in MODEL_PARAMS.items()}
+PARAM_DEFAULTS = {kind: model_module(kind).Params().as_dict() for kind in MODEL_NAMES}
 MODEL_LABELS = {"cpod": "the C-Pod", "slip": "SLIP"}
 MAX_STRIDES = 100_000_000  # a sweep's results are one table: beyond this, split the sweep
 MAX_SEED = 2**64 - 1

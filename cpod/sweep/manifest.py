@@ -22,7 +22,7 @@ CPOD_PACKAGE = Path(__file__).resolve().parents[1]
 
 def kernel_fingerprint() -> str:
     """Fingerprint of the compiled physics' sources (the result rows depend on it)."""
-    from cpod.model._jit import compiled_sources_fingerprint
+    from cpod.models._jit import compiled_sources_fingerprint
 
     return compiled_sources_fingerprint()
 

@@ -11,6 +11,7 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
+from cpod.models import MODEL_NAMES, model_module
 from cpod.output_folder import CSV, PARQUET, file_record, temporary_path
 from cpod.sim import codes
 from cpod.sim.options import StrideOptions
@@ -45,7 +46,7 @@ def schema_for(kind: str, run: bool = False) -> pa.Schema:
 
 RESULT_COLUMNS = result_columns("cpod")
 SCHEMA = schema_for("cpod")
-SCHEMAS = {(kind, run): schema_for(kind, run) for kind in codes.MODEL_NAMES for run in (0, 1)}
+SCHEMAS = {(kind, run): schema_for(kind, run) for kind in MODEL_NAMES for run in (0, 1)}
 ROW_GROUP_ROWS = 16_384  # rows per Parquet row group
 # Raise when the tables' bytes change (columns, Parquet settings): results are recomputed.
 TABLES_VERSION = 4
@@ -75,8 +76,13 @@ def results_table(
     # A solver failure's message names its time: one key per failed row.
     message_keys = np.where(status == codes.ERROR, -1 - np.arange(n), status)
 
+    model = model_module(options.model)
+
+    def phase_names(k: int) -> str:
+        return codes.decode_phases(k, model.PHASE_NAMES)
+
     def stride_class(k: int) -> str:
-        return codes.stride_class(codes.decode_phases(k)) if k >= 0 else ""
+        return model.stride_class(phase_names(k)) if k >= 0 else ""
 
     def message(k: int) -> str:
         if k < 0:
@@ -89,7 +95,7 @@ def results_table(
         *(_floats(inputs[:, j]) for j in range(inputs.shape[1])),
         pa.array(np.full(n, options.toe_to_rolling, dtype=bool)),
         _labels(status, lambda k: codes.STATUS_NAMES[k]),
-        _labels(phases, codes.decode_phases),
+        _labels(phases, phase_names),
         _labels(np.where(status == codes.OK, phases, -1), stride_class),
         *(_floats(out[:, code]) for code in FLOAT_OUTPUTS.values()),
         _labels(message_keys, message),

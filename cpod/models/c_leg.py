@@ -1,5 +1,5 @@
-"""Stance dynamics of the C-Pod body (paper, section 3) and the kinematic rates that
-decide the phase changes (scuffing, rolling <-> toe).
+"""The half-circular leg in stance (paper, sections 2-3): its force on the body, and the
+kinematic rates that decide the phase changes (scuffing, rolling <-> toe).
 
 All functions take the hip state (x, y, vx, vy) and the phase's contact data:
 rolling stance the touchdown values (x_c,td, l_td), toe stance the toe position x_t.
@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 
-from cpod.model._jit import compiled
-from cpod.model.geometry import (
+from cpod.models._jit import compiled
+from cpod.models.geometry import (
     PI,
     angle_minus_known_sine,
     compressed_arc_length,
@@ -23,42 +23,7 @@ from cpod.model.geometry import (
     toe_half_arc,
     toe_stance_radius,
 )
-from cpod.model.stiffness import castigliano_stiffness_trig, leg_force, rest_leg_length
-
-
-@compiled
-def stance_acceleration(
-    vc_x: float, vc_y: float, rho_c: float, force: float, torque: float, mass: float, g: float
-) -> tuple[float, float]:
-    """Section 3 with the hip torque of TD-SLIP: a = (F u + (tau / rho_c) t) / m - g e_y,
-    u = -v_c / rho_c the unit virtual leg from the contact to the hip and
-    t = (u_y, -u_x) perpendicular to it (docs/model.md, *Hip torque*)."""
-    scale = force / (mass * rho_c)
-    ax, ay = -vc_x * scale, -vc_y * scale - g
-    if torque != 0.0:  # (skipped, the lossless leg's arithmetic is the paper's exactly)
-        turn = torque / (mass * rho_c * rho_c)
-        ax -= vc_y * turn
-        ay += vc_x * turn
-    return ax, ay
-
-
-@compiled
-def ground_reaction(
-    vc_x: float, vc_y: float, rho_c: float, force: float, torque: float
-) -> tuple[float, float]:
-    """The ground's force on the leg (and so on the body), F u + (tau / rho_c) t [N]:
-    (F_x, F_y), F_y the normal force."""
-    ux, uy = -vc_x / rho_c, -vc_y / rho_c
-    along = torque / rho_c
-    return force * ux + along * uy, force * uy - along * ux
-
-
-@compiled
-def torque_power(
-    vc_x: float, vc_y: float, rho_c: float, torque: float, vx: float, vy: float
-) -> float:
-    """Power of the hip torque on the body, (tau / rho_c) t . v [W] (eq. of W_torque)."""
-    return torque * (vc_x * vy - vc_y * vx) / (rho_c * rho_c)
+from cpod.models.stiffness import castigliano_stiffness_trig, leg_force, rest_leg_length
 
 
 @compiled
@@ -249,9 +214,3 @@ def toe_stance_toe_circle_angle(x: float, y: float, x_t: float, r0: float) -> fl
     dx = x_t - x
     s = toe_half_arc(math.hypot(dx, y), PI * r0)[0]
     return math.atan2(dx, y) + s - 0.5 * PI
-
-
-@compiled
-def mechanical_energy(y: float, vx: float, vy: float, mass: float, g: float) -> float:
-    """Section 4: E = m (vx^2 + vy^2) / 2 + m g y, ground at y = 0 (no spring energy)."""
-    return 0.5 * mass * (vx * vx + vy * vy) + mass * g * y

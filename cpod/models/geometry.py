@@ -20,8 +20,8 @@ import math
 
 import numpy as np
 
-from cpod.model import _inverse_tables as _tab
-from cpod.model._jit import compiled
+from cpod.models import _inverse_tables as _tab
+from cpod.models._jit import compiled
 
 PI = math.pi
 HALF_PI = 0.5 * math.pi

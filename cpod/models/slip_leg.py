@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from cpod.model._jit import compiled
+from cpod.models._jit import compiled
 
 
 @compiled

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from cpod.model._jit import compiled
+from cpod.models._jit import compiled
 
 # Below this central angle the closed form of the denominator of eq. (2) loses more
 # than ~1e-13 of its relative accuracy to cancellation (it is ~theta^5/60 while its

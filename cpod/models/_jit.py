@@ -33,7 +33,7 @@ import numba
 from numba import njit
 
 _PACKAGE = Path(__file__).resolve().parents[1]
-_COMPILED_PACKAGES = ("model", "sim")
+_COMPILED_PACKAGES = ("models", "sim")
 
 
 def compiled_sources_fingerprint() -> str:
@@ -107,4 +107,17 @@ def _private_folder(folder: Path) -> bool:
 CACHE_DIR = cache_dir(compiled_sources_fingerprint())
 numba.config.CACHE_DIR = str(CACHE_DIR)
 
-compiled = njit(cache=True, nogil=True, error_model="numpy")
+_njit = njit(cache=True, nogil=True, error_model="numpy")
+
+
+def compiled(function):
+    """``function`` compiled by cpod's policy (this module's docstring).
+
+    The kernel takes a model's compiled functions as arguments (cpod.models.protocol);
+    numba keys such a call's cache entry on each function's uuid, random per process
+    unless set, so it is set here from the function's name and the sources' fingerprint:
+    then a new process finds the kernel it compiled before."""
+    dispatcher = _njit(function)
+    name = f"{function.__module__}.{function.__qualname__}"
+    dispatcher._set_uuid(f"cpod-{CACHE_DIR.name}-{name}")
+    return dispatcher

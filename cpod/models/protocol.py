@@ -1,0 +1,158 @@
+"""What a model provides, and the records it shares with the kernel.
+
+A model is one module of cpod.models (cpod.models.cpod, cpod.models.slip).  Its
+compiled face is a ``ModelKernel``: a named tuple of its compiled functions, which the
+generic stride kernel (cpod.sim) takes as its first argument, so that numba compiles
+the kernel once per model, with that model's functions inlined and no other's
+branches.  Its Python face (the parameter class, the phases' names, table columns,
+CLI flags) is listed in docs/model.md, section 9, which is the protocol's contract.
+
+Every compiled function takes the model's parameter record ``p`` (a named tuple of
+floats, the fields of its parameter class in order; it has at least ``mass``, ``g``
+and ``hip_torque``) and, where options matter, the kernel's options record ``opts``
+(cpod.sim.options.KernelOptions).  A stance phase is a small integer of the model's
+(0 is flight), with one float of contact data ``c``; the stance state is
+(xi, y, vx, vy, W_damping, W_torque), xi = x - x_ref measured from the phase's contact.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import Any, NamedTuple
+
+from numba.extending import typeof_impl
+
+FLIGHT = 0  # the phase code of flight, every model's
+
+
+class GuardAction(IntEnum):
+    """What the kernel does when a model's guard fires."""
+
+    LIFTOFF = 0  # the stance ends: fly to the next apex
+    SWITCH = 1  # the model changes stance phase (ModelKernel.switch_phase)
+    FALL = 2  # the body has fallen: status fall
+
+
+def typed_once(cls: type) -> type:
+    """Register a named tuple class of scalars (and of such records) whose numba type
+    follows from its fields' Python classes, so that numba works it out once per
+    combination, not at every call from Python (the scipy path calls the compiled
+    right-hand side thousands of times a stride)."""
+    known: dict[tuple[type, ...], object] = {}
+
+    def typeof_record(val: tuple, c: object) -> object:
+        key = tuple(map(type, val))
+        if key not in known:
+            known[key] = typeof_impl.dispatch(tuple)(val, c)
+        return known[key]
+
+    typeof_impl.register(cls)(typeof_record)
+    return cls
+
+
+@typed_once
+class Touchdown(NamedTuple):
+    """Where a stride's stance begins (ModelKernel.touchdown).
+
+    phase: the first stance phase; y: hip height at touchdown [m]; ahead: contact x
+    relative to the hip [m]; c: the phase's contact datum; on_boundary: the touchdown
+    lies on a phase boundary, where the motion decides the phase (settle_on_boundary);
+    zero_guards: bit k set where guard k is zero by construction at touchdown."""
+
+    phase: int
+    y: float
+    ahead: float
+    c: float
+    on_boundary: bool
+    zero_guards: int
+
+
+@typed_once
+class PhaseSwitch(NamedTuple):
+    """A change of stance phase (ModelKernel.switch_phase): the new phase, its contact
+    datum c, how far its x_ref lies ahead of the old one [m], and the guards zero by
+    construction where it starts (bit k for guard k)."""
+
+    phase: int
+    c: float
+    shift: float
+    zero_guards: int
+
+
+class ModelKernel(NamedTuple):
+    """A model's compiled functions, in the order the kernel calls them.
+
+    record_of_row(row) -> p
+        The parameter record of a row of the parameter class's fields in order (a
+        sweep's parameter columns).
+    with_hip_torque(p, torque) -> p
+        ``p`` with another hip torque [N m] (a controller's, stride by stride).
+    touchdown(angle_deg, p, opts) -> Touchdown
+        The first stance phase of a stride whose leg is set to ``angle_deg``.
+    fall_level(p, opts) -> float
+        Hip height at which the body has fallen [m].
+    energy(y, vx, vy, p) -> float
+        Mechanical energy of the body [J] (flight conserves it).
+    n_phases() -> int
+        How many stance phases the model has (numbered 1 ..).
+    lossless(phase, p) -> bool
+        Whether the phase's right-hand side is its spring's alone (no damper, no
+        torque): the kernel then calls ``derivatives`` with ``full`` False.
+    derivatives(phase, c, p, xi, y, vx, vy, full, extras) -> 9 floats
+        d/dt of the stance state, then the normal force, the friction ratio and the
+        liftoff guard's rate (with ``extras``; else 0).  ``full`` and ``extras`` are
+        compile-time constants where the kernel calls it.
+    n_guards() -> int
+        How many guards the model's phases have (at most 6).
+    guard_values(phase, c, p, fall_y, xi, y) -> tuple of n_guards floats
+        The guards at a hip position; each fires through 0 in guard_direction.
+    guard_rate(phase, k, c, p, s) -> float
+        Analytic time derivative of guard k at stance state ``s``.
+    guard_direction(phase, k) -> int
+        +1: guard k fires rising through 0; -1: falling.
+    guard_action(k) -> int
+        What guard k's firing means (GuardAction).
+    guard_active(phase, k, opts) -> bool
+        Whether guard k can fire in this phase.
+    switch_phase(phase, c, s, p) -> PhaseSwitch
+        The phase after a SWITCH guard fired (or on a boundary).
+    leaves_boundary(phase, c, s, p, opts) -> bool
+        On a phase boundary, whether this phase would cross it at once.
+    scuffs(phase, c, s, p) -> bool
+        Whether the contact cannot bear load at touchdown (status scuff).
+    leg_columns(phase, c, p, x_ref, x, y, vx, vy) -> 4 floats
+        For trajectories: leg angle [rad], leg radius [m] (NaN if none), contact x
+        [m], leg force [N].
+    """
+
+    record_of_row: Any
+    with_hip_torque: Any
+    touchdown: Any
+    fall_level: Any
+    energy: Any
+    n_phases: Any
+    lossless: Any
+    derivatives: Any
+    n_guards: Any
+    guard_values: Any
+    guard_rate: Any
+    guard_direction: Any
+    guard_action: Any
+    guard_active: Any
+    switch_phase: Any
+    leaves_boundary: Any
+    scuffs: Any
+    leg_columns: Any
+
+
+def _typeof_model_kernel(val: ModelKernel, c: object) -> object:
+    """numba's type of a ModelKernel, worked out once per instance: numba would type
+    each of its functions anew at every call from Python (some 20 us each)."""
+    known = _KERNEL_TYPES.get(id(val))
+    if known is None or known[0] is not val:
+        known = _KERNEL_TYPES[id(val)] = (val, typeof_impl.dispatch(tuple)(val, c))
+    return known[1]
+
+
+_KERNEL_TYPES: dict[int, tuple[ModelKernel, object]] = {}
+typeof_impl.register(ModelKernel)(_typeof_model_kernel)

@@ -1,0 +1,298 @@
+"""SLIP, the spring-loaded inverted pendulum: a point mass on a massless telescoping
+leg, the baseline the paper contrasts its half-circular leg with (docs/model.md,
+*SLIP*).  One stance phase; guards liftoff and fall; its leg is cpod.models.slip_leg's.
+This module is the whole model, as cpod.models.protocol lists.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, astuple, dataclass
+from enum import IntEnum
+from typing import NamedTuple
+
+from cpod.models._jit import compiled
+from cpod.models.geometry import virtual_leg_angle
+from cpod.models.point_mass import mechanical_energy, point_mass_derivatives
+from cpod.models.protocol import ModelKernel, PhaseSwitch, Touchdown, typed_once
+from cpod.models.slip_leg import (
+    slip_foot_offset,
+    slip_leg_length_rate,
+    slip_stance_load,
+    slip_touchdown_height,
+)
+from cpod.params import check_fields
+
+NAME = "slip"
+
+
+class Phase(IntEnum):
+    """SLIP's one stance phase (0 is flight)."""
+
+    STANCE = 1
+
+
+STANCE = int(Phase.STANCE)  # (a plain int for compiled code)
+N_PHASES = len(Phase)
+PHASE_NAMES = ("stance",)
+
+# Guards: liftoff (the leg back at rest length), fall.
+GUARD_LIFTOFF, GUARD_FALL = 0, 1
+N_GUARDS = 2
+_ACTIONS = (0, 2)  # GuardAction.LIFTOFF, GuardAction.FALL
+
+LENGTH_UNIT = "leg_length / 2"  # fall_height's unit: the C-Pod's r0 for the same leg
+
+
+@typed_once
+class Record(NamedTuple):
+    """SLIP's parameters as the kernel reads them (Params' fields, SI units)."""
+
+    mass: float
+    leg_length: float
+    stiffness: float
+    g: float
+    damping: float
+    hip_torque: float
+
+
+@dataclass(frozen=True)
+class Params:
+    """The spring-loaded inverted pendulum (SLIP): a point mass on a massless
+    telescoping leg.  The defaults are the C-Pod's equivalent SLIP at the paper's
+    values: the same mass, leg length 2 r0 and the toe-stance stiffness at rest,
+    2 EI / (pi r0^3).
+
+    Parameters
+    ----------
+    mass : float
+        Body mass [kg].
+    leg_length : float
+        Rest length of the leg [m].
+    stiffness : float
+        Spring constant of the leg [N/m].
+    g : float
+        Gravitational acceleration [m/s^2].
+    damping : float
+        Viscous damping c >= 0 along the leg [N s/m].
+    hip_torque : float
+        Constant hip torque during stance [N m], as for Params.
+
+    Raises
+    ------
+    ParameterError
+        (a ValueError) naming the parameter, as for Params.
+    """
+
+    mass: float = 1.5
+    leg_length: float = 2.0 * 0.19
+    stiffness: float = 2.0 * 2.7859 / (math.pi * 0.19**3)
+    g: float = 9.81
+    damping: float = 0.0
+    hip_torque: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_fields(self, ("mass", "leg_length", "stiffness", "g"))
+
+    def as_dict(self) -> dict[str, float]:
+        """The parameters by name."""
+        return asdict(self)
+
+    def record(self) -> Record:
+        """The parameters as the kernel's record."""
+        return Record(*astuple(self))
+
+
+def length_unit_m(params: Params) -> float:
+    """The length fall_height is measured in, leg_length / 2 [m]."""
+    return 0.5 * params.leg_length
+
+
+def rest_radius(params: Params) -> float:
+    """A straight leg has no radius: NaN (a trajectory's flight rows)."""
+    return math.nan
+
+
+def scale_problem(params: Params) -> str | None:
+    """None: SLIP's parameters are finite numbers, and so are its leg's."""
+    return None
+
+
+def stride_class(phases: str) -> str:
+    """SLIP's one stance phase has no group of Table 2's: ''."""
+    return ""
+
+
+# ---- the compiled face -------------------------------------------------------------
+
+
+@compiled
+def record_of_row(row) -> Record:
+    """The record of a row of Params' fields in order (a sweep's parameter columns)."""
+    return Record(row[0], row[1], row[2], row[3], row[4], row[5])
+
+
+@compiled
+def with_hip_torque(p: Record, torque: float) -> Record:
+    """``p`` with another hip torque (a controller's, stride by stride)."""
+    return Record(p.mass, p.leg_length, p.stiffness, p.g, p.damping, torque)
+
+
+@compiled
+def touchdown_leg_angle(angle_deg: float, opts) -> float:
+    """The leg angle at touchdown [rad]: the angle given (the leg is its own virtual
+    leg)."""
+    return math.radians(angle_deg)
+
+
+@compiled
+def touchdown(angle_deg: float, p: Record, opts) -> Touchdown:
+    """Stance with the foot at x + L sin phi_td, at hip height y_td = L cos phi_td
+    (the leg is its own virtual leg: both angle readings are the same)."""
+    phi = touchdown_leg_angle(angle_deg, opts)
+    length = p.leg_length
+    return Touchdown(
+        STANCE,
+        slip_touchdown_height(phi, length),
+        slip_foot_offset(phi, length),
+        0.0,
+        False,
+        1 << GUARD_LIFTOFF,
+    )
+
+
+@compiled
+def fall_level(p: Record, opts) -> float:
+    """Hip height at which the body has fallen: fall_height leg_length / 2 [m] (the
+    C-Pod's fall_height r0 for the equivalent SLIP)."""
+    return opts.fall_height * (0.5 * p.leg_length)
+
+
+@compiled
+def energy(y: float, vx: float, vy: float, p: Record) -> float:
+    """Mechanical energy m v^2 / 2 + m g y [J]."""
+    return mechanical_energy(y, vx, vy, p.mass, p.g)
+
+
+@compiled
+def n_phases() -> int:
+    """How many stance phases: PHASE_NAMES."""
+    return N_PHASES
+
+
+@compiled
+def lossless(phase: int, p: Record) -> bool:
+    """False: SLIP's right-hand side, four times as fast as the C-Pod's, takes one
+    path (a second would slow it)."""
+    return False
+
+
+@compiled
+def derivatives(
+    phase: int,
+    c: float,
+    p: Record,
+    xi: float,
+    y: float,
+    vx: float,
+    vy: float,
+    full: bool,
+    extras: bool,
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """d/dt (xi, y, vx, vy, W_damping, W_torque), then with ``extras`` the normal
+    force, the friction ratio and d delta/dt (cpod.models.point_mass); ``full`` is
+    not needed (lossless is False)."""
+    force, vc_x, vc_y, rho, rate = slip_stance_load(
+        xi, y, vx, vy, p.leg_length, p.stiffness, p.damping
+    )
+    return point_mass_derivatives(force, vc_x, vc_y, rho, rate, vx, vy, p, extras)
+
+
+@compiled
+def n_guards() -> int:
+    """Liftoff, fall."""
+    return N_GUARDS
+
+
+@compiled
+def guard_values(
+    phase: int, c: float, p: Record, fall_y: float, xi: float, y: float
+) -> tuple[float, float]:
+    """(liftoff, fall): L - rho, rho = |hip - foot|, and y - fall_y."""
+    return p.leg_length - math.sqrt(xi * xi + y * y), y - fall_y
+
+
+@compiled
+def guard_rate(phase: int, k: int, c: float, p: Record, s) -> float:
+    """Time derivative of guard ``k`` at stance state ``s``: -rho', vy."""
+    if k == GUARD_FALL:
+        return s[3]
+    return -slip_leg_length_rate(s[0], s[1], s[2], s[3])[1]
+
+
+@compiled
+def guard_direction(phase: int, k: int) -> int:
+    """Both fire falling through 0."""
+    return -1
+
+
+@compiled
+def guard_action(k: int) -> int:
+    """Liftoff, fall."""
+    return _ACTIONS[k]
+
+
+@compiled
+def guard_active(phase: int, k: int, opts) -> bool:
+    """Both guards, always."""
+    return True
+
+
+@compiled
+def switch_phase(phase: int, c: float, s, p: Record) -> PhaseSwitch:
+    """SLIP has one stance phase and no switch guard; never called."""
+    return PhaseSwitch(phase, c, 0.0, 0)
+
+
+@compiled
+def leaves_boundary(phase: int, c: float, s, p: Record, opts) -> bool:
+    """No phase boundary: False."""
+    return False
+
+
+@compiled
+def scuffs(phase: int, c: float, s, p: Record) -> bool:
+    """The leg would lengthen at once at touchdown (rho' >= 0): it bears no load."""
+    return slip_leg_length_rate(s[0], s[1], s[2], s[3])[1] >= 0.0
+
+
+@compiled
+def leg_columns(
+    phase: int, c: float, p: Record, x_ref: float, x: float, y: float, vx: float, vy: float
+) -> tuple[float, float, float, float]:
+    """Leg angle [rad], radius (NaN: the leg is straight), foot x [m] and leg force [N]
+    at a stance sample (absolute x)."""
+    force = slip_stance_load(x - x_ref, y, vx, vy, p.leg_length, p.stiffness, p.damping)[0]
+    return virtual_leg_angle(x, y, x_ref, 0.0), math.nan, x_ref, force
+
+
+KERNEL = ModelKernel(
+    record_of_row,
+    with_hip_torque,
+    touchdown,
+    fall_level,
+    energy,
+    n_phases,
+    lossless,
+    derivatives,
+    n_guards,
+    guard_values,
+    guard_rate,
+    guard_direction,
+    guard_action,
+    guard_active,
+    switch_phase,
+    leaves_boundary,
+    scuffs,
+    leg_columns,
+)
