@@ -1,23 +1,27 @@
-"""Runs of strides: a survival map of a million runs, and what chaining strides costs.
+"""Runs of strides: what chaining strides costs, and a survival map whose runs survive.
 
-    python benchmarks/bench_run.py [--runs 1000000] [--strides 24] [--sample 5000]
-        [--workers 2]
+    python benchmarks/bench_run.py [--side 200] [--workers 2] [--strides 24]
+        [--sample 5000]
 
 1. Throughput, on one core: --sample runs of up to --strides strides of the lossless
    C-Pod from apex states of the Table 2 domain (cpod.sim.run_kernel.run_runs), and
    then the very strides those runs attempted, each simulated on its own from its
    recorded apex and angle (cpod.sim.kernel.run_strides): the time per stride of
    each.  The target: runs within 10 % of single strides.
-2. `cpod sweep` of a survival map of --runs runs (a grid of apex height x touchdown
-   angle at 1.5 r0/s, run: {strides: --strides}) as a subprocess: wall time, the
-   strides attempted per second, and the peak memory of its process tree (the sum of
-   the processes' PSS, sampled every 20 ms).  The target: under 1 GB.
+2. `cpod sweep` of the survival map of configs/survival-cpod-raibert.yaml (the full
+   C-Pod under Raibert's speed control, runs of 24 strides from a grid of apex height
+   x speed) with --side x --side runs (200 x 200: 40,000 runs, most of which last all
+   24 strides), as a subprocess on --workers workers: runs/s and strides/s (over the
+   sweep's own wall time, from its manifest), strides attempted per run, the share of
+   runs that survive, the time a million such runs would take at that rate, and the
+   peak memory of the process tree (the sum of the processes' PSS, sampled every
+   20 ms).  The target: under 1 GB.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
+import json
 import sys
 import tempfile
 import time
@@ -37,6 +41,7 @@ from cpod.sim.dop853 import new_workspace  # noqa: E402
 from cpod.sim.kernel import run_strides  # noqa: E402
 from cpod.sim.options import StrideOptions, params_array  # noqa: E402
 
+SURVIVAL_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "survival-cpod-raibert.yaml"
 TARGET_SLOWDOWN = 0.10
 TARGET_MEMORY = 1e9  # bytes
 
@@ -88,25 +93,53 @@ def throughput(n: int, strides: int, repeat: int = 3) -> tuple[float, float, int
     return t_runs / len(single), min(times) / len(single), len(single)
 
 
-def survival_config(runs: int, strides: int) -> dict:
-    """A grid of about ``runs`` apexes (height x angle) at 1.5 m/s."""
-    side = math.isqrt(runs)
-    grid = {
-        "height": {"start": 1.5, "stop": 2.0, "num": side, "scale": "r0"},
-        "speed": [1.5],
-        "angle": {"start": 10.0, "stop": 45.0, "num": runs // side},
-    }
-    return {"name": "bench-survival", "run": {"strides": strides}, "grid": grid}
+def survival_config(side: int) -> dict:
+    """configs/survival-cpod-raibert.yaml with its height and speed axes at ``side``
+    points each (the full C-Pod under Raibert's speed control, 24-stride runs)."""
+    config = yaml.safe_load(SURVIVAL_CONFIG.read_text())
+    for axis in ("height", "speed"):
+        config["grid"][axis]["num"] = side
+    config["name"] = "bench-survival"
+    return config
+
+
+def survival_map(side: int, workers: int) -> list[str]:
+    """`cpod sweep` of the survival map as a subprocess: the lines to print."""
+    config = survival_config(side)
+    with tempfile.TemporaryDirectory() as tmp:
+        path, out = Path(tmp) / "survival.yaml", Path(tmp) / "out"
+        path.write_text(yaml.safe_dump(config, sort_keys=False))
+        wall, peak, line = run_measured(cpod_sweep(path, out, workers))
+        own = json.loads((out / "manifest.json").read_text())["wall_time_last_run_s"]
+        table = pd.read_parquet(out / "strides.parquet", columns=["n_ok", "final_status"])
+    strides = config["run"]["strides"]
+    runs = len(table)
+    attempted = int(table.n_ok.sum() + (table.final_status != "ok").sum())
+    survived = float((table.n_ok == strides).mean())
+    mem = "within" if peak * 2**20 < TARGET_MEMORY else "ABOVE"
+    return [
+        f"cpod sweep of {SURVIVAL_CONFIG.name}'s grid at {side} x {side}: {runs:,} runs of "
+        f"up to {strides} strides, {workers} workers",
+        f"  {own:.1f} s in the sweep ({wall:.1f} s end to end, start-up included): "
+        f"{runs / own:,.0f} runs/s, {attempted / own:,.0f} strides/s",
+        f"  {attempted / runs:.2f} strides attempted per run; {100 * survived:.1f} % of the "
+        f"runs survived all {strides}",
+        f"  a million such runs: {1e6 / runs * own / 60:.1f} minutes at this rate",
+        f"  peak memory (PSS of the process tree) {peak:.0f} MiB -> {mem} the 1 GB target",
+        f"  {line}",
+    ]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=1_000_000)
-    parser.add_argument("--strides", type=int, default=24)
-    parser.add_argument("--sample", type=int, default=5_000)
+    parser.add_argument("--side", type=int, default=200, help="survival map: side x side runs")
+    parser.add_argument("--strides", type=int, default=24, help="throughput: strides per run")
+    parser.add_argument("--sample", type=int, default=5_000, help="throughput: runs")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    print(machine())
+    if min(args.side, args.strides, args.sample, args.workers) < 1:
+        parser.error("--side, --strides, --sample and --workers must be >= 1")
+    print(f"machine: {machine()}")
 
     per_run, per_single, attempted = throughput(args.sample, args.strides)
     slower = per_run / per_single - 1.0
@@ -117,25 +150,8 @@ def main() -> None:
         f"{1e6 * per_single:.1f} us alone: {100 * slower:+.1f} % -> {verdict} the "
         f"{100 * TARGET_SLOWDOWN:.0f} % target"
     )
-
-    config = survival_config(args.runs, args.strides)
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "survival.yaml"
-        path.write_text(yaml.safe_dump(config, sort_keys=False))
-        n = config["grid"]["height"]["num"] * config["grid"]["angle"]["num"]
-        wall, peak, line = run_measured(cpod_sweep(path, Path(tmp) / "out", args.workers))
-        table = pd.read_parquet(Path(tmp) / "out" / "strides.parquet",
-                                columns=["n_ok", "final_status"])  # fmt: skip
-    strides_done = int(table.n_ok.sum() + (table.final_status != "ok").sum())
-    survived = int((table.n_ok == args.strides).sum())
-    mem = "within" if peak * 2**20 < TARGET_MEMORY else "ABOVE"
-    print(
-        f"cpod sweep of a survival map, {n:,} runs of up to {args.strides} strides, "
-        f"{args.workers} workers: {wall:.1f} s, {strides_done:,} strides attempted "
-        f"({strides_done / wall:,.0f} per second), {survived:,} runs survived every "
-        f"stride; peak memory {peak:.0f} MiB -> {mem} the 1 GB target"
-    )
-    print(f"  {line}")
+    for line in survival_map(args.side, args.workers):
+        print(line)
 
 
 if __name__ == "__main__":
