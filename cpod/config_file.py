@@ -29,6 +29,7 @@ _SCALAR_TAGS = {_TAG + t for t in ("str", "int", "float", "bool", "null")}
 _CONTAINER_TAGS = {_TAG + "seq", _TAG + "map"}
 _NOT_REGULAR = "is not a regular file (a FIFO, device or socket?)"
 _FLOAT_TEXT = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+_NAME = re.compile(r"^[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}$")
 
 
 class Refused(Exception):
@@ -235,4 +236,12 @@ def checked_choice(key: str, value: Any, choices: tuple[str, ...]) -> str:
     """``value`` if one of ``choices``."""
     if value not in choices:
         raise Refused(key, f"must be one of {', '.join(choices)}, got {shown_value(value)}")
+    return value
+
+
+def checked_name(key: str, value: Any) -> str:
+    """``value`` if a plain folder name: a config's name, its results folder's."""
+    if not isinstance(value, str) or not _NAME.match(value):
+        rule = "must be a plain folder name (up to 100 letters, digits and . _ + -)"
+        raise Refused(key, f"{rule}, got {shown_value(value)}")
     return value

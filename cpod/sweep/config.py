@@ -7,7 +7,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,29 +16,23 @@ from cpod.config_file import (
     Refused,
     checked_choice,
     checked_mapping,
+    checked_name,
     checked_number,
     checked_whole,
     join_key,
     read_sections,
     shown_value,
 )
-from cpod.params import MODEL_PARAMS
-from cpod.sim.codes import MODEL_NAMES
-from cpod.sim.options import INTEGRATORS, TOUCHDOWN_ANGLES, StrideOptions
+from cpod.gait.stride_config import checked_names, options_from, resolve_stride_sections
+from cpod.sim.options import StrideOptions
 
 IC_NAMES = ("height", "speed", "angle")
 SAMPLE_METHODS = ("random", "lhs", "sobol")
 SCALES = {"cpod": "r0", "slip": "leg_length"}  # the length unit of each model
 SCALED_NAMES = ("height", "speed")  # lengths and speeds, in units of r0 (and r0 per s)
 TOP_KEYS = ("name", "params", "model", "solver", "run", "grid", "sample", "points")
-CPOD_ONLY = {"toe_to_rolling": False, "touchdown_angle": "leg"}  # SLIP: only these values
-MODEL_DEFAULTS = {"kind": "cpod", **CPOD_ONLY, "fall_height": 0.05, "t_max": 5.0}
-SOLVER_DEFAULTS = {"integrator": "fast", "rtol": 1.0e-10, "atol": 1.0e-12}
-PARAM_DEFAULTS = {kind: cls().as_dict() for kind, cls in MODEL_PARAMS.items()}
-MODEL_LABELS = {"cpod": "the C-Pod", "slip": "SLIP"}
 MAX_STRIDES = 100_000_000  # a sweep's results are one table: beyond this, split the sweep
 MAX_SEED = 2**64 - 1
-_NAME = re.compile(r"^[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}$")
 
 
 @dataclass(frozen=True)
@@ -143,14 +136,9 @@ def _axis(key: str, name: str, spec: Any, kind: str) -> dict:
     return {"start": start, "stop": stop, "num": num, "scale": scale}
 
 
-def _names(key: str, value: Any, kind: str, missing: str = "", ics: tuple = IC_NAMES) -> dict:
-    """A mapping of ``ics`` (all required) and model ``kind``'s params; the other's refused."""
-    for k in value if isinstance(value, dict) else ():
-        other = next((o for o in PARAM_DEFAULTS if o != kind and k in PARAM_DEFAULTS[o]), None)
-        if other is not None and k not in PARAM_DEFAULTS[kind]:
-            problem = f"is a parameter of {MODEL_LABELS[other]}, not of model.kind {kind}"
-            raise Refused(join_key(key, k), f"{problem} ({', '.join(PARAM_DEFAULTS[kind])})")
-    return checked_mapping(key, value, ics + tuple(PARAM_DEFAULTS[kind]), ics, missing)
+def _names(key: str, value: Any, kind: str, missing: str = "") -> dict:
+    """A mapping of IC_NAMES (all required) and model ``kind``'s params."""
+    return checked_names(key, value, kind, missing, IC_NAMES)
 
 
 def _grid(grid: Any, kind: str) -> dict:
@@ -198,50 +186,11 @@ def _points(points: Any, kind: str) -> list[dict]:
     return resolved
 
 
-def _section(data: dict, section: str, defaults: dict) -> dict:
-    """model, solver or the params of model ``section``, defaults filled in (or null)."""
-    name = "params" if section in PARAM_DEFAULTS else section
-    given = {} if data.get(name) is None else data[name]
-    resolved = dict(defaults)
-    if name == "params":  # (section: the model)
-        _names(name, given, section, ics=())
-    for k, v in checked_mapping(name, given, tuple(defaults)).items():
-        key = join_key(name, k)
-        if k == "toe_to_rolling":
-            if not isinstance(v, bool):
-                raise Refused(key, f"must be true or false, got {shown_value(v)}")
-            resolved[k] = v
-        elif k in CHOICES:
-            resolved[k] = checked_choice(key, v, CHOICES[k])
-        elif k == "damping":
-            resolved[k] = checked_number(key, v)
-            if resolved[k] < 0.0:
-                raise Refused(key, f"must be >= 0, got {shown_value(v)}")
-        else:
-            resolved[k] = checked_number(key, v, positive=k != "hip_torque")
-    return resolved
-
-
-CHOICES = {"integrator": INTEGRATORS, "kind": MODEL_NAMES, "touchdown_angle": TOUCHDOWN_ANGLES}
-
-
 def _resolve(data: Any, default_name: str) -> dict:
     checked_mapping("", data, TOP_KEYS)
-    name = data.get("name", default_name)
-    if not isinstance(name, str) or not _NAME.match(name):
-        rule = "must be a plain folder name (up to 100 letters, digits and . _ + -)"
-        raise Refused("name", f"{rule}, got {shown_value(name)}")
-    model = _section(data, "model", MODEL_DEFAULTS)
-    kind = model["kind"]
-    for k, default in CPOD_ONLY.items():  # C-Pod options other than their defaults
-        if kind == "slip" and model[k] != default:
-            raise Refused(join_key("model", k), "is a C-Pod option: SLIP has one stance phase")
-    resolved = {
-        "name": name,
-        "params": _section(data, kind, PARAM_DEFAULTS[kind]),
-        "model": model,
-        "solver": _section(data, "solver", SOLVER_DEFAULTS),
-    }
+    name = checked_name("name", data.get("name", default_name))
+    resolved = {"name": name, **resolve_stride_sections(data)}
+    kind = resolved["model"]["kind"]
     if "run" in data:  # each row a run of strides (cpod.gait.run_config)
         from cpod.gait.run_config import resolve_run
 
@@ -302,5 +251,4 @@ def load_config(path: str | Path) -> SweepConfig:
 
 def stride_options(config: SweepConfig) -> StrideOptions:
     """The model and solver options every stride of the config runs with."""
-    model = {k: v for k, v in config.model.items() if k != "kind"}
-    return StrideOptions(**model, **config.solver, model=config.kind)
+    return options_from(config.model, config.solver)

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cpod.sweep.config import IC_NAMES, PARAM_DEFAULTS, SCALES, ConfigError, SweepConfig
+from cpod.gait.stride_config import PARAM_DEFAULTS
+from cpod.sweep.config import IC_NAMES, SCALES, ConfigError, SweepConfig
 
 
 def input_columns(kind: str) -> tuple[str, ...]:
