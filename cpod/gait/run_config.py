@@ -9,7 +9,6 @@ from typing import Any
 from cpod.config_file import Refused, checked_choice, checked_mapping, checked_number, checked_whole
 from cpod.gait.controllers import CONTROLLERS, controller_from
 from cpod.params import ParameterError
-from cpod.sweep.config import SweepConfig
 
 RUN_KEYS = ("strides", "controller")
 MAX_RUN_STRIDES = 10_000  # per run of a sweep (a sweep holds up to 1e8 of them)
@@ -35,9 +34,9 @@ def resolve_run(run: Any, solver: dict) -> dict:
     return {"strides": strides, "controller": {"kind": kind, **dataclasses.asdict(controller)}}
 
 
-def run_settings(config: SweepConfig) -> tuple[int, tuple[float, ...]] | None:
-    """For a sweep of runs, the strides per run and the controller's compiled row."""
-    if "run" not in config.resolved:
+def run_settings(run: dict | None) -> tuple[int, tuple[float, ...]] | None:
+    """The strides per run and the controller's compiled row of a resolved run section
+    (resolve_run's), or None for none (a sweep of single strides)."""
+    if run is None:
         return None
-    run = config.resolved["run"]
     return run["strides"], tuple(controller_from(run["controller"]).as_array().tolist())

@@ -233,7 +233,7 @@ def run_sweep(
         options = stride_options(config)
         from cpod.gait.run_config import run_settings  # (a sweep of runs' settings)
 
-        settings = run_settings(config)
+        settings = run_settings(config.resolved.get("run"))
         run = None if settings is None else RunSpec(*settings)
         stored = store.stored(n, config.hash)
         work = chunks_of(gaps(stored, n), chunk_size, workers)
