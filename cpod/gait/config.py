@@ -20,10 +20,17 @@ from pathlib import Path
 
 import pandas as pd
 
-from cpod.config_file import ConfigError, Refused, checked_mapping, checked_number, read_sections
+from cpod.config_file import (
+    ConfigError,
+    Refused,
+    checked_mapping,
+    checked_name,
+    checked_number,
+    read_sections,
+)
 from cpod.gait.families import FAMILY_COLUMNS, FAMILY_PARAMETERS, FamilySpec, follow_family
+from cpod.gait.stride_config import PARAM_DEFAULTS, options_from, resolve_stride_sections
 from cpod.params import MODEL_PARAMS, ParameterError
-from cpod.sweep.config import PARAM_DEFAULTS, parse_config, stride_options
 
 TOP_KEYS = ("name", "params", "model", "solver", "gait", "family")
 GAIT_KEYS = ("angle", "energy", "speed", "guess")
@@ -48,25 +55,23 @@ def load_gaits_config(path: str | Path) -> GaitsConfig:
     data = read_sections(path)
     try:
         checked_mapping("", data, TOP_KEYS, ("gait", "family"))
-        rest = {k: v for k, v in data.items() if k not in ("gait", "family")}
         gait = checked_mapping("gait", data["gait"], GAIT_KEYS, ("angle", "guess"))
         family = checked_mapping("family", data["family"], FAMILY_KEYS, FAMILY_KEYS)
+        name = checked_name("name", data.get("name", path.stem))
+        # model, params and solver as in a sweep config
+        sections = resolve_stride_sections(data)
+        kind = sections["model"]["kind"]
+        guess = gait["guess"] if isinstance(gait["guess"], list) else [gait["guess"]]
+        spec = _spec(gait, family, guess, kind)
+        params = MODEL_PARAMS[kind](**sections["params"])
     except Refused as error:
         raise ConfigError(str(path), error.key, error.problem) from None
-    guess = gait["guess"] if isinstance(gait["guess"], list) else [gait["guess"]]
-    # model, params and solver as a sweep validates them (its point a placeholder: the
-    # gait's own values are checked below, under their own keys)
-    placeholder = {"height": 1.0, "speed": 0.0, "angle": 0.0}
-    sweep = parse_config({**rest, "points": [placeholder]}, str(path), default_name=path.stem)
-    try:
-        spec = _spec(gait, family, guess, sweep.kind)
-    except Refused as error:
-        raise ConfigError(str(path), error.key, error.problem) from None
-    options = dataclasses.asdict(stride_options(sweep))
+    except ParameterError as error:  # (the values were checked one by one above)
+        raise ConfigError(str(path), "params", str(error)) from None
+    options = dataclasses.asdict(options_from(sections["model"], sections["solver"]))
     for key in ("model", "max_switches"):
         options.pop(key)
-    params = MODEL_PARAMS[sweep.kind](**sweep.params)
-    return GaitsConfig(str(path), sweep.name, params, options, spec)
+    return GaitsConfig(str(path), name, params, options, spec)
 
 
 def _spec(gait: dict, family: dict, guess: list, kind: str) -> FamilySpec:
