@@ -353,8 +353,9 @@ def gaits(
     Prints one line per gait and marks folds and stability changes.  A bad config,
     or no periodic gait near its guess, is one line and exit code 2.
     """
-    from cpod.gait.config import format_gaits, load_gaits_config, run_gaits
+    from cpod.gait.config import format_gaits, load_gaits_config
     from cpod.output_folder import FolderRefused
+    from cpod.report.gaits import run_gaits
     from cpod.sweep.config import ConfigError
 
     command = "cpod gaits"

@@ -1,5 +1,5 @@
-"""``cpod gaits CONFIG.yaml``: a gait family's config, and the run that writes
-gaits.csv and gaits.png.
+"""``cpod gaits CONFIG.yaml``: a gait family's config, and the lines the command prints
+(cpod.report.gaits follows the family into gaits.csv and gaits.png).
 
     name: slip-seyfarth-angle          # results go to results/<name>/
     model: {kind: slip}                # model, params and solver as in a sweep config
@@ -28,7 +28,7 @@ from cpod.config_file import (
     checked_number,
     read_sections,
 )
-from cpod.gait.families import FAMILY_COLUMNS, FAMILY_PARAMETERS, FamilySpec, follow_family
+from cpod.gait.families import FAMILY_PARAMETERS, FamilySpec
 from cpod.gait.stride_config import PARAM_DEFAULTS, options_from, resolve_stride_sections
 from cpod.params import MODEL_PARAMS, ParameterError
 
@@ -97,49 +97,6 @@ def _spec(gait: dict, family: dict, guess: list, kind: str) -> FamilySpec:
     if not -90.0 < angle < 90.0:
         raise Refused("gait.angle", f"must be within (-90, 90) degrees, got {angle!r}")
     return FamilySpec(parameter, start, stop, step, angle, energy, speed, tuple(values))
-
-
-GAITS_FILES = ("gaits.csv", "gaits.png")
-
-
-def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Path]]:
-    """Follow the config's family and write gaits.csv and gaits.png into ``out_dir``.
-
-    As cpod report does, it replaces only files of those names that an earlier run
-    wrote (the folder's report.json records them), and holds the folder's lock:
-    FolderRefused otherwise."""
-    from cpod.output_folder import FolderLock, FolderRefused, write_report_record
-    from cpod.report.report import ReportError, check_ownership
-
-    try:
-        points = follow_family(config.spec, config.params, **config.options)
-    except ParameterError as error:
-        raise ConfigError(config.source, "gait", str(error)) from None
-    table = pd.DataFrame(points, columns=list(FAMILY_COLUMNS))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    names = list(GAITS_FILES)
-    lock = FolderLock(out_dir)
-    try:
-        check_ownership(out_dir, names)  # (before writing anything, the lock included)
-        lock.acquire()
-        check_ownership(out_dir, names)
-        write_report_record(out_dir, names)
-        return table, _write_gaits(config, table, out_dir)
-    except ReportError as error:
-        raise FolderRefused(str(error)) from None
-    finally:
-        lock.release()
-
-
-def _write_gaits(config: GaitsConfig, table: pd.DataFrame, out_dir: Path) -> list[Path]:
-    from cpod.output_folder import write_atomic
-    from cpod.report.gaits_plot import save_gaits_plot
-
-    csv = out_dir / "gaits.csv"
-    text = table.to_csv(index=False, lineterminator="\n", float_format="%.10g")
-    write_atomic(csv, lambda handle: handle.write(text.encode()))
-    title = f"{config.name}: periodic gaits along {config.spec.parameter}"
-    return [csv, save_gaits_plot(table, out_dir / "gaits.png", title)]
 
 
 def format_gaits(table: pd.DataFrame) -> str:
