@@ -25,6 +25,7 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check cpod tests benchmarks
 	$(BIN)/ruff format --check cpod tests benchmarks
+	$(BIN)/lint-imports
 
 # The paper's Table 2 and Fig. 3 (and a Fig. 2), with and without toe -> rolling
 # re-entry, under both readings of the touchdown angle (the leg's, the virtual
@@ -51,6 +52,6 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_baseline.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache results/quick
+	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache .import_linter_cache results/quick
 	rm -rf results/*/strides.* results/*/manifest.json results/*/chunks
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
