@@ -1,6 +1,7 @@
 """Sweep config validation: every problem is one line naming the file and the key;
 a config's strides, whole or chunk by chunk."""
 
+import json
 import os
 import subprocess
 import sys
@@ -547,3 +548,28 @@ def test_available_memory_is_a_positive_number_of_bytes():
 def test_config_errors_are_value_errors():
     with pytest.raises(ValueError, match=r"^a\.yaml: sample\.n: must be >= 1, got 0$"):
         parse_config(yaml.safe_load(SAMPLE.replace("n: 5", "n: 0")), "a.yaml")
+
+
+def _modules_after(code: str, names: set[str]) -> list[str]:
+    """Which of ``names`` are imported after running ``code`` in a fresh interpreter."""
+    probe = f"import json, sys; {code}; print(json.dumps(sorted({names!r} & set(sys.modules))))"
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    done = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=root
+    )
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def test_a_sweep_config_is_read_without_the_compiled_runs_or_scipy():
+    """Its model, params and solver are read by cpod.gait.stride_config, which must not
+    import the rest of cpod.gait (the compiled runs, scipy's root finders)."""
+    code = "from cpod.sweep.config import load_config; load_config('configs/quick.yaml')"
+    assert _modules_after(code, {"numba", "scipy.optimize"}) == []
+
+
+def test_a_gaits_config_is_read_without_the_sweep_layer():
+    code = (
+        "from cpod.gait.config import load_gaits_config; "
+        "load_gaits_config('configs/gaits-cpod-damped.yaml')"
+    )
+    assert _modules_after(code, {"cpod.sweep", "cpod.report"}) == []
