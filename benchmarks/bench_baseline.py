@@ -317,7 +317,6 @@ def compare_models(run: Runner, tree: Path, states: list, args) -> list[str]:
         found = run(tree, "strides", states=states, models=list(MODELS), passes=args.passes)
         lossless = found["lossless"]
         t0 = statistics.median(lossless["times"])
-        ok["lossless"] = lossless["ok"]
         for model in MODELS[1:]:
             t = statistics.median(found[model]["times"])
             per_call[model].append(t / t0)
