@@ -1,6 +1,17 @@
-"""An output folder and cpod's files in it: atomic writes, checksums, records, the lock.
+"""An output folder and cpod's files in it: atomic writes, checksums, records, the lock,
+and which command a folder belongs to.
+
 cpod writes or deletes only what a valid manifest.json, chunks/plan.json or report.json
-names, and its own temporary and lock files: anything else makes a sweep refuse."""
+names, and its own temporary and lock files: anything else makes a sweep refuse.
+
+A folder is one command's output: ``cpod sweep``'s (its manifest or its chunks' plan),
+or that of the command its report.json names (``cpod report`` or ``cpod gaits``).  A
+command writes only into a folder that is its own or no command's (folder_owners,
+check_owner), but for the one rule of the design: a sweep's folder holds the reports
+made from its results too (``cpod report`` writes there by default; ``cpod sweep
+--force`` removes them with the results they describe).  So ``cpod gaits`` never
+writes into a sweep's or a report's folder, nor ``cpod report`` into another sweep's,
+nor ``cpod sweep`` into a folder of reports or gaits."""
 
 from __future__ import annotations
 
@@ -11,6 +22,7 @@ import re
 import uuid
 import zlib
 from collections.abc import Callable
+from contextlib import suppress
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -22,6 +34,7 @@ CHUNKS = "chunks"
 PLAN = "plan.json"
 REPORT_RECORD = "report.json"
 LOCK = ".cpod.lock"
+SWEEP, REPORT, GAITS = "cpod sweep", "cpod report", "cpod gaits"  # (the commands that write)
 _TEMPORARY = re.compile(r"^\..+\.\d+\.[0-9a-f]{32}\.tmp$")
 _CRC_TEXT = re.compile(r"^[0-9a-f]{8}$")
 CHUNK_NAME = re.compile(r"^rows-(\d{12})-(\d{12})-([0-9a-f]{8})\.arrow$")
@@ -29,11 +42,14 @@ _PLAN_KEYS = {"config_hash": str, "kernel": str, "tables": str, "n_strides": int
 _MANIFEST_KEYS = {"config_hash": str, "config": dict, "kernel_fingerprint": str}
 _MANIFEST_KEYS |= {"n_strides": int, "status_counts": dict, "outputs": dict}
 _RECORD_KEYS = {"bytes": int, "crc32": str}  # (file_record)
-# What `cpod report` writes (with --by PARAM, the -by-PARAM variants), and `cpod gaits`
+# What `cpod report` writes (with --by PARAM, the -by-PARAM variants)
 REPORT_FILE = re.compile(
     r"^((table2|status_counts|ledger)(-by-[A-Za-z0-9_]+)?\.csv|table2(-by-[A-Za-z0-9_]+)?\.md"
-    r"|fig3(-by-[A-Za-z0-9_]+)?\.png|fig2\.png|survival\.png|gaits\.(csv|png))$"
+    r"|fig3(-by-[A-Za-z0-9_]+)?\.png|fig2\.png|survival\.png)$"
 )
+GAITS_FILE = re.compile(r"^gaits\.(csv|png)$")
+# The files each command that keeps a report.json writes, by name
+RECORDED_FILES = {REPORT: REPORT_FILE, GAITS: GAITS_FILE}
 
 
 class FolderRefused(Exception):
@@ -141,27 +157,120 @@ def _typed(value: Any, keys: dict[str, type]) -> dict | None:
     return value if ok else None
 
 
+def read_record(folder: Path) -> tuple[str, list[str]] | None:
+    """The command that wrote ``folder``'s report.json and the files it names, if that
+    is a valid record: made by ``cpod report`` or ``cpod gaits``, naming only files
+    of that command's.  (A record of earlier versions, made_by ``cpod report`` for
+    gaits.csv and gaits.png, is read as ``cpod gaits``'s.)"""
+    record = read_json(folder / REPORT_RECORD)
+    files = record.get("files") if isinstance(record, dict) else None
+    if not isinstance(files, list) or not all(isinstance(name, str) for name in files):
+        return None
+    made_by = record.get("made_by")
+    if made_by == REPORT and files and all(GAITS_FILE.match(name) for name in files):
+        made_by = GAITS
+    pattern = RECORDED_FILES.get(made_by)
+    ok = pattern is not None and all(pattern.match(name) for name in files)
+    return (made_by, files) if ok else None
+
+
 def read_report_record(folder: Path) -> list[str] | None:
     """The files ``cpod report`` wrote into ``folder`` per a valid report.json, or None."""
-    record = read_json(folder / REPORT_RECORD)
-    if not isinstance(record, dict) or record.get("made_by") != "cpod report":
-        return None
-    files = record.get("files")
-    names = isinstance(files, list) and all(isinstance(name, str) for name in files)
-    return files if names and all(REPORT_FILE.match(name) for name in files) else None
+    record = read_record(folder)
+    return record[1] if record is not None and record[0] == REPORT else None
+
+
+def write_record(folder: Path, command: str, names: list[str]) -> None:
+    """Record in report.json (adding to what ``command`` recorded there) the files
+    ``command`` (cpod report or cpod gaits) wrote into ``folder``."""
+    record = read_record(folder)
+    known = set(record[1] if record is not None and record[0] == command else ()) | set(names)
+    write_json(folder / REPORT_RECORD, {"made_by": command, "files": sorted(known)})
 
 
 def write_report_record(folder: Path, names: list[str]) -> None:
     """Record (adding to what is recorded) the files a report wrote into ``folder``."""
-    known = set(read_report_record(folder) or ()) | set(names)
-    write_json(folder / REPORT_RECORD, {"made_by": "cpod report", "files": sorted(known)})
+    write_record(folder, REPORT, names)
+
+
+def folder_owners(folder: Path) -> set[str]:
+    """The commands whose output ``folder`` holds: ``cpod sweep`` for its results (a
+    valid manifest.json or chunks/plan.json), and the command report.json names."""
+    chunks = folder / CHUNKS
+    swept = read_manifest(folder) is not None or (
+        not chunks.is_symlink() and read_plan(chunks) is not None
+    )
+    record = read_record(folder)
+    return ({SWEEP} if swept else set()) | ({record[0]} if record is not None else set())
+
+
+def check_owner(folder: Path, command: str, results: Path | None = None) -> None:
+    """Refuse (FolderRefused) a folder that holds the output of a command other than
+    ``command``; but a sweep's folder holds the reports of its own results: ``cpod
+    sweep`` writes there beside them, and ``cpod report`` if ``results`` (the folder
+    it reports on) is that folder."""
+    owners = folder_owners(folder)
+    allowed = {command}
+    own_results = command == REPORT and results is not None and _same(folder, results)
+    if SWEEP in owners and (command == SWEEP or own_results):
+        allowed |= {SWEEP, REPORT}
+    if others := [owner for owner in (SWEEP, REPORT, GAITS) if owner in owners - allowed]:
+        raise FolderRefused(
+            f"{folder}: holds the output of {others[0]}, which {command} does not "
+            "write into; choose another --out"
+        )
+
+
+def _same(a: Path, b: Path) -> bool:
+    return os.path.realpath(a) == os.path.realpath(b)
+
+
+def check_recorded(
+    folder: Path, command: str, names: list[str], results: Path | None = None
+) -> list[str]:
+    """The files ``command`` recorded in ``folder``'s report.json; refuses
+    (FolderRefused) if the folder is another command's (check_owner), or if writing
+    ``names`` there would replace a file that ``command`` did not record or that is
+    not a plain file."""
+    check_owner(folder, command, results)
+    record_path = folder / REPORT_RECORD
+    record = read_record(folder)
+    if record is None and (record_path.exists() or record_path.is_symlink()):
+        raise FolderRefused(f"{record_path}: not a cpod report record; move it away or use --out")
+    recorded = record[1] if record is not None else []
+    for name in names:
+        path = folder / name
+        if not (path.exists() or path.is_symlink()):
+            continue
+        if name not in recorded:
+            raise FolderRefused(
+                f"{path}: not written by {command} (not in {REPORT_RECORD}); "
+                "move it away or use --out"
+            )
+        if not is_plain_file(path):  # (cpod writes no folders or links)
+            raise FolderRefused(f"{path}: not a plain file, where {command} writes one")
+    return recorded
+
+
+def make_folder(folder: Path, what: str) -> None:
+    """Make ``folder`` (and its parents) if missing; FolderRefused, one line (``cannot
+    write <what> there``), if it is not a folder or cannot be made."""
+    if folder.exists() and not folder.is_dir():
+        raise FolderRefused(f"{folder}: cannot write {what} there: not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        why = error.strerror or error
+        raise FolderRefused(f"{folder}: cannot write {what} there: {why}") from None
 
 
 class FolderLock:
-    """An exclusive flock on ``folder/.cpod.lock``, dropped however the process ends."""
+    """An exclusive flock on ``folder/.cpod.lock``, dropped however the process ends;
+    the lock file names the ``command`` holding it, for the line of one refused."""
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, command: str = SWEEP) -> None:
         self.path = folder / LOCK
+        self.command = command
         self._fd: int | None = None
 
     def acquire(self, required: bool = True) -> None:
@@ -171,20 +280,34 @@ class FolderLock:
         except OSError as error:
             if not required:
                 return
-            raise FolderRefused(f"{self.path}: cannot be the sweep's lock: {error}") from None
+            why = error.strerror or error
+            raise FolderRefused(f"{self.path}: cannot be {self.command}'s lock: {why}") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            holder = _lock_holder(fd)
             os.close(fd)
             raise FolderRefused(
-                f"{self.path.parent}: another cpod sweep is writing there; wait for it to end"
+                f"{self.path.parent}: another {holder} is writing there; wait for it to end"
             ) from None
+        with suppress(OSError):  # (who holds it: a line for the next one, no more)
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, self.command.encode(), 0)
         self._fd = fd
 
     def release(self) -> None:
         if self._fd is not None:
             os.close(self._fd)  # (the file stays: removing it would race the next lock)
             self._fd = None
+
+
+def _lock_holder(fd: int) -> str:
+    """The command a lock file names (FolderLock), or ``cpod command``."""
+    try:
+        named = os.pread(fd, 32, 0).decode()
+    except (OSError, UnicodeDecodeError):
+        named = ""
+    return named if named in (SWEEP, REPORT, GAITS) else "cpod command"
 
 
 def read_plan(chunks: Path) -> dict | None:
@@ -243,11 +366,14 @@ def inside_chunks(folder: Path) -> bool:
 
 
 def check_folder(out_dir: Path) -> None:
-    """Refuse (FolderRefused) a folder holding what cpod cannot account for."""
+    """Refuse (FolderRefused) a sweep's folder that holds what cpod cannot account
+    for, or another command's output (check_owner)."""
     if out_dir.exists() and not out_dir.is_dir():
         raise FolderRefused(f"{out_dir}: cannot write results there: not a folder")
     if inside_chunks(out_dir):  # (a sweep removes its chunks folder whole)
         raise FolderRefused(f"{out_dir}: is inside the chunks folder of a sweep")
+    if out_dir.is_dir():
+        check_owner(out_dir, SWEEP)
     if foreign := foreign_files(out_dir):
         shown = ", ".join(str(path) for path in foreign[:5])
         more = f" and {len(foreign) - 5} more" if len(foreign) > 5 else ""

@@ -100,28 +100,29 @@ GAITS_FILES = ("gaits.csv", "gaits.png")
 def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Path]]:
     """Follow the config's family and write gaits.csv and gaits.png into ``out_dir``.
 
-    As cpod report does, it replaces only files of those names that an earlier run
-    wrote (the folder's report.json records them), and holds the folder's lock:
-    FolderRefused otherwise."""
-    from cpod.output_folder import FolderLock, FolderRefused, write_report_record
-    from cpod.report.report import ReportError, check_ownership
+    It replaces only files of those names that an earlier run of cpod gaits wrote
+    (the folder's report.json records them, as made by cpod gaits), writes into no
+    other command's folder (a sweep's, a report's: cpod.output_folder.check_owner),
+    and holds the folder's lock: FolderRefused otherwise."""
+    from cpod.output_folder import GAITS, FolderLock, check_recorded, make_folder, write_record
 
+    names = list(GAITS_FILES)
+    if out_dir.exists() or out_dir.is_symlink():  # (refused before the family is followed too)
+        make_folder(out_dir, "the gait family")
+        check_recorded(out_dir, GAITS, names)
     try:
         points = follow_family(config.spec, config.params, **config.options)
     except ParameterError as error:
         raise ConfigError(config.source, "gait", str(error)) from None
     table = pd.DataFrame(points, columns=list(FAMILY_COLUMNS))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    names = list(GAITS_FILES)
-    lock = FolderLock(out_dir)
+    make_folder(out_dir, "the gait family")
+    lock = FolderLock(out_dir, GAITS)
     try:
-        check_ownership(out_dir, names)  # (before writing anything, the lock included)
+        check_recorded(out_dir, GAITS, names)  # (before writing anything, the lock included)
         lock.acquire()
-        check_ownership(out_dir, names)
-        write_report_record(out_dir, names)
+        check_recorded(out_dir, GAITS, names)
+        write_record(out_dir, GAITS, names)
         return table, _write_gaits(config, table, out_dir)
-    except ReportError as error:
-        raise FolderRefused(str(error)) from None
     finally:
         lock.release()
 

@@ -3,7 +3,8 @@ results folder.
 
 What is read is checked first (cpod.report.results).  What is written goes only
 where it replaces nothing but files an earlier report wrote (those its folder's
-report.json names).
+report.json names), into a folder of reports or the sweep's own results folder
+(cpod.output_folder.check_owner).
 """
 
 from __future__ import annotations
@@ -18,13 +19,13 @@ import pandas as pd
 from cpod.output_folder import (
     CSV,
     PARQUET,
-    REPORT_RECORD,
+    REPORT,
     FolderLock,
     FolderRefused,
+    check_recorded,
     inside_chunks,
-    is_plain_file,
+    make_folder,
     read_manifest,
-    read_report_record,
     write_atomic,
     write_report_record,
 )
@@ -47,26 +48,18 @@ class Report:
     markdown: str
 
 
-def check_ownership(out_dir: Path, names: list[str]) -> list[str]:
-    """What ``out_dir``'s report.json records; refuses if writing ``names`` there would
-    replace a file that no report of cpod's wrote."""
-    record_path = out_dir / REPORT_RECORD
-    recorded = read_report_record(out_dir)
-    if recorded is None and (record_path.exists() or record_path.is_symlink()):
-        raise ReportError(f"{record_path}: not a cpod report record; move it away or use --out")
-    recorded = recorded or []
-    removed = ["fig2.png"] if "fig2.png" in recorded and "fig2.png" not in names else []
-    for name in [*names, *removed]:  # (an earlier report's Fig. 2 may be removed)
-        path = out_dir / name
-        if not (path.exists() or path.is_symlink()):
-            continue
-        if name not in recorded:
-            raise ReportError(
-                f"{path}: not written by cpod report (not in {REPORT_RECORD}); "
-                "move it away or use --out"
-            )
-        if not is_plain_file(path):  # (cpod writes no folders or links)
-            raise ReportError(f"{path}: not a plain file, where the report writes one")
+def check_ownership(out_dir: Path, names: list[str], results_dir: Path) -> list[str]:
+    """What ``out_dir``'s report.json records; refuses (ReportError) if ``out_dir`` is
+    another command's output (a sweep's other than ``results_dir``'s, a gait
+    family's) or if writing ``names`` there would replace a file that no report of
+    cpod's wrote (cpod.output_folder.check_recorded).  An earlier report's Fig. 2
+    may be removed: it is checked as well."""
+    try:
+        recorded = check_recorded(out_dir, REPORT, names, results_dir)
+        if "fig2.png" in recorded and "fig2.png" not in names:
+            check_recorded(out_dir, REPORT, ["fig2.png"], results_dir)
+    except FolderRefused as error:
+        raise ReportError(str(error)) from None
     return recorded
 
 
@@ -93,7 +86,8 @@ def make_report(
         it, strides.csv), each checked before use (see load_results).
     out_dir : Path, optional
         Where to write, made if missing; by default ``results_dir``.  Any file the
-        report replaces there must be one an earlier report wrote (in report.json).
+        report replaces there must be one an earlier report wrote (in report.json),
+        and the folder no other command's output (another sweep's, a gait family's).
     by : str, optional
         A parameter of the sweep's model that the sweep varies: the tables and
         Fig. 3 are split by its values.
@@ -113,13 +107,14 @@ def make_report(
     ReportError
         One line naming the file and the problem, before anything is written: the
         folder has no results or they fail a check, ``by`` is not a swept parameter,
-        ``out_dir`` cannot be written, or a file there is not a report's.
+        ``out_dir`` cannot be written or is another command's, or a file there is not
+        a report's.
     """
     out_dir = results_dir if out_dir is None else out_dir
     if inside_chunks(Path(os.path.realpath(out_dir))):
         raise ReportError(f"{out_dir}: is inside the chunks folder of a sweep")
     # The results are read, and the report written, with no sweep writing them.
-    results_lock = FolderLock(results_dir)
+    results_lock = FolderLock(results_dir, REPORT)
     try:
         if read_manifest(results_dir) is not None:  # (a folder of cpod's results)
             results_lock.acquire(required=False)  # (none where cpod may only read them)
@@ -157,18 +152,18 @@ def _report_locked(
     if with_fig2:
         names.append("fig2.png")
     try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise ReportError(f"{out_dir}: cannot write the report there: {error.strerror}") from None
-    check_ownership(out_dir, names)  # (before writing anything there, the lock included)
-    lock = FolderLock(out_dir)  # (a sweep there would remove a report's temporary files)
+        make_folder(out_dir, "the report")
+    except FolderRefused as error:
+        raise ReportError(str(error)) from None
+    check_ownership(out_dir, names, results_dir)  # (before writing anything, the lock too)
+    lock = FolderLock(out_dir, REPORT)  # (a sweep there would remove a report's temporary files)
     try:
         if os.path.realpath(out_dir) != os.path.realpath(results_dir):  # (else it is held)
             lock.acquire()
     except FolderRefused as error:
         raise ReportError(str(error)) from None
     try:
-        recorded = check_ownership(out_dir, names)
+        recorded = check_ownership(out_dir, names, results_dir)
         try:
             # Recorded first: a run killed midway leaves only files that report.json names.
             write_report_record(out_dir, names)

@@ -21,6 +21,7 @@ from cpod.output_folder import (
     FolderLock,
     check_folder,
     discard,
+    make_folder,
     matches_record,
     read_manifest,
     read_report_record,
@@ -119,11 +120,13 @@ def _existing_state(out_dir: Path, store: ChunkStore, plan: dict, force: bool) -
             and all(matches_record(out_dir / name, manifest["outputs"][name]) for name in TABLES)
         ):
             return "complete"
-    # (tables before the manifest, reports before their record: nothing left unaccounted)
+    # (reports before their record, and both before the results they describe; tables
+    # before the manifest: at no moment is anything unaccounted for, nor a report's
+    # folder left without the results that made it a sweep's)
     replaced = [out_dir / name for name in (*TABLES, MANIFEST)]
     if force:  # (the reports described the results replaced)
         reports = read_report_record(out_dir) or []
-        replaced += [out_dir / name for name in (*reports, REPORT_RECORD)]
+        replaced = [out_dir / name for name in (*reports, REPORT_RECORD)] + replaced
     discard(replaced)
     return "new"
 
@@ -194,7 +197,9 @@ def run_sweep(
     Raises
     ------
     FolderRefused
-        ``out_dir`` holds files cpod did not write, or another sweep is writing it.
+        ``out_dir`` holds files cpod did not write or another command's output
+        (cpod.output_folder.check_owner), cannot be made, or another cpod command is
+        writing it.
     SweepRefused
         ``out_dir`` holds results of another config (and not ``force``).
     SweepInterrupted
@@ -213,10 +218,7 @@ def run_sweep(
     n = count_strides(config)
     store = ChunkStore(out_dir)
     check_folder(out_dir)  # (before writing anything there, the lock included)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise SweepSetupError(f"{out_dir}: cannot write results there: {error}") from None
+    make_folder(out_dir, "results")
     with _locked(out_dir, shown, n) as signals:
         check_folder(out_dir)  # (again: the folder may have changed before the lock)
         builds = {"kernel": kernel_fingerprint(), "tables": tables_fingerprint()}
