@@ -1,6 +1,7 @@
 """The ``cpod`` command line.  Thin: each command parses, calls one function, prints.
 
-Every exit says why, in one line on stderr, never a traceback: bad input is
+Every exit says why, in one line on stderr, never a traceback: bad input (a flag,
+a file, an environment variable the command depends on) is
 ``cpod CMD: error: ...`` and exit code 2; a disk or the workers failing, exit code 1;
 SIGINT (Ctrl-C) or SIGTERM at any moment, ``cpod CMD: interrupted`` and exit code
 130 or 143.  The libraries' warnings are not shown; cpod's own are one line each.
@@ -40,6 +41,7 @@ from cpod.cli_support import (  # noqa: E402
     Stiffness,
     ToeToRolling,
     TouchdownAngle,
+    check_environment,
     disk_failed,
     model_from_flags,
     picture,
@@ -107,12 +109,13 @@ def stride(
     0); a value that is not finite or out of range, or whose apex energy, fall time
     or leg stiffness overflows, is one line on stderr and exit code 2.
     """
+    command = "cpod stride"
+    check_environment(command)  # (before numba is imported)
     from cpod.params import ParameterError
     from cpod.sim.stride import simulate_stride
     from cpod.sim.summary import format_stride
     from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TrajectoryTooLong
 
-    command = "cpod stride"
     picture(command, "--plot", plot, PLOT_FORMATS)
     params = model_from_flags(
         command, model, mass=mass, g=g, damping=damping, hip_torque=hip_torque,
@@ -183,12 +186,13 @@ def run(
     The run stops at the first stride that does not reach its next apex (a status,
     exit code 0).  Bad flags or controller settings are one line and exit code 2.
     """
+    command = "cpod run"
+    check_environment(command)  # (before numba is imported)
     from cpod.gait.controllers import controller_from
     from cpod.gait.runs import format_run, simulate_run
     from cpod.params import ParameterError
     from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TrajectoryTooLong
 
-    command = "cpod run"
     picture(command, "--plot", plot, PLOT_FORMATS)
     picture(command, "--animate", animate, (".gif",))
     params = model_from_flags(
@@ -257,11 +261,12 @@ def sweep(
     code 1; Ctrl-C or SIGTERM saves the finished chunks (run the same command again
     to finish), one line and exit code 130 or 143.
     """
+    command = "cpod sweep"
+    check_environment(command)  # (before numba is imported)
     from cpod.output_folder import FolderRefused
     from cpod.sweep import executors, runner
     from cpod.sweep.config import ConfigError, load_config
 
-    command = "cpod sweep"
     chunk_size = runner.DEFAULT_CHUNK_SIZE if chunk_size is None else chunk_size
     for bad, problem in (
         (executor not in (None, *executors.EXECUTORS),
@@ -326,9 +331,10 @@ def report(
     A folder without results or failing a check is one line and exit code 2; a disk
     failing, one line and exit code 1.
     """
+    command = "cpod report"
+    check_environment(command)  # (before numba is imported)
     from cpod.report.report import ReportError, make_reports, results_folders
 
-    command = "cpod report"
     folders = list(results) if results else results_folders()
     if not folders:
         raise InputError(command, "no results found under results/ (run cpod sweep first)")
@@ -353,11 +359,12 @@ def gaits(
     Prints one line per gait and marks folds and stability changes.  A bad config,
     or no periodic gait near its guess, is one line and exit code 2.
     """
+    command = "cpod gaits"
+    check_environment(command)  # (before numba is imported)
     from cpod.gait.config import format_gaits, load_gaits_config, run_gaits
     from cpod.output_folder import FolderRefused
     from cpod.sweep.config import ConfigError
 
-    command = "cpod gaits"
     try:
         loaded = load_gaits_config(config)
         table, files = run_gaits(loaded, out or Path("results") / loaded.name)

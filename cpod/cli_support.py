@@ -25,6 +25,19 @@ def InputError(command: str, message: str) -> CommandFailed:  # noqa: N802 (rais
     return CommandFailed(command, f"error: {message}", 2)
 
 
+def check_environment(command: str) -> None:
+    """InputError for an environment variable the command depends on that holds an
+    unusable value (cpod.command.environment_problem: checked before numba is
+    imported, then what numba itself could not read), as for a bad flag."""
+    import os
+
+    from cpod.command import environment_problem, numba_environment_problem
+
+    problem = environment_problem(os.environ) or numba_environment_problem()
+    if problem is not None:
+        raise InputError(command, problem)
+
+
 def model_from_flags(command: str, model: str, **values):
     """The Params or SlipParams the flags give, or InputError."""
     from cpod.params import ParameterError, model_params

@@ -1,4 +1,5 @@
-"""The ``cpod`` command's process: its signals, its last line and its warnings.
+"""The ``cpod`` command's process: its signals, its last line, its warnings and the
+environment variables it depends on.
 
 Imported first by cpod.cli, before anything slow: from then on SIGINT or SIGTERM
 stops the command with one line (inside a sweep's chunks, run_sweep notes them
@@ -9,11 +10,14 @@ from __future__ import annotations
 
 import atexit
 import os
+import re
 import signal
 import sys
+import tempfile
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager, suppress
+from pathlib import Path
 
 COMMANDS = ("stride", "run", "sweep", "report", "gaits")
 
@@ -95,6 +99,75 @@ if _COMMAND_PROCESS:
     if not sys.warnoptions:  # (the user's -W or PYTHONWARNINGS win)
         warnings.simplefilter("ignore")
         os.environ["PYTHONWARNINGS"] = "ignore"  # and in worker processes
+    # cpod draws into files with Agg whatever the backend: an interactive one the user
+    # set is not cpod's, and a misspelt one would stop matplotlib's import.
+    os.environ["MPLBACKEND"] = "agg"
+
+
+_WHOLE_NUMBER = re.compile(r"^\s*\+?[0-9]{1,18}\s*$")
+_NUMBA_UNREAD = re.compile(
+    r"^Environment variable '(NUMBA_\w+)' is defined but its associated value '(.*?)' "
+    r"could not be parsed",
+    re.DOTALL,
+)
+
+
+def environment_problem(environ: Mapping[str, str]) -> str | None:
+    """What is wrong with the environment variables cpod reads before numba starts,
+    as ``environment variable NAME: problem``, or None.  An empty value is unset.
+
+    NUMBA_NUM_THREADS must be a whole number >= 1 (numba's import fails on 0 or
+    less); NUMBA_CACHE_DIR, if set, must be a folder cpod can make and write in (it
+    would otherwise cache elsewhere without a word: cpod.model._jit).
+
+    Parameters
+    ----------
+    environ : Mapping[str, str]
+        The environment, e.g. ``os.environ``.
+
+    Returns
+    -------
+    str or None
+        The first problem, one line, or None if there is none.
+    """
+    threads = environ.get("NUMBA_NUM_THREADS", "")
+    if threads and not (_WHOLE_NUMBER.match(threads) and int(threads) >= 1):
+        return (
+            f"environment variable NUMBA_NUM_THREADS: must be a whole number >= 1, got {threads!r}"
+        )
+    cache = environ.get("NUMBA_CACHE_DIR", "")
+    if cache:
+        try:
+            if os.path.exists(cache) and not os.path.isdir(cache):
+                raise NotADirectoryError(0, "not a folder")
+            Path(cache).mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=cache):
+                pass
+        except (OSError, ValueError) as error:
+            why = getattr(error, "strerror", None) or error
+            return (
+                "environment variable NUMBA_CACHE_DIR: must be a folder cpod can write "
+                f"numba's cache in, got {cache!r}: {why}"
+            )
+    return None
+
+
+def numba_environment_problem() -> str | None:
+    """Imports numba (if no one has yet), and says which NUMBA_* environment variable
+    its configuration could not read (numba would warn and use its default), as
+    ``environment variable NAME: problem``; None if none (an empty value is unset),
+    or if numba was imported before (its environment read then)."""
+    if "numba" in sys.modules:
+        return None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        import numba  # noqa: F401
+    for warning in caught:
+        unread = _NUMBA_UNREAD.match(str(warning.message))
+        if unread and unread[2]:  # (an empty value is unset: numba's default)
+            name, value = unread.groups()
+            return f"environment variable {name}: not a value numba can read, got {value!r}"
+    return None
 
 
 @contextmanager

@@ -343,3 +343,48 @@ def test_an_error_naming_a_file_with_a_newline_is_still_one_line(capsys, tmp_pat
     (tmp_path / "odd\nname").write_text("mine")
     code, _, err = run_cli(capsys, "sweep", str(CONFIGS / "quick.yaml"), "--out", str(tmp_path))
     assert code == 2 and err.count("\n") == 1 and "odd\\nname" in err
+
+
+# --- the environment is input too ----------------------------------------------------
+
+
+def _every_command(tmp_path):
+    run = ["run", *STRIDE[1:]]
+    sweep = ["sweep", str(CONFIGS / "quick.yaml"), "--out", str(tmp_path / "s")]
+    gaits = ["gaits", str(CONFIGS / "gaits-cpod-damped.yaml"), "--out", str(tmp_path / "g")]
+    return [STRIDE, run, sweep, ["report", str(tmp_path / "s")], gaits]
+
+
+@pytest.mark.parametrize(
+    "name, value, words",
+    [
+        ("NUMBA_NUM_THREADS", "0", "must be a whole number >= 1, got '0'"),
+        ("NUMBA_NUM_THREADS", "-3", "must be a whole number >= 1, got '-3'"),
+        ("NUMBA_NUM_THREADS", "two", "must be a whole number >= 1, got 'two'"),
+        (
+            "NUMBA_CACHE_DIR",
+            "/dev/null",
+            "must be a folder cpod can write numba's cache in, got '/dev/null': not a folder",
+        ),  # fmt: skip
+        ("NUMBA_OPT", "fast", "not a value numba can read, got 'fast'"),
+    ],
+)
+def test_a_bad_environment_variable_is_one_line_in_every_command(tmp_path, name, value, words):
+    env = {**os.environ, name: value}
+    for args in _every_command(tmp_path)[: 5 if name == "NUMBA_NUM_THREADS" else 1]:
+        done = subprocess.run([CPOD, *args], capture_output=True, text=True, env=env)
+        command = f"cpod {args[0]}"
+        assert done.returncode == 2 and done.stdout == "", done.stderr
+        assert_one_error_line(done.stderr, command)
+        assert done.stderr.strip() == f"{command}: error: environment variable {name}: {words}"
+    assert not (tmp_path / "s").exists() and not (tmp_path / "g").exists()
+
+
+def test_an_environment_variable_of_the_default_or_no_concern_is_not_refused(tmp_path):
+    """Empty is unset; cpod draws with Agg whatever MPLBACKEND says."""
+    env = {**os.environ, "NUMBA_NUM_THREADS": "", "NUMBA_OPT": "", "MPLBACKEND": "no-such"}
+    plot = tmp_path / "stride.png"
+    done = subprocess.run(
+        [CPOD, *STRIDE, "--plot", str(plot)], capture_output=True, text=True, env=env
+    )
+    assert done.returncode == 0 and done.stderr == "" and plot.stat().st_size > 0
