@@ -1,16 +1,19 @@
 """The ``cpod`` command line.  Thin: each command parses, calls one function, prints.
 
-Every exit says why, in one line on stderr, never a traceback: bad input (a flag,
-a file, an environment variable the command depends on) is
-``cpod CMD: error: ...`` and exit code 2; a disk or the workers failing, exit code 1;
-SIGINT (Ctrl-C) or SIGTERM at any moment, ``cpod CMD: interrupted`` and exit code
-130 or 143.  The libraries' warnings are not shown; cpod's own are one line each.
+Every exit says why, in one line on stderr, never a traceback, the same in every
+command: bad input (a flag, a file or folder name, a config, an environment variable
+the command depends on) is ``cpod CMD: error: ...`` and exit code 2; a disk or the
+workers failing, exit code 1; SIGINT (Ctrl-C) or SIGTERM at any moment, ``cpod CMD:
+interrupted`` and exit code 130 or 143.  Each line names its command, usage errors
+too, and a value it echoes is cut to a readable length (cpod.command.readable, where
+the line is printed).  The libraries' warnings are not shown; cpod's own are one line
+each.
 """
 
 from __future__ import annotations
 
 # First, before anything slow to import: from here on a signal stops the command.
-from cpod.command import quiet_libraries, say, work_done  # isort: skip
+from cpod.command import command_of, quiet_libraries, readable, say, work_done  # isort: skip
 
 import re  # noqa: E402
 import sys  # noqa: E402
@@ -283,7 +286,7 @@ def sweep(
         with warnings.catch_warnings():
             warnings.simplefilter("always", executors.ExecutorWarning)
             warnings.showwarning = lambda message, *_: typer.echo(
-                f"{command}: warning: {message}", err=True
+                readable(f"{command}: warning: {message}"), err=True
             )
             report = runner.run_sweep(
                 load_config(config), out, workers=workers or executors.default_workers(),
@@ -384,8 +387,11 @@ def _run(args: list[str]) -> int:
         if type(error).__name__ == "NoArgsIsHelpError":  # bare `cpod`: the help, as click does
             error.show()
             return 2
+        # (the command's, also for an error click raises without its context)
         path = getattr(getattr(error, "ctx", None), "command_path", "cpod")
-        raise CommandFailed(path, f"error: {error.format_message()}", 2) from None
+        raise CommandFailed(
+            command_of(args) if path == "cpod" else path, f"error: {error.format_message()}", 2
+        ) from None
     return code if isinstance(code, int) else 0
 
 

@@ -22,8 +22,9 @@ from pathlib import Path
 COMMANDS = ("stride", "run", "sweep", "report", "gaits")
 
 
-def _command(args: list[str]) -> str:
-    """``cpod CMD`` for the command the arguments name, for the lines printed."""
+def command_of(args: list[str]) -> str:
+    """``cpod CMD`` for the command the arguments name (``cpod`` for none), for the
+    lines printed."""
     name = next((a for a in args if not a.startswith("-")), None)
     return f"cpod {name}" if name in COMMANDS else "cpod"
 
@@ -39,7 +40,7 @@ def _stop_now(signum: int, frame: object) -> None:
     for other in (signal.SIGINT, signal.SIGTERM):
         signal.signal(other, signal.SIG_IGN)
     with suppress(OSError):
-        os.write(2, f"{_command(sys.argv[1:])}: interrupted\n".encode())
+        os.write(2, f"{command_of(sys.argv[1:])}: interrupted\n".encode())
     os._exit(128 + signum)
 
 
@@ -64,18 +65,54 @@ def _at_exit() -> None:
     work_done(ignore=True)
     if _LATE:
         with suppress(OSError):
-            os.write(2, f"{_command(sys.argv[1:])}: interrupted\n".encode())
+            os.write(2, f"{command_of(sys.argv[1:])}: interrupted\n".encode())
         os._exit(128 + _LATE[0])
 
 
+MAX_QUOTED = 60  # characters of a quoted value echoed in a line, quotes included
+MAX_WORD = 200  # of anything else without a space (a path is seldom longer)
+_QUOTED = re.compile(r"""(?<![\w'"])('(?:[^'\\]|\\.)*'|"(?:[^"\\]|\\.)*")(?!\w)""")
+_WORD = re.compile(rf"\S{{{MAX_WORD + 1},}}")
+
+
+def readable(line: str) -> str:
+    """``line`` as one readable line: its line breaks escaped (a file name may hold
+    them), each quoted value (as repr writes them) of more than MAX_QUOTED
+    characters cut to its start, ``...`` and its closing quote, and each other run
+    of more than MAX_WORD characters without a space cut in the middle.  The same
+    cut for every command's line, whatever echoed the value (cpod's checks,
+    numba's, typer's).
+
+    Parameters
+    ----------
+    line : str
+        A line to print.
+
+    Returns
+    -------
+    str
+        The line to print.
+    """
+    one_line = line.replace("\r", "\\r").replace("\n", "\\n")
+
+    def quoted(found: re.Match) -> str:
+        text = found[0]
+        return text if len(text) <= MAX_QUOTED else text[: MAX_QUOTED - 4] + "..." + text[-1]
+
+    def word(found: re.Match) -> str:
+        text = found[0]
+        return f"{text[: MAX_WORD * 2 // 3]}...{text[-(MAX_WORD // 3) :]}"
+
+    return _WORD.sub(word, _QUOTED.sub(quoted, one_line))
+
+
 def say(line: str) -> None:
-    """The last line the command prints on stderr."""
+    """The last line the command prints on stderr (made readable: ``readable``)."""
     work_done(ignore=True)
     with suppress(OSError, ValueError):  # (a closed or broken stream: the code still says it)
         sys.stdout.flush()
-    one_line = line.replace("\r", "\\r").replace("\n", "\\n")  # (a file name may hold them)
     with suppress(OSError, ValueError):
-        print(one_line, file=sys.stderr, flush=True)
+        print(readable(line), file=sys.stderr, flush=True)
 
 
 def _worker_process() -> bool:

@@ -388,3 +388,42 @@ def test_an_environment_variable_of_the_default_or_no_concern_is_not_refused(tmp
         [CPOD, *STRIDE, "--plot", str(plot)], capture_output=True, text=True, env=env
     )
     assert done.returncode == 0 and done.stderr == "" and plot.stat().st_size > 0
+
+
+# --- one convention for every command ------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["report", "results/table2", "--axes", "height"],
+        ["report", "--out"],
+        ["stride", "--height"],
+        ["run", "--height", "1", "--speed", "0", "--angle", "0", "--strides"],
+        ["sweep", "configs/quick.yaml", "--workers"],
+        ["gaits"],
+    ],
+)
+def test_every_usage_error_names_its_command(capsys, args):
+    code, _, err = run_cli(capsys, *args)
+    assert code == 2
+    assert_one_error_line(err, f"cpod {args[0]}")
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["run", *STRIDE[1:], "--controller", f"raibert:gain={'1' * 100_000},angle0=1,"
+         "target_speed=1"],
+        ["run", *STRIDE[1:], "--controller", f"energy:torque0={'x ' * 50_000}"],
+        [*STRIDE, "--model", "m" * 100_000],
+        ["sweep", "configs/quick.yaml", "--executor", "e" * 100_000],
+        ["report", "QUICK", "--by", "b" * 100_000],
+    ],
+)  # fmt: skip
+def test_a_value_echoed_in_an_error_is_cut_to_a_readable_length(capsys, quick_results, args):
+    args = [str(quick_results) if arg == "QUICK" else arg for arg in args]
+    code, _, err = run_cli(capsys, *args)
+    assert code == 2 and len(err) < 400, err[:400]
+    assert_one_error_line(err, f"cpod {args[0]}")
+    assert "..." in err
