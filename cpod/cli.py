@@ -392,6 +392,8 @@ def _run(args: list[str]) -> int:
         raise CommandFailed(
             command_of(args) if path == "cpod" else path, f"error: {error.format_message()}", 2
         ) from None
+    except OSError as error:  # (any command's: a file name it cannot use, a disk failing)
+        raise disk_failed(command_of(args), error) from None
     return code if isinstance(code, int) else 0
 
 

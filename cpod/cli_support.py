@@ -4,6 +4,8 @@ model parameters and picture files."""
 
 from __future__ import annotations
 
+import errno
+import os
 from pathlib import Path
 from typing import Annotated
 
@@ -29,8 +31,6 @@ def check_environment(command: str) -> None:
     """InputError for an environment variable the command depends on that holds an
     unusable value (cpod.command.environment_problem: checked before numba is
     imported, then what numba itself could not read), as for a bad flag."""
-    import os
-
     from cpod.command import environment_problem, numba_environment_problem
 
     problem = environment_problem(os.environ) or numba_environment_problem()
@@ -50,7 +50,8 @@ def model_from_flags(command: str, model: str, **values):
 
 def picture(command: str, flag: str, path: Path | None, suffixes: tuple[str, ...]) -> None:
     """InputError unless ``path`` (if given) is a file name ending in one of ``suffixes``."""
-    if path is not None and (path.suffix.lower() not in suffixes or path.is_dir()):
+    # (os.path.isdir: a name too long or through a file is no folder, not an error)
+    if path is not None and (path.suffix.lower() not in suffixes or os.path.isdir(path)):
         raise InputError(
             command, f"{flag} {path}: give a file name ending in {', '.join(suffixes)}"
         )
@@ -65,10 +66,17 @@ def write_picture(command: str, flag: str, path: Path, write) -> None:
         raise InputError(command, f"{flag} {path}: cannot write: {why}") from None
 
 
+# What a file name given is to blame for, not the disk: bad input
+_BAD_NAME = (errno.ENAMETOOLONG, errno.ENOTDIR, errno.ELOOP, errno.EISDIR)
+
+
 def disk_failed(command: str, error: OSError) -> CommandFailed:
-    """A disk failing under a command: one line, exit code 1."""
+    """A disk failing under a command: one line, exit code 1; or a file name that
+    cannot be one (too long, through a file, a loop of links): exit code 2, as for
+    any bad input."""
     where = f"{error.filename}: " if error.filename else ""
-    return CommandFailed(command, f"error: {where}{error.strerror or error}", 1)
+    code = 2 if error.errno in _BAD_NAME else 1
+    return CommandFailed(command, f"error: {where}{error.strerror or error}", code)
 
 
 Height = Annotated[float, Option("--height", help="Apex hip height [m], > 0.")]

@@ -393,6 +393,33 @@ def test_an_environment_variable_of_the_default_or_no_concern_is_not_refused(tmp
 # --- one convention for every command ------------------------------------------------
 
 
+def _writing_commands(out, results):
+    """Each command, with ``out`` where it writes."""
+    return [
+        [*STRIDE, "--plot", f"{out}.png"],
+        ["run", *STRIDE[1:], "--animate", f"{out}.gif"],
+        ["sweep", str(CONFIGS / "quick.yaml"), "--out", str(out), "--quiet"],
+        ["report", str(results), "--out", str(out)],
+        ["gaits", str(CONFIGS / "gaits-cpod-damped.yaml"), "--out", str(out)],
+    ]
+
+
+@pytest.mark.parametrize("where", ["a file", "a name too long", "through a file"])
+def test_the_same_mistake_is_the_same_exit_code_in_every_command(
+    capsys, tmp_path, quick_results, where
+):
+    (tmp_path / "a-file").write_text("")
+    (tmp_path / "a-file.png").mkdir()  # (a picture flag's own mistake: a folder)
+    (tmp_path / "a-file.gif").mkdir()
+    out = {"a file": tmp_path / "a-file", "a name too long": tmp_path / ("x" * 300),
+           "through a file": tmp_path / "a-file" / "out"}[where]  # fmt: skip
+    for args in _writing_commands(out, quick_results):
+        code, out_text, err = run_cli(capsys, *args)
+        assert code == 2, err
+        assert_one_error_line(err, f"cpod {args[0]}")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file", "a-file.gif", "a-file.png"]
+
+
 @pytest.mark.parametrize(
     "args",
     [
