@@ -343,3 +343,114 @@ def test_an_error_naming_a_file_with_a_newline_is_still_one_line(capsys, tmp_pat
     (tmp_path / "odd\nname").write_text("mine")
     code, _, err = run_cli(capsys, "sweep", str(CONFIGS / "quick.yaml"), "--out", str(tmp_path))
     assert code == 2 and err.count("\n") == 1 and "odd\\nname" in err
+
+
+# --- the environment is input too ----------------------------------------------------
+
+
+def _every_command(tmp_path):
+    run = ["run", *STRIDE[1:]]
+    sweep = ["sweep", str(CONFIGS / "quick.yaml"), "--out", str(tmp_path / "s")]
+    gaits = ["gaits", str(CONFIGS / "gaits-cpod-damped.yaml"), "--out", str(tmp_path / "g")]
+    return [STRIDE, run, sweep, ["report", str(tmp_path / "s")], gaits]
+
+
+@pytest.mark.parametrize(
+    "name, value, words",
+    [
+        ("NUMBA_NUM_THREADS", "0", "must be a whole number >= 1, got '0'"),
+        ("NUMBA_NUM_THREADS", "-3", "must be a whole number >= 1, got '-3'"),
+        ("NUMBA_NUM_THREADS", "two", "must be a whole number >= 1, got 'two'"),
+        (
+            "NUMBA_CACHE_DIR",
+            "/dev/null",
+            "must be a folder cpod can write numba's cache in, got '/dev/null': not a folder",
+        ),  # fmt: skip
+        ("NUMBA_OPT", "fast", "not a value numba can read, got 'fast'"),
+    ],
+)
+def test_a_bad_environment_variable_is_one_line_in_every_command(tmp_path, name, value, words):
+    env = {**os.environ, name: value}
+    for args in _every_command(tmp_path)[: 5 if name == "NUMBA_NUM_THREADS" else 1]:
+        done = subprocess.run([CPOD, *args], capture_output=True, text=True, env=env)
+        command = f"cpod {args[0]}"
+        assert done.returncode == 2 and done.stdout == "", done.stderr
+        assert_one_error_line(done.stderr, command)
+        assert done.stderr.strip() == f"{command}: error: environment variable {name}: {words}"
+    assert not (tmp_path / "s").exists() and not (tmp_path / "g").exists()
+
+
+def test_an_environment_variable_of_the_default_or_no_concern_is_not_refused(tmp_path):
+    """Empty is unset; cpod draws with Agg whatever MPLBACKEND says."""
+    env = {**os.environ, "NUMBA_NUM_THREADS": "", "NUMBA_OPT": "", "MPLBACKEND": "no-such"}
+    plot = tmp_path / "stride.png"
+    done = subprocess.run(
+        [CPOD, *STRIDE, "--plot", str(plot)], capture_output=True, text=True, env=env
+    )
+    assert done.returncode == 0 and done.stderr == "" and plot.stat().st_size > 0
+
+
+# --- one convention for every command ------------------------------------------------
+
+
+def _writing_commands(out, results):
+    """Each command, with ``out`` where it writes."""
+    return [
+        [*STRIDE, "--plot", f"{out}.png"],
+        ["run", *STRIDE[1:], "--animate", f"{out}.gif"],
+        ["sweep", str(CONFIGS / "quick.yaml"), "--out", str(out), "--quiet"],
+        ["report", str(results), "--out", str(out)],
+        ["gaits", str(CONFIGS / "gaits-cpod-damped.yaml"), "--out", str(out)],
+    ]
+
+
+@pytest.mark.parametrize("where", ["a file", "a name too long", "through a file"])
+def test_the_same_mistake_is_the_same_exit_code_in_every_command(
+    capsys, tmp_path, quick_results, where
+):
+    (tmp_path / "a-file").write_text("")
+    (tmp_path / "a-file.png").mkdir()  # (a picture flag's own mistake: a folder)
+    (tmp_path / "a-file.gif").mkdir()
+    out = {"a file": tmp_path / "a-file", "a name too long": tmp_path / ("x" * 300),
+           "through a file": tmp_path / "a-file" / "out"}[where]  # fmt: skip
+    for args in _writing_commands(out, quick_results):
+        code, out_text, err = run_cli(capsys, *args)
+        assert code == 2, err
+        assert_one_error_line(err, f"cpod {args[0]}")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file", "a-file.gif", "a-file.png"]
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["report", "results/table2", "--axes", "height"],
+        ["report", "--out"],
+        ["stride", "--height"],
+        ["run", "--height", "1", "--speed", "0", "--angle", "0", "--strides"],
+        ["sweep", "configs/quick.yaml", "--workers"],
+        ["gaits"],
+    ],
+)
+def test_every_usage_error_names_its_command(capsys, args):
+    code, _, err = run_cli(capsys, *args)
+    assert code == 2
+    assert_one_error_line(err, f"cpod {args[0]}")
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["run", *STRIDE[1:], "--controller", f"raibert:gain={'1' * 100_000},angle0=1,"
+         "target_speed=1"],
+        ["run", *STRIDE[1:], "--controller", f"energy:torque0={'x ' * 50_000}"],
+        [*STRIDE, "--model", "m" * 100_000],
+        ["sweep", "configs/quick.yaml", "--executor", "e" * 100_000],
+        ["report", "QUICK", "--by", "b" * 100_000],
+    ],
+)  # fmt: skip
+def test_a_value_echoed_in_an_error_is_cut_to_a_readable_length(capsys, quick_results, args):
+    args = [str(quick_results) if arg == "QUICK" else arg for arg in args]
+    code, _, err = run_cli(capsys, *args)
+    assert code == 2 and len(err) < 400, err[:400]
+    assert_one_error_line(err, f"cpod {args[0]}")
+    assert "..." in err
