@@ -12,10 +12,11 @@ import pyarrow.parquet as pq
 import pytest
 
 from cpod.cli import main
+from cpod.models.cpod import PAPER_TABLE2
 from cpod.output_folder import file_record, read_json, read_report_record, write_json
 from cpod.report.report import ReportError, make_report, make_reports
 from cpod.report.results import STRIDES_SCHEMA, load_results
-from cpod.report.table2 import PAPER_TABLE2, TABLE2_COLUMNS
+from cpod.report.table2 import TABLE2_COLUMNS
 from cpod.sweep.config import load_config
 from cpod.sweep.runner import run_sweep
 

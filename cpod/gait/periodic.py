@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import brentq
 
+from cpod.models import model_of
 from cpod.models.cpod import Params
 from cpod.models.slip import Params as SlipParams
 from cpod.params import ParameterError, require_number, require_positive_finite
@@ -103,7 +104,6 @@ def apex_map(
 def touchdown_height_of(angle: float, params: Params | SlipParams, opts: dict) -> float:
     """The hip height at which the leg at touchdown angle ``angle`` meets the ground
     (below it no stride is feasible), as the kernel computes it."""
-    from cpod.models import model_of
     from cpod.sim.options import StrideOptions
 
     model = model_of(params)
@@ -114,11 +114,11 @@ def touchdown_height_of(angle: float, params: Params | SlipParams, opts: dict) -
 
 def conserves_energy(params: Params | SlipParams) -> bool:
     """A model whose every stride keeps its energy (SLIP without damping or torque)."""
-    return isinstance(params, SlipParams) and params.damping == 0.0 and params.hip_torque == 0.0
+    return model_of(params).conserves_energy(params)
 
 
 def _length_scale(params: Params | SlipParams) -> float:
-    return params.r0 if isinstance(params, Params) else 0.5 * params.leg_length
+    return model_of(params).length_unit_m(params)
 
 
 def _level_speed(energy: float, height: float, params, sign: float) -> float:

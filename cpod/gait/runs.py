@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from cpod.gait.controllers import Apex, Controller, FixedAngle
+from cpod.models import model_of
 from cpod.models.cpod import Params
 from cpod.models.point_mass import mechanical_energy
 from cpod.models.slip import Params as SlipParams
@@ -146,8 +147,7 @@ def simulate_run(
     strides = int(strides)
     height, speed, angle = check_initial_condition(height, speed, angle)
     params = Params() if params is None else params
-    if not isinstance(params, Params | SlipParams):
-        raise ParameterError(f"params must be Params or SlipParams, got {type(params).__name__}")
+    model_of(params)  # (ParameterError for what is no model's parameters)
     controller = FixedAngle() if controller is None else controller
     if not callable(controller):
         raise ParameterError(f"controller must be callable (apex -> (angle, torque)), got "

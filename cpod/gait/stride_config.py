@@ -18,11 +18,16 @@ from cpod.config_file import (
 from cpod.models import MODEL_NAMES, model_module
 from cpod.sim.options import INTEGRATORS, TOUCHDOWN_ANGLES, StrideOptions
 
-CPOD_ONLY = {"toe_to_rolling": False, "touchdown_angle": "leg"}  # SLIP: only these values
-MODEL_DEFAULTS = {"kind": "cpod", **CPOD_ONLY, "fall_height": 0.05, "t_max": 5.0}
+MODEL_DEFAULTS = {
+    "kind": "cpod",
+    "toe_to_rolling": False,
+    "touchdown_angle": "leg",
+    "fall_height": 0.05,
+    "t_max": 5.0,
+}
 SOLVER_DEFAULTS = {"integrator": "fast", "rtol": 1.0e-10, "atol": 1.0e-12}
 PARAM_DEFAULTS = {kind: model_module(kind).Params().as_dict() for kind in MODEL_NAMES}
-MODEL_LABELS = {"cpod": "the C-Pod", "slip": "SLIP"}
+MODEL_LABELS = {kind: model_module(kind).LABEL for kind in MODEL_NAMES}
 CHOICES = {"integrator": INTEGRATORS, "kind": MODEL_NAMES, "touchdown_angle": TOUCHDOWN_ANGLES}
 
 
@@ -107,8 +112,8 @@ def resolve_stride_sections(data: dict) -> dict[str, dict[str, Any]]:
     """
     model = _section(data, "model", MODEL_DEFAULTS)
     kind = model["kind"]
-    for k, default in CPOD_ONLY.items():  # C-Pod options other than their defaults
-        if kind == "slip" and model[k] != default:
+    for k, default in model_module(kind).FIXED_OPTIONS.items():  # options it does not take
+        if model[k] != default:
             raise Refused(join_key("model", k), "is a C-Pod option: SLIP has one stance phase")
     return {
         "params": _section(data, kind, PARAM_DEFAULTS[kind]),

@@ -65,6 +65,18 @@ N_GUARDS = 3
 BOUNDARY_ANGLE = 1.0e-12
 
 LENGTH_UNIT = "r0"  # what fall_height is measured in
+SCALE_FIELD = "r0"  # the parameter a config's lengths may be given in units of
+LABEL = "the C-Pod"
+FIXED_OPTIONS: dict[str, object] = {}  # options this model does not take: their one value
+LEG_SHAPE = "arc"  # how a picture draws the leg
+STRIDE_GROUPS = ("all", "rolling_only", "toe_only", "both")  # Table 2's (stride_class)
+# The paper's Table 2: mean, standard deviation and maximum of PE [%] by group.
+PAPER_TABLE2 = {
+    "all": (1.88, 1.66, 6.03),
+    "rolling_only": (2.16, 1.48, 5.92),
+    "toe_only": (0.00, 0.00, 0.00),
+    "both": (2.35, 1.59, 6.03),
+}
 
 
 @typed_once
@@ -134,6 +146,12 @@ class Params:
 def length_unit_m(params: Params) -> float:
     """The length fall_height is measured in, r0 [m]."""
     return params.r0
+
+
+def conserves_energy(params: Params) -> bool:
+    """Whether every stride keeps its energy: not the C-Pod's (its rolling stance
+    makes or loses some, section 4)."""
+    return False
 
 
 def rest_radius(params: Params) -> float:

@@ -42,6 +42,13 @@ N_GUARDS = 2
 _ACTIONS = (0, 2)  # GuardAction.LIFTOFF, GuardAction.FALL
 
 LENGTH_UNIT = "leg_length / 2"  # fall_height's unit: the C-Pod's r0 for the same leg
+SCALE_FIELD = "leg_length"  # the parameter a config's lengths may be given in units of
+LABEL = "SLIP"
+# C-Pod options SLIP does not take, and the one value they may have
+FIXED_OPTIONS: dict[str, object] = {"toe_to_rolling": False, "touchdown_angle": "leg"}
+LEG_SHAPE = "straight"  # how a picture draws the leg
+STRIDE_GROUPS = ("all",)  # one stance phase: no groups of Table 2's
+PAPER_TABLE2 = None  # the paper has none for SLIP
 
 
 @typed_once
@@ -106,6 +113,11 @@ class Params:
 def length_unit_m(params: Params) -> float:
     """The length fall_height is measured in, leg_length / 2 [m]."""
     return 0.5 * params.leg_length
+
+
+def conserves_energy(params: Params) -> bool:
+    """Whether every stride keeps its energy: a spring without damper or torque."""
+    return params.damping == 0.0 and params.hip_torque == 0.0
 
 
 def rest_radius(params: Params) -> float:

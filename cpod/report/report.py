@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from cpod.models import model_module
 from cpod.output_folder import (
     CSV,
     PARQUET,
@@ -185,7 +186,10 @@ def _write_report(
     name = manifest.get("name", out_dir.name)
     kind = model_kind(manifest)
     suffix = "" if by is None else f"-by-{by}"
-    title = f"Table 2 from {name}" if kind == "cpod" else f"PE of the SLIP sweep {name}"
+    model = model_module(kind)
+    title = f"PE of the {model.LABEL} sweep {name}"
+    if model.PAPER_TABLE2:
+        title = f"Table 2 from {name}"
 
     def markdown_of(part: pd.DataFrame, heading: str) -> str:
         return table2_markdown(table2(part, kind), status_counts(part), heading,
@@ -213,7 +217,9 @@ def _write_report(
         files.append(_write_text(out_dir / f"{stem}.csv", text))
     files.append(_write_text(out_dir / f"table2{suffix}.md", markdown))
     fig3 = out_dir / f"fig3{suffix}.png"
-    files.append(save_fig3(strides, fig3, name, by=by, groups=groups and kind == "cpod"))
+    files.append(
+        save_fig3(strides, fig3, name, by=by, groups=groups and len(model.STRIDE_GROUPS) > 1)
+    )
     if with_fig2:
         files.append(save_fig2(strides, manifest["config"], out_dir / "fig2.png")[0])
     if survival:

@@ -7,23 +7,16 @@ import math
 
 import pandas as pd
 
+from cpod.models import model_module
 from cpod.sim.codes import STATUS_NAMES
 
 GROUPS = ("all", "rolling_only", "toe_only", "both")
-MODEL_GROUPS = {"cpod": GROUPS, "slip": ("all",)}
 LEDGER_COLUMNS = ("W_damping", "W_torque", "E_model", "min_normal_force", "max_friction_ratio")
 GROUP_TITLES = {
     "all": "All strides considered",
     "rolling_only": "Strides with only rolling stance",
     "toe_only": "Strides with only toe-stance",
     "both": "Strides with both stance phases",
-}
-# The paper's Table 2: mean, standard deviation and maximum of PE [%].
-PAPER_TABLE2 = {
-    "all": (1.88, 1.66, 6.03),
-    "rolling_only": (2.16, 1.48, 5.92),
-    "toe_only": (0.00, 0.00, 0.00),
-    "both": (2.35, 1.59, 6.03),
 }
 TABLE2_COLUMNS = ("group", "n", "mean", "std", "max", "paper_mean", "paper_std", "paper_max")
 
@@ -40,7 +33,7 @@ def group_stats(pe: pd.Series) -> tuple[int, float, float, float]:
 def _groups(strides: pd.DataFrame, kind: str):
     """(group, its ok strides) for each of the model's groups."""
     ok = strides[strides["status"] == "ok"]
-    for group in MODEL_GROUPS[kind]:
+    for group in model_module(kind).STRIDE_GROUPS:
         yield group, ok if group == "all" else ok[ok["stride_class"] == group]
 
 
@@ -48,8 +41,9 @@ def table2(strides: pd.DataFrame, kind: str = "cpod") -> pd.DataFrame:
     """Table 2 over the ok strides of ``strides`` (a sweep's results table of model
     ``kind``); the paper's values beside the C-Pod's (none for SLIP)."""
     rows = []
+    paper_table = model_module(kind).PAPER_TABLE2 or {}
     for group, part in _groups(strides, kind):
-        paper = PAPER_TABLE2[group] if kind == "cpod" else (math.nan,) * 3
+        paper = paper_table.get(group, (math.nan,) * 3)
         rows.append((group, *group_stats(part["PE"]), *paper))
     return pd.DataFrame(rows, columns=list(TABLE2_COLUMNS))
 

@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cpod.models import MODEL_NAMES
+from cpod.models import MODEL_NAMES, model_module
 from cpod.models.protocol import typed_once
 from cpod.params import ParameterError, require_number, require_positive_finite
 from cpod.sim import codes
@@ -61,8 +61,8 @@ class StrideOptions:
                 raise ParameterError(
                     f"{name} must be one of {', '.join(choices)}, got {getattr(self, name)!r}"
                 )
-        for name, default in (("toe_to_rolling", False), ("touchdown_angle", "leg")):
-            if self.model == "slip" and getattr(self, name) != default:
+        for name, default in model_module(self.model).FIXED_OPTIONS.items():
+            if getattr(self, name) != default:
                 raise ParameterError(f"{name} is a C-Pod option: SLIP has one stance phase")
 
     def as_record(self) -> KernelOptions:

@@ -24,11 +24,12 @@ from cpod.config_file import (
     shown_value,
 )
 from cpod.gait.stride_config import checked_names, options_from, resolve_stride_sections
+from cpod.models import MODEL_NAMES, model_module
 from cpod.sim.options import StrideOptions
 
 IC_NAMES = ("height", "speed", "angle")
 SAMPLE_METHODS = ("random", "lhs", "sobol")
-SCALES = {"cpod": "r0", "slip": "leg_length"}  # the length unit of each model
+SCALES = {kind: model_module(kind).SCALE_FIELD for kind in MODEL_NAMES}  # each's length unit
 SCALED_NAMES = ("height", "speed")  # lengths and speeds, in units of r0 (and r0 per s)
 TOP_KEYS = ("name", "params", "model", "solver", "run", "grid", "sample", "points")
 MAX_STRIDES = 100_000_000  # a sweep's results are one table: beyond this, split the sweep
