@@ -38,6 +38,24 @@ def rolling_leg_shape(
 
 
 @compiled
+def rolling_spring(
+    x: float, y: float, x_ctd: float, l_td: float, r0: float, EI: float
+) -> tuple[float, float, float, float, float, float, float]:
+    """The spring's force in rolling stance and its virtual leg v_c = contact - hip,
+    with the half arc u of eq. (1): (F, v_c,x, v_c,y, rho_c, u, sin u, cos u).
+
+    F = k(r, l) delta with delta = rho_c0(l) - rho_c, eqs. (2)-(3), and the compressed
+    arc's central angle l / r = 2u; the contact lies on the ground below the circle's
+    centre, so v_c = (r sin phi, -y).
+    """
+    u, sin_u, cos_u, r, l, rho_c = rolling_leg_shape(x, y, x_ctd, l_td)
+    sin_t, cos_t = double_angle(sin_u, cos_u)
+    k = castigliano_stiffness_trig(r, 2.0 * u, sin_t, cos_t, EI)
+    force = leg_force(k, rest_leg_length(l, r0), rho_c)
+    return force, rolling_contact_offset(r, sin_u, cos_u), -y, rho_c, u, sin_u, cos_u
+
+
+@compiled
 def rolling_stance_load(
     x: float,
     y: float,
@@ -53,32 +71,24 @@ def rolling_stance_load(
     """Leg force in rolling stance, its virtual leg v_c = contact - hip and the
     deflection rate: (F, v_c,x, v_c,y, rho_c, d delta/dt).
 
-    F = k(r, l) delta + c d delta/dt with delta = rho_c0(l) - rho_c, eqs. (2)-(3), and
-    the compressed arc's central angle l / r = 2u; the contact lies on the ground below
-    the circle's centre, so v_c = (r sin phi, -y).  The rate is computed (through
-    eq. 1) for a damped leg or ``with_rate``; it is 0 otherwise.
+    F = k(r, l) delta + c d delta/dt (rolling_spring and the damper).  The rate is
+    computed (through eq. 1) for a damped leg or ``with_rate``; it is 0 otherwise.
     """
-    u, sin_u, cos_u, r, l, rho_c = rolling_leg_shape(x, y, x_ctd, l_td)
-    sin_t, cos_t = double_angle(sin_u, cos_u)
-    k = castigliano_stiffness_trig(r, 2.0 * u, sin_t, cos_t, EI)
-    force = leg_force(k, rest_leg_length(l, r0), rho_c)
+    force, vc_x, vc_y, rho_c, u, sin_u, cos_u = rolling_spring(x, y, x_ctd, l_td, r0, EI)
     rate = 0.0
     if damping != 0.0 or with_rate:
         rate = rolling_rates_on_arc(x, y, vx, vy, x_ctd, l_td, r0, u, sin_u, cos_u)[0]
     if damping != 0.0:
         force += damping * rate
-    return force, rolling_contact_offset(r, sin_u, cos_u), -y, rho_c, rate
+    return force, vc_x, vc_y, rho_c, rate
 
 
 @compiled
 def rolling_stance_force(
     x: float, y: float, x_ctd: float, l_td: float, r0: float, EI: float
 ) -> tuple[float, float, float, float]:
-    """The undamped leg's (F, v_c,x, v_c,y, rho_c) in rolling stance (rolling_stance_load)."""
-    force, vc_x, vc_y, rho_c, _ = rolling_stance_load(
-        x, y, 0.0, 0.0, x_ctd, l_td, r0, EI, 0.0, False
-    )
-    return force, vc_x, vc_y, rho_c
+    """The undamped leg's (F, v_c,x, v_c,y, rho_c) in rolling stance (rolling_spring)."""
+    return rolling_spring(x, y, x_ctd, l_td, r0, EI)[:4]
 
 
 @compiled
@@ -94,34 +104,42 @@ def toe_leg_shape(
 
 
 @compiled
-def toe_stance_load(
-    x: float, y: float, vx: float, vy: float, x_t: float, r0: float, EI: float, damping: float
-) -> tuple[float, float, float, float, float]:
-    """Leg force in toe stance, where the leg is a radial spring (and damper) about the
-    fixed toe: (F, v_c,x, v_c,y, rho_c, d delta/dt) with v_c = [x_t, 0] - [x, y].
+def toe_spring(
+    x: float, y: float, x_t: float, r0: float, EI: float
+) -> tuple[float, float, float, float]:
+    """The spring's force in toe stance, where the leg is a radial spring about the
+    fixed toe, and its virtual leg v_c = [x_t, 0] - [x, y]: (F, v_c,x, v_c,y, rho_c).
 
     The compressed arc is the whole leg, l = l0 = pi r0, of central angle 2s, and
-    rho_c0 = 2 r0 is constant, so d delta/dt = -d rho_c/dt.
+    rho_c0 = 2 r0 is constant.
     """
     l0 = PI * r0
     s, sin_s, cos_s, r, rho_c = toe_leg_shape(x, y, x_t, l0)
     sin_t, cos_t = double_angle(sin_s, cos_s)
     k = castigliano_stiffness_trig(r, 2.0 * s, sin_t, cos_t, EI)
-    force = leg_force(k, rest_leg_length(l0, r0), rho_c)
+    return leg_force(k, rest_leg_length(l0, r0), rho_c), x_t - x, -y, rho_c
+
+
+@compiled
+def toe_stance_load(
+    x: float, y: float, vx: float, vy: float, x_t: float, r0: float, EI: float, damping: float
+) -> tuple[float, float, float, float, float]:
+    """Leg force in toe stance, spring (toe_spring) and damper: (F, v_c,x, v_c,y,
+    rho_c, d delta/dt), with d delta/dt = -d rho_c/dt (rho_c0 = 2 r0 is constant)."""
+    force, vc_x, vc_y, rho_c = toe_spring(x, y, x_t, r0, EI)
     dx = x_t - x
     rate = (dx * vx - y * vy) / rho_c
     if damping != 0.0:
         force += damping * rate
-    return force, x_t - x, -y, rho_c, rate
+    return force, vc_x, vc_y, rho_c, rate
 
 
 @compiled
 def toe_stance_force(
     x: float, y: float, x_t: float, r0: float, EI: float
 ) -> tuple[float, float, float, float]:
-    """The undamped leg's (F, v_c,x, v_c,y, rho_c) in toe stance (toe_stance_load)."""
-    force, vc_x, vc_y, rho_c, _ = toe_stance_load(x, y, 0.0, 0.0, x_t, r0, EI, 0.0)
-    return force, vc_x, vc_y, rho_c
+    """The undamped leg's (F, v_c,x, v_c,y, rho_c) in toe stance (toe_spring)."""
+    return toe_spring(x, y, x_t, r0, EI)
 
 
 @compiled
