@@ -16,9 +16,10 @@ from cpod.models import _jit
 
 PROBE = """
 import json
-from cpod import simulate_stride
+from cpod import SlipParams, simulate_stride
 from cpod.sim.kernel import run_stride
 simulate_stride(0.36, 0.7, 35.0)
+simulate_stride(0.36, 0.7, 20.0, params=SlipParams())
 stats = run_stride.stats
 hits, misses = sum(stats.cache_hits.values()), sum(stats.cache_misses.values())
 print(json.dumps({"hits": hits, "misses": misses, "path": stats.cache_path}))
@@ -50,14 +51,17 @@ def test_this_process_caches_in_the_folder_of_its_sources_fingerprint():
     assert _jit.cache_dir(fingerprint) == _jit.CACHE_DIR
 
 
-def test_second_process_loads_the_kernel_from_the_cache():
+def test_second_process_loads_each_models_kernel_from_the_cache():
+    # The kernel takes the model's functions as an argument: one entry per model.
+    from cpod import SlipParams
     from cpod.sim.kernel import run_stride
 
     simulate_stride(0.36, 0.7, 35.0)  # compiled (or loaded) here first
+    simulate_stride(0.36, 0.7, 20.0, params=SlipParams())
     cache_path = Path(run_stride.stats.cache_path)
     assert cache_path.parent == _jit.CACHE_DIR
     assert list(cache_path.glob("kernel.run_stride-*.nbi"))
-    assert probe(PROBE) == {"hits": 1, "misses": 0, "path": str(cache_path)}
+    assert probe(PROBE) == {"hits": 2, "misses": 0, "path": str(cache_path)}
 
 
 def test_two_processes_share_a_cache_under_numba_cache_dir(tmp_path):

@@ -107,17 +107,24 @@ def _private_folder(folder: Path) -> bool:
 CACHE_DIR = cache_dir(compiled_sources_fingerprint())
 numba.config.CACHE_DIR = str(CACHE_DIR)
 
-_njit = njit(cache=True, nogil=True, error_model="numpy")
+_POLICY = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 
-def compiled(function):
+def compiled(function=None, *, inline: bool = False):
     """``function`` compiled by cpod's policy (this module's docstring).
 
     The kernel takes a model's compiled functions as arguments (cpod.models.protocol);
     numba keys such a call's cache entry on each function's uuid, random per process
     unless set, so it is set here from the function's name and the sources' fingerprint:
-    then a new process finds the kernel it compiled before."""
-    dispatcher = _njit(function)
+    then a new process finds the kernel it compiled before.
+
+    ``@compiled(inline=True)`` inlines the function into its callers in numba's IR, for
+    the small functions the integrator calls at every stage of every step: LLVM does
+    not inline a call through a function passed as an argument, and the calls cost
+    the lossless stride about a sixth of its time.  The arithmetic is unchanged."""
+    if function is None:
+        return lambda function: compiled(function, inline=inline)
+    dispatcher = njit(**_POLICY, inline="always" if inline else "never")(function)
     name = f"{function.__module__}.{function.__qualname__}"
     dispatcher._set_uuid(f"cpod-{CACHE_DIR.name}-{name}")
     return dispatcher

@@ -26,7 +26,7 @@ from cpod.models.geometry import (
 from cpod.models.stiffness import castigliano_stiffness_trig, leg_force, rest_leg_length
 
 
-@compiled
+@compiled(inline=True)
 def rolling_leg_shape(
     x: float, y: float, x_ctd: float, l_td: float
 ) -> tuple[float, float, float, float, float, float]:
@@ -37,7 +37,7 @@ def rolling_leg_shape(
     return u, sin_u, cos_u, r, compressed_arc_length(r, u), rolling_virtual_leg_length(y, sin_u)
 
 
-@compiled
+@compiled(inline=True)
 def rolling_spring(
     x: float, y: float, x_ctd: float, l_td: float, r0: float, EI: float
 ) -> tuple[float, float, float, float, float, float, float]:
@@ -91,7 +91,7 @@ def rolling_stance_force(
     return rolling_spring(x, y, x_ctd, l_td, r0, EI)[:4]
 
 
-@compiled
+@compiled(inline=True)
 def toe_leg_shape(
     x: float, y: float, x_t: float, l0: float
 ) -> tuple[float, float, float, float, float]:
@@ -103,7 +103,7 @@ def toe_leg_shape(
     return s, sin_s, cos_s, toe_stance_radius(l0, s), rho_c
 
 
-@compiled
+@compiled(inline=True)
 def toe_spring(
     x: float, y: float, x_t: float, r0: float, EI: float
 ) -> tuple[float, float, float, float]:

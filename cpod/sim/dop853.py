@@ -98,7 +98,7 @@ def initial_step(
     return min(100.0 * h0, h1, interval)
 
 
-@compiled
+@compiled(inline=True)
 def _stage(
     model, st: StancePhase, y: np.ndarray, h: float, K: np.ndarray, row: int, spring: bool
 ) -> None:
