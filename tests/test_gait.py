@@ -209,6 +209,15 @@ def test_a_run_needs_a_whole_number_of_strides(strides):
         simulate_run(0.36, 0.7, 35.0, strides)
 
 
+def test_a_run_and_a_sweeps_run_have_their_own_stride_limits():
+    from cpod.gait.run_config import MAX_SWEEP_RUN_STRIDES
+    from cpod.gait.runs import MAX_RUN_STRIDES
+
+    assert (MAX_SWEEP_RUN_STRIDES, MAX_RUN_STRIDES) == (10_000, 100_000)
+    with pytest.raises(ParameterError, match=r"^strides must be within 1\.\.100,000, got 100001$"):
+        simulate_run(0.36, 0.7, 35.0, MAX_RUN_STRIDES + 1)
+
+
 def test_a_controllers_unusable_angle_names_the_stride():
     with pytest.raises(ParameterError, match="stride 0: the controller's angle"):
         simulate_run(0.36, 0.7, 35.0, 3, controller=lambda apex: (120.0, None))

@@ -88,6 +88,7 @@ def test_axes_of_a_sweep_of_single_strides_are_refused(tmp_path):
         ("{strides: 5, controller: {kind: raibert, angle0: x, gain: 1, target_speed: 1}}",
          "run.controller.angle0", "must be a number"),
         ("{strides: 5, laps: 3}", "run.laps", "unknown key"),
+        ("{strides: 10001}", "run.strides", "must be <= 10000, got 10001"),
     ],
 )  # fmt: skip
 def test_bad_run_sections_are_one_line(run, key, words):

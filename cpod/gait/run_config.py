@@ -11,7 +11,9 @@ from cpod.gait.controllers import CONTROLLERS, controller_from
 from cpod.params import ParameterError
 
 RUN_KEYS = ("strides", "controller")
-MAX_RUN_STRIDES = 10_000  # per run of a sweep (a sweep holds up to 1e8 of them)
+# Strides per run of a sweep, which holds up to 1e8 runs: a smaller limit than one run's
+# (cpod.gait.runs.MAX_RUN_STRIDES, of simulate_run and `cpod run`).
+MAX_SWEEP_RUN_STRIDES = 10_000
 SETTINGS = tuple(dict.fromkeys(f for c in CONTROLLERS.values() for f in c.__dataclass_fields__))
 
 
@@ -19,7 +21,7 @@ def resolve_run(run: Any, solver: dict) -> dict:
     """The run section in canonical form: {strides, controller: {kind, settings}};
     Refused (key, problem) for anything else."""
     checked_mapping("run", run, RUN_KEYS, ("strides",))
-    strides = checked_whole("run.strides", run["strides"], 1, MAX_RUN_STRIDES)
+    strides = checked_whole("run.strides", run["strides"], 1, MAX_SWEEP_RUN_STRIDES)
     spec = run.get("controller") or "fixed"
     spec = {"kind": spec} if isinstance(spec, str) else spec
     checked_mapping("run.controller", spec, ("kind", *SETTINGS), ("kind",))

@@ -42,6 +42,8 @@ STRIDE_COLUMNS = (
     "t_stance",
     "message",
 )
+# Strides of one run (simulate_run, `cpod run --strides`); a sweep's runs have their own
+# smaller limit, cpod.gait.run_config.MAX_SWEEP_RUN_STRIDES.
 MAX_RUN_STRIDES = 100_000
 
 

@@ -9,9 +9,9 @@ import pandas as pd
 
 from cpod.models import model_module
 from cpod.sim.codes import STATUS_NAMES
+from cpod.sweep.tables import LEDGER_COLUMNS
 
 GROUPS = ("all", "rolling_only", "toe_only", "both")
-LEDGER_COLUMNS = ("W_damping", "W_torque", "E_model", "min_normal_force", "max_friction_ratio")
 GROUP_TITLES = {
     "all": "All strides considered",
     "rolling_only": "Strides with only rolling stance",
