@@ -387,6 +387,21 @@ def test_defaults_are_filled_in_and_the_hash_is_of_the_content():
     assert other.hash != config.hash
 
 
+def test_a_config_without_model_or_solver_runs_with_the_stride_options_defaults():
+    import dataclasses
+    import inspect
+
+    from cpod.sim.options import StrideOptions
+    from cpod.sim.stride import simulate_stride
+
+    assert stride_options(parse_config(yaml.safe_load(GOOD), "a.yaml")) == StrideOptions()
+    # simulate_stride's keywords take the same defaults (one place: StrideOptions)
+    keywords = inspect.signature(simulate_stride).parameters
+    for option in dataclasses.fields(StrideOptions):
+        if option.name in keywords:
+            assert keywords[option.name].default == option.default, option.name
+
+
 def test_grid_is_the_cartesian_product_in_config_order():
     config = parse_config(yaml.safe_load(GOOD + "  mass: [1.0, 2.0]\n"), "a.yaml")
     inputs = expand_inputs(config)

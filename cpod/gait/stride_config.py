@@ -5,6 +5,7 @@ configs alike: ``model`` (kind and options), ``params`` (the model's parameters)
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from cpod.config_file import (
@@ -18,14 +19,17 @@ from cpod.config_file import (
 from cpod.models import MODEL_NAMES, model_module
 from cpod.sim.options import INTEGRATORS, TOUCHDOWN_ANGLES, StrideOptions
 
+_OPTION_DEFAULTS = {f.name: f.default for f in dataclasses.fields(StrideOptions)}
+# The sections' keys and their defaults: StrideOptions' (the model section's kind is
+# its model); max_switches is no config's.
 MODEL_DEFAULTS = {
-    "kind": "cpod",
-    "toe_to_rolling": False,
-    "touchdown_angle": "leg",
-    "fall_height": 0.05,
-    "t_max": 5.0,
+    "kind": _OPTION_DEFAULTS["model"],
+    **{
+        k: _OPTION_DEFAULTS[k]
+        for k in ("toe_to_rolling", "touchdown_angle", "fall_height", "t_max")
+    },
 }
-SOLVER_DEFAULTS = {"integrator": "fast", "rtol": 1.0e-10, "atol": 1.0e-12}
+SOLVER_DEFAULTS = {k: _OPTION_DEFAULTS[k] for k in ("integrator", "rtol", "atol")}
 PARAM_DEFAULTS = {kind: model_module(kind).Params().as_dict() for kind in MODEL_NAMES}
 MODEL_LABELS = {kind: model_module(kind).LABEL for kind in MODEL_NAMES}
 CHOICES = {"integrator": INTEGRATORS, "kind": MODEL_NAMES, "touchdown_angle": TOUCHDOWN_ANGLES}
