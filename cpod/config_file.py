@@ -6,7 +6,6 @@ caller turns it into one ConfigError line naming the file too."""
 
 from __future__ import annotations
 
-import math
 import os
 import re
 import stat
@@ -14,6 +13,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+
+from cpod.params import ParameterError, checked_float
 
 # libyaml's parser if PyYAML has it: ~10x faster, and it refuses nesting past 1000 levels.
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
@@ -28,7 +29,6 @@ _TAG = "tag:yaml.org,2002:"
 _SCALAR_TAGS = {_TAG + t for t in ("str", "int", "float", "bool", "null")}
 _CONTAINER_TAGS = {_TAG + "seq", _TAG + "map"}
 _NOT_REGULAR = "is not a regular file (a FIFO, device or socket?)"
-_FLOAT_TEXT = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 _NAME = re.compile(r"^[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}$")
 
 
@@ -205,20 +205,16 @@ def checked_mapping(
     return value
 
 
-def checked_number(key: str, value: Any, positive: bool = False) -> float:
-    """``value`` as a finite float (> 0 if ``positive``)."""
-    text = isinstance(value, str) and _FLOAT_TEXT.match(value.strip())  # YAML 1.1: 1e-8 is text
-    if isinstance(value, bool) or not (text or isinstance(value, int | float)):
-        raise Refused(key, f"must be a number, got {shown_value(value)}")
+def checked_number(key: str, value: Any, positive: bool = False, **bound: Any) -> float:
+    """``value`` as a finite float (> 0 if ``positive``; within ``bound``, checked_float's
+    ``above``, ``at_least`` or ``inside``): cpod.params.checked_float, its problem a
+    Refused."""
+    if positive:
+        bound["above"] = 0.0
     try:
-        number = float(value)
-    except OverflowError:  # an int beyond float range
-        raise Refused(key, "must be finite, got a number beyond 1.8e308") from None
-    if not math.isfinite(number):
-        raise Refused(key, f"must be finite, got {number!r}")
-    if positive and number <= 0.0:
-        raise Refused(key, f"must be > 0, got {value!r}")
-    return number
+        return checked_float(value, **bound, shown=shown_value)
+    except ParameterError as error:
+        raise Refused(key, str(error)) from None
 
 
 def checked_whole(key: str, value: Any, minimum: int, maximum: int | None = None) -> int:

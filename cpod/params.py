@@ -1,53 +1,107 @@
-"""Checks of the numbers a model's parameters and a stride's inputs are made of: the
-one ParameterError every layer raises for a bad value."""
+"""Checks of the numbers a model's parameters, a stride's inputs and a config's values
+are made of: the one number check every layer calls (checked_float), and the one
+ParameterError it raises for a bad value."""
 
 from __future__ import annotations
 
 import math
+import re
+from collections.abc import Callable
+
+# A number written as text: decimal (YAML 1.1 reads 1e-8 as text), or inf / nan
+# (refused as not finite, not as text).  Not Python's underscores (1_0) nor hex.
+FLOAT_TEXT = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(inf|infinity|nan)", re.I)
+ANGLE = (-90.0, 90.0)  # a touchdown angle [deg], from the vertical, open
+_BEYOND = "a number beyond 1.8e308"  # an int too large for a float
+
+# The bound each named parameter or input has when it is checked by name (checked_by_name):
+# any finite number for these, >= 0 for damping, > 0 for any other.
+SIGNED_NAMES = ("speed", "hip_torque")
+AT_LEAST_ZERO_NAMES = ("damping",)
 
 
 class ParameterError(ValueError):
     """A model parameter or initial condition is not a usable number."""
 
 
-def require_positive_finite(name: str, value: object) -> float:
-    """Return ``value`` as a float > 0, or raise ParameterError naming ``name``."""
-    number = require_finite(name, value)
-    if number <= 0.0:
-        raise ParameterError(f"{name} must be > 0, got {number!r}")
+def checked_float(
+    value: object,
+    name: str = "",
+    *,
+    above: float | None = None,
+    at_least: float | None = None,
+    inside: tuple[float, float] | None = None,
+    unit: str = "",
+    text: bool = True,
+    shown: Callable[[object], str] = repr,
+) -> float:
+    """``value`` as a finite float, or ParameterError ``"{name} must be ..."``.
+
+    ``value``: a number (not a bool) or, with ``text``, one written out (FLOAT_TEXT);
+    ``name``: the message's start ('' for none); ``above``, ``at_least``, ``inside``:
+    it must be > above, >= at_least, within the open interval inside (ANGLE: a
+    touchdown angle's), ``unit`` named after it (`` degrees``); ``shown``: how a value
+    that is no number is echoed (``repr``; a config's: cut short).
+
+    The problems: ``must be a number``, ``must be finite``, ``must be > A``, ``must be
+    >= A`` or ``must be within (A, B) unit``, each ``, got ...`` (a number echoed as
+    given if a short int, else as its float).
+    """
+    start = f"{name} " if name else ""
+    written = isinstance(value, str) and text and FLOAT_TEXT.fullmatch(value.strip())
+    if isinstance(value, bool | bytes) or (isinstance(value, str) and not written):
+        raise ParameterError(f"{start}must be a number, got {shown(value)}")
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except OverflowError:
+        raise ParameterError(f"{start}must be finite, got {_BEYOND}") from None
+    except (TypeError, ValueError):
+        raise ParameterError(f"{start}must be a number, got {shown(value)}") from None
+    if not math.isfinite(number):
+        raise ParameterError(f"{start}must be finite, got {number!r}")
+    given = repr(value) if type(value) is int and len(repr(value)) <= 20 else repr(number)
+    if above is not None and not number > above:
+        raise ParameterError(f"{start}must be > {above:g}, got {given}")
+    if at_least is not None and not number >= at_least:
+        raise ParameterError(f"{start}must be >= {at_least:g}, got {given}")
+    if inside is not None and not inside[0] < number < inside[1]:
+        low, high = inside
+        raise ParameterError(f"{start}must be within ({low:g}, {high:g}){unit}, got {given}")
     return number
+
+
+def bound_of(name: str) -> dict[str, float]:
+    """The bound of a parameter or input checked by name, as checked_float's keywords:
+    none for SIGNED_NAMES, ``at_least=0`` for AT_LEAST_ZERO_NAMES, else ``above=0``."""
+    if name in SIGNED_NAMES:
+        return {}
+    return {"at_least": 0.0} if name in AT_LEAST_ZERO_NAMES else {"above": 0.0}
+
+
+def checked_by_name(name: str, value: object) -> float:
+    """``value`` as a finite float within the bound of ``name`` (bound_of)."""
+    return checked_float(value, name, **bound_of(name))
+
+
+def require_positive_finite(name: str, value: object) -> float:
+    """Return ``value`` as a finite float > 0, or raise ParameterError naming ``name``."""
+    return checked_float(value, name, above=0.0)
 
 
 def require_number(name: str, value: object) -> float:
     """``value`` as a finite float (any sign), or ParameterError naming ``name``."""
-    try:
-        number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number, got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(number):
-        raise ParameterError(f"{name} must be a finite number, got {value!r}")
-    return number
+    return checked_float(value, name)
 
 
 def require_finite(name: str, value: object, minimum: float = -math.inf) -> float:
     """Return ``value`` as a finite float >= ``minimum``, or raise ParameterError."""
-    if isinstance(value, bool):
-        raise ParameterError(f"{name} must be a number, got {value!r}")
-    try:
-        number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(number):
-        raise ParameterError(f"{name} must be finite, got {number!r}")
-    if number < minimum:
-        raise ParameterError(f"{name} must be >= {minimum:g}, got {number!r}")
-    return number
+    return checked_float(value, name, at_least=None if minimum == -math.inf else minimum)
 
 
 def check_fields(params: object, positive: tuple[str, ...]) -> None:
     """Check a frozen parameter dataclass in place: the ``positive`` fields finite and
-    > 0, ``damping`` finite and >= 0, ``hip_torque`` finite (ParameterError)."""
-    for name in positive:
-        object.__setattr__(params, name, require_positive_finite(name, getattr(params, name)))
-    for name, minimum in (("damping", 0.0), ("hip_torque", -math.inf)):
-        object.__setattr__(params, name, require_finite(name, getattr(params, name), minimum))
+    > 0, the others within their bound (bound_of: ``damping`` >= 0, ``hip_torque``
+    any finite number), ParameterError naming the first that is not."""
+    for name in params.__dataclass_fields__:  # type: ignore[attr-defined]
+        bound = {"above": 0.0} if name in positive else bound_of(name)
+        object.__setattr__(params, name, checked_float(getattr(params, name), name, **bound))

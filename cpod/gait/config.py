@@ -31,7 +31,7 @@ from cpod.config_file import (
 from cpod.gait.families import FAMILY_PARAMETERS, FamilySpec
 from cpod.gait.stride_config import PARAM_DEFAULTS, options_from, resolve_stride_sections
 from cpod.models import model_module
-from cpod.params import ParameterError
+from cpod.params import ANGLE, ParameterError
 
 TOP_KEYS = ("name", "params", "model", "solver", "gait", "family")
 GAIT_KEYS = ("angle", "energy", "speed", "guess")
@@ -94,9 +94,7 @@ def _spec(gait: dict, family: dict, guess: list, kind: str) -> FamilySpec:
     values = [checked_number(f"gait.guess[{i}]", v) for i, v in enumerate(guess)]
     if not values[0] > 0.0:
         raise Refused("gait.guess", f"the apex height must be > 0, got {values[0]!r}")
-    angle = checked_number("gait.angle", gait["angle"])
-    if not -90.0 < angle < 90.0:
-        raise Refused("gait.angle", f"must be within (-90, 90) degrees, got {angle!r}")
+    angle = checked_number("gait.angle", gait["angle"], inside=ANGLE, unit=" degrees")
     return FamilySpec(parameter, start, stop, step, angle, energy, speed, tuple(values))
 
 

@@ -10,13 +10,12 @@ sweeps (``as_array``): FixedAngle, RaibertSpeed and EnergyRegulator.
 from __future__ import annotations
 
 import dataclasses
-import re
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from cpod.params import ParameterError, require_number
+from cpod.params import ANGLE, ParameterError, checked_float, require_number
 from cpod.sim import run_kernel
 
 
@@ -81,12 +80,8 @@ class RaibertSpeed(_BuiltIn):
     def __post_init__(self) -> None:
         for name in ("angle0", "gain", "target_speed", "max_angle"):
             object.__setattr__(self, name, require_number(name, getattr(self, name)))
-        if not 0.0 < self.max_angle < 90.0:
-            raise ParameterError(
-                f"max_angle must be within (0, 90) degrees, got {self.max_angle!r}"
-            )
-        if not -90.0 < self.angle0 < 90.0:
-            raise ParameterError(f"angle0 must be within (-90, 90) degrees, got {self.angle0!r}")
+        checked_float(self.max_angle, "max_angle", inside=(0.0, 90.0), unit=" degrees")
+        checked_float(self.angle0, "angle0", inside=ANGLE, unit=" degrees")
 
     def as_array(self) -> np.ndarray:
         row = (run_kernel.RAIBERT_SPEED, self.angle0, self.gain, self.target_speed)
@@ -124,7 +119,6 @@ class EnergyRegulator(_BuiltIn):
 
 
 CONTROLLERS = {"fixed": FixedAngle, "raibert": RaibertSpeed, "energy": EnergyRegulator}
-_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(inf|nan)", re.I)
 
 
 def controller_from(spec: str | dict | None) -> _BuiltIn:
@@ -141,9 +135,7 @@ def controller_from(spec: str | dict | None) -> _BuiltIn:
                 raise ParameterError(f"controller setting {item!r}: write it as name=value")
             if key in settings:
                 raise ParameterError(f"controller setting {key!r} is given twice")
-            if not _NUMBER.fullmatch(value):
-                raise ParameterError(f"controller setting {key}: must be a number, got {value!r}")
-            settings[key] = value
+            settings[key] = checked_float(value, f"controller setting {key}:")
     else:
         settings = dict(spec)
         kind = settings.pop("kind", None)

@@ -21,7 +21,13 @@ from scipy.optimize import brentq
 from cpod.models import model_of
 from cpod.models.cpod import Params
 from cpod.models.slip import Params as SlipParams
-from cpod.params import ParameterError, require_number, require_positive_finite
+from cpod.params import (
+    ANGLE,
+    ParameterError,
+    checked_float,
+    require_number,
+    require_positive_finite,
+)
 from cpod.sim.stride import simulate_stride
 
 RESIDUAL_TOL = 1e-10  # |height' - height| [m] (and |speed' - speed| [m/s]) at a fixed point
@@ -161,9 +167,7 @@ def find_periodic_gait(
         ``found`` False (with ``message``) where no fixed point was converged.
     """
     params = Params() if params is None else params
-    angle = require_number("angle", angle)
-    if not -90.0 < angle < 90.0:
-        raise ParameterError(f"angle must be within (-90, 90) degrees, got {angle!r}")
+    angle = checked_float(angle, "angle", inside=ANGLE, unit=" degrees")
     if guess is not None:
         values = [guess] if np.ndim(guess) == 0 else list(guess)
         if len(values) not in (1, 2):

@@ -13,7 +13,7 @@ from cpod.models import model_of
 from cpod.models.cpod import Params
 from cpod.models.point_mass import mechanical_energy
 from cpod.models.slip import Params as SlipParams
-from cpod.params import ParameterError
+from cpod.params import ANGLE, ParameterError, checked_float
 from cpod.sim.options import check_initial_condition
 from cpod.sim.stride import StrideResult, simulate_stride
 from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TRAJECTORY_DT, TrajectoryTooLong
@@ -211,22 +211,12 @@ def _action(controller: Controller, apex: Apex) -> tuple[float, float]:
     chosen = []
     for name, value, own in (("angle", angle, apex.angle), ("hip_torque", torque, apex.hip_torque)):
         value = own if value is None else value
-        try:
-            number = math.nan if isinstance(value, bool | str) else float(value)
-        except (TypeError, ValueError):
-            number = math.nan
-        if not math.isfinite(number):
-            raise ParameterError(
-                f"stride {apex.stride}: the controller's {name} must be a finite number, "
-                f"got {value!r}"
-            )
-        chosen.append(number)
-    angle, torque = chosen
-    if not -90.0 < angle < 90.0:
-        raise ParameterError(
-            f"stride {apex.stride}: the controller's angle must be within (-90, 90) "
-            f"degrees, got {angle!r}"
+        chosen.append(
+            checked_float(value, f"stride {apex.stride}: the controller's {name}", text=False)
         )
+    angle, torque = chosen
+    name = f"stride {apex.stride}: the controller's angle"
+    checked_float(angle, name, inside=ANGLE, unit=" degrees")
     return float(angle), float(torque)
 
 

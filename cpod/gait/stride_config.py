@@ -17,6 +17,7 @@ from cpod.config_file import (
     shown_value,
 )
 from cpod.models import MODEL_NAMES, model_module
+from cpod.params import bound_of
 from cpod.sim.options import INTEGRATORS, TOUCHDOWN_ANGLES, StrideOptions
 
 _OPTION_DEFAULTS = {f.name: f.default for f in dataclasses.fields(StrideOptions)}
@@ -86,12 +87,8 @@ def _section(data: dict, section: str, defaults: dict) -> dict:
             resolved[k] = v
         elif k in CHOICES:
             resolved[k] = checked_choice(key, v, CHOICES[k])
-        elif k == "damping":
-            resolved[k] = checked_number(key, v)
-            if resolved[k] < 0.0:
-                raise Refused(key, f"must be >= 0, got {shown_value(v)}")
-        else:
-            resolved[k] = checked_number(key, v, positive=k != "hip_torque")
+        else:  # a number within its bound (cpod.params.bound_of), as the records check it
+            resolved[k] = checked_number(key, v, **bound_of(k))
     return resolved
 
 

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cpod.models._jit import compiled
-from cpod.params import ParameterError
+from cpod.params import ParameterError, checked_float
 from cpod.sim import codes
 
 if TYPE_CHECKING:
@@ -49,13 +49,7 @@ class TrajectoryTooLong(ParameterError):
 
 def check_dt(dt: object) -> float:
     """``dt`` as a float > 0 and finite, or ParameterError."""
-    try:
-        value = float(dt)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ParameterError(f"dt must be a number, got {dt!r}") from None
-    if isinstance(dt, bool) or not (value > 0.0 and math.isfinite(value)):
-        raise ParameterError(f"dt must be > 0 and finite, got {dt!r}")
-    return value
+    return checked_float(dt, "dt", above=0.0)
 
 
 def flight_samples(row: np.ndarray, dt: float) -> float:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from cpod.gait.stride_config import PARAM_DEFAULTS
+from cpod.params import bound_of
 from cpod.sweep.config import IC_NAMES, SCALES, ConfigError, SweepConfig
 
 
@@ -178,12 +179,17 @@ def _first_bad(name: str, values: np.ndarray, scaled: str = "") -> tuple[int, st
     """The first value of ``name`` (or "E0") a stride must not receive, and why, or None."""
     if name == "angle":
         bad, rule = ~((values > -90.0) & (values < 90.0)), "angle must be within (-90, 90) degrees"
-    elif name in ("speed", "hip_torque"):
-        bad, rule = ~np.isfinite(values), ""
-    elif name == "damping":
-        bad, rule = ~((values >= 0.0) & (values < math.inf)), "damping must be >= 0"
-    else:
-        bad, rule = ~((values > 0.0) & (values < math.inf)), f"{name} must be > 0"
+    else:  # the bound the records check (cpod.params.bound_of)
+        bound, within = bound_of(name), np.isfinite(values)
+        if "above" in bound:
+            within &= values > bound["above"]
+            rule = f"{name} must be > {bound['above']:g}"
+        elif "at_least" in bound:
+            within &= values >= bound["at_least"]
+            rule = f"{name} must be >= {bound['at_least']:g}"
+        else:
+            rule = ""
+        bad = ~within
     if not bad.any():
         return None
     i = int(np.flatnonzero(bad)[0])
