@@ -57,8 +57,9 @@ def checked_float(
         raise ParameterError(f"{start}must be finite, got {_BEYOND}") from None
     except (TypeError, ValueError):
         raise ParameterError(f"{start}must be a number, got {shown(value)}") from None
-    if not math.isfinite(number):
-        raise ParameterError(f"{start}must be finite, got {number!r}")
+    if not math.isfinite(number):  # (a number written beyond float range: echoed as written)
+        got = repr(number) if not written or written.group(3) else shown(value)
+        raise ParameterError(f"{start}must be finite, got {got}")
     given = repr(value) if type(value) is int and len(repr(value)) <= 20 else repr(number)
     if above is not None and not number > above:
         raise ParameterError(f"{start}must be > {above:g}, got {given}")

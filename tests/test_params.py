@@ -26,6 +26,7 @@ from cpod.sweep.config import ConfigError, parse_config
         (math.inf, {}, "must be finite, got inf"),
         ("-inf", {}, "must be finite, got -inf"),
         ("nan", {}, "must be finite, got nan"),
+        ("1e400", {}, "must be finite, got '1e400'"),
         (0, {"above": 0.0}, "must be > 0, got 0"),
         (np.float64(-1.5), {"above": 0.0}, "must be > 0, got -1.5"),
         (-1, {"at_least": 0.0}, "must be >= 0, got -1"),
