@@ -25,29 +25,19 @@ import typer  # noqa: E402
 from typer import Argument, Option  # noqa: E402
 
 from cpod.cli_support import (  # noqa: E402
+    APEX_FLAGS,
+    MODEL_FLAGS,
+    OUTPUT_FLAGS,
     PLOT_FORMATS,
-    R0,
-    Angle,
-    AsJson,
-    BendingStiffness,
+    STRIDE_OPTION_FLAGS,
     CommandFailed,
-    Damping,
-    Gravity,
-    Height,
-    HipTorque,
     InputError,
-    Integrator,
-    LegLength,
-    Mass,
-    Model,
-    Speed,
-    Stiffness,
-    ToeToRolling,
-    TouchdownAngle,
     check_environment,
     disk_failed,
+    flag,
     model_from_flags,
     picture,
+    with_flags,
     write_picture,
 )
 
@@ -80,32 +70,44 @@ def _root(
     """Simulate the C-Pod, a one-legged runner with RHex's half-circular compliant leg."""
 
 
+_STRIDE_PLOT = (
+    "Draw the stride (Fig. 2 style) into this .png, .pdf or .svg file, sampled every 1 ms: "
+    "a stride of more than 2,000,000 samples (about 2,000 s) is refused."
+)
+_RUN_PLOT = "Draw the path and the apex per stride into this .png, .pdf or .svg file."
+_ANIMATE = "Animate the run into this .gif file (30 frames per second, up to 100 s)."
+_CONTROLLER = (
+    "fixed, raibert:angle0=A,gain=G,target_speed=V[,max_angle=M] (it sets each stride's "
+    "angle) or energy:torque0=T,gain=G,target_energy=E (its hip torque); deg, m/s, N m, J."
+)
+
+
+def _too_long(error) -> str:
+    """A TrajectoryTooLong's samples, and the limit."""
+    from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES
+
+    return f"{error.samples:.4g} samples 1 ms apart, at most {MAX_TRAJECTORY_SAMPLES:,}"
+
+
+def _echo(result, as_json: bool, text, files: dict[str, Path | None]) -> None:
+    """Print ``result`` as strict JSON, or as ``text()`` and each file written."""
+    if as_json:
+        import json
+
+        typer.echo(json.dumps(result.to_dict(), indent=2, allow_nan=False))
+        return
+    typer.echo(text())
+    for what, path in files.items():
+        if path is not None:
+            typer.echo(f"{what:<11} {path}")
+
+
 @app.command()
-def stride(
-    height: Height,
-    speed: Speed,
-    angle: Angle,
-    toe_to_rolling: ToeToRolling = False,
-    as_json: AsJson = False,
-    plot: Annotated[
-        Path | None,
-        Option(
-            help="Draw the stride (Fig. 2 style) into this .png, .pdf or .svg file, sampled "
-            "every 1 ms: a stride of more than 2,000,000 samples (about 2,000 s) is refused."
-        ),
-    ] = None,
-    model: Model = "cpod",
-    mass: Mass = 1.5,
-    r0: R0 = None,
-    EI: BendingStiffness = None,
-    leg_length: LegLength = None,
-    stiffness: Stiffness = None,
-    g: Gravity = 9.81,
-    damping: Damping = 0.0,
-    hip_torque: HipTorque = 0.0,
-    touchdown_angle: TouchdownAngle = "leg",
-    integrator: Integrator = "fast",
-) -> None:
+@with_flags(
+    *APEX_FLAGS, *OUTPUT_FLAGS, flag("plot", Path | None, "--plot", _STRIDE_PLOT, None),
+    *MODEL_FLAGS,
+)  # fmt: skip
+def stride(**flags) -> None:
     """Simulate one apex-to-apex stride and print what happened.
 
     A physical outcome, however extreme the input, is the printed status (exit code
@@ -117,73 +119,37 @@ def stride(
     from cpod.params import ParameterError
     from cpod.sim.stride import simulate_stride
     from cpod.sim.summary import format_stride
-    from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TrajectoryTooLong
+    from cpod.sim.trajectory import TrajectoryTooLong
 
+    plot, apex = flags["plot"], (flags["height"], flags["speed"], flags["angle"])
     picture(command, "--plot", plot, PLOT_FORMATS)
-    params = model_from_flags(
-        command, model, mass=mass, g=g, damping=damping, hip_torque=hip_torque,
-        r0=r0, EI=EI, leg_length=leg_length, stiffness=stiffness,
-    )  # fmt: skip
+    params = model_from_flags(command, flags)
+    options = {k: flags[k] for k in STRIDE_OPTION_FLAGS}
     try:
-        result = simulate_stride(
-            height, speed, angle, params, toe_to_rolling, plot is not None,
-            integrator=integrator, touchdown_angle=touchdown_angle,
-        )  # fmt: skip
+        result = simulate_stride(*apex, params, trajectory=plot is not None, **options)
     except TrajectoryTooLong as error:
-        too_long = f"{error.samples:.4g} samples 1 ms apart, at most {MAX_TRAJECTORY_SAMPLES:,}"
-        raise InputError(command, f"--plot: the stride is too long to draw: {too_long}") from None
+        problem = f"--plot: the stride is too long to draw: {_too_long(error)}"
+        raise InputError(command, problem) from None
     except ParameterError as error:
         raise InputError(command, str(error)) from None
     if plot is not None:
         from cpod.report.stride_plot import save_stride_plot
 
         write_picture(command, "--plot", plot, lambda: save_stride_plot(result, params, plot))
-    if as_json:
-        import json
-
-        typer.echo(json.dumps(result.to_dict(), indent=2, allow_nan=False))
-    else:
-        typer.echo(format_stride(height, speed, angle, result))
-        if plot is not None:
-            typer.echo(f"plot        {plot}")
+    _echo(result, flags["as_json"], lambda: format_stride(*apex, result), {"plot": plot})
 
 
 @app.command()
-def run(
-    height: Height,
-    speed: Speed,
-    angle: Angle,
-    strides: Annotated[int, Option("--strides", help="Strides to attempt, >= 1.")] = 10,
-    controller: Annotated[
-        str,
-        Option(
-            help="fixed, raibert:angle0=A,gain=G,target_speed=V[,max_angle=M] (it sets each "
-            "stride's angle) or energy:torque0=T,gain=G,target_energy=E (its hip torque); "
-            "deg, m/s, N m, J."
-        ),
-    ] = "fixed",
-    toe_to_rolling: ToeToRolling = False,
-    as_json: AsJson = False,
-    plot: Annotated[
-        Path | None,
-        Option(help="Draw the path and the apex per stride into this .png, .pdf or .svg file."),
-    ] = None,
-    animate: Annotated[
-        Path | None,
-        Option(help="Animate the run into this .gif file (30 frames per second, up to 100 s)."),
-    ] = None,
-    model: Model = "cpod",
-    mass: Mass = 1.5,
-    r0: R0 = None,
-    EI: BendingStiffness = None,
-    leg_length: LegLength = None,
-    stiffness: Stiffness = None,
-    g: Gravity = 9.81,
-    damping: Damping = 0.0,
-    hip_torque: HipTorque = 0.0,
-    touchdown_angle: TouchdownAngle = "leg",
-    integrator: Integrator = "fast",
-) -> None:
+@with_flags(
+    *APEX_FLAGS,
+    flag("strides", int, "--strides", "Strides to attempt, >= 1.", 10),
+    flag("controller", str, "--controller", _CONTROLLER, "fixed"),
+    *OUTPUT_FLAGS,
+    flag("plot", Path | None, "--plot", _RUN_PLOT, None),
+    flag("animate", Path | None, "--animate", _ANIMATE, None),
+    *MODEL_FLAGS,
+)
+def run(**flags) -> None:
     """Simulate a run of strides, apex to apex, and print one line per stride.
 
     The run stops at the first stride that does not reach its next apex (a status,
@@ -191,32 +157,14 @@ def run(
     """
     command = "cpod run"
     check_environment(command)  # (before numba is imported)
-    from cpod.gait.controllers import controller_from
-    from cpod.gait.runs import format_run, simulate_run
-    from cpod.params import ParameterError
-    from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TrajectoryTooLong
-
-    picture(command, "--plot", plot, PLOT_FORMATS)
-    picture(command, "--animate", animate, (".gif",))
-    params = model_from_flags(
-        command, model, mass=mass, g=g, damping=damping, hip_torque=hip_torque,
-        r0=r0, EI=EI, leg_length=leg_length, stiffness=stiffness,
-    )  # fmt: skip
-    try:
-        result = simulate_run(
-            height, speed, angle, strides, params, controller_from(controller),
-            trajectory=plot is not None or animate is not None, toe_to_rolling=toe_to_rolling,
-            integrator=integrator, touchdown_angle=touchdown_angle,
-        )  # fmt: skip
-    except TrajectoryTooLong as error:
-        flags = "--plot/--animate" if plot and animate else "--plot" if plot else "--animate"
-        too_long = f"{error.samples:.4g} samples 1 ms apart, at most {MAX_TRAJECTORY_SAMPLES:,}"
-        raise InputError(command, f"{flags}: the run is too long to draw ({too_long}): "
-                         "give fewer --strides") from None  # fmt: skip
-    except ParameterError as error:
-        raise InputError(command, str(error)) from None
+    from cpod.gait.runs import format_run
     from cpod.report.run_plot import AnimationTooLong, save_run_animation, save_run_plot
 
+    plot, animate = flags["plot"], flags["animate"]
+    picture(command, "--plot", plot, PLOT_FORMATS)
+    picture(command, "--animate", animate, (".gif",))
+    params = model_from_flags(command, flags)
+    result = _simulate_run(command, flags, params)
     if plot is not None:
         write_picture(command, "--plot", plot, lambda: save_run_plot(result, plot))
     if animate is not None:
@@ -226,15 +174,32 @@ def run(
             )
         except AnimationTooLong as error:
             raise InputError(command, f"--animate {animate}: {error}") from None
-    if as_json:
-        import json
+    files = {"plot": plot, "animation": animate}
+    _echo(result, flags["as_json"], lambda: format_run(result), files)
 
-        typer.echo(json.dumps(result.to_dict(), indent=2, allow_nan=False))
-    else:
-        typer.echo(format_run(result))
-        for flag, path in (("plot", plot), ("animation", animate)):
-            if path is not None:
-                typer.echo(f"{flag:<11} {path}")
+
+def _simulate_run(command: str, flags: dict, params):
+    """`cpod run`'s run (cpod.gait.runs.simulate_run), or InputError."""
+    from cpod.gait.controllers import controller_from
+    from cpod.gait.runs import simulate_run
+    from cpod.params import ParameterError
+    from cpod.sim.trajectory import TrajectoryTooLong
+
+    plot, animate = flags["plot"], flags["animate"]
+    apex = flags["height"], flags["speed"], flags["angle"]
+    options = {k: flags[k] for k in STRIDE_OPTION_FLAGS}
+    try:
+        controller = controller_from(flags["controller"])
+        drawn = plot is not None or animate is not None
+        return simulate_run(
+            *apex, flags["strides"], params, controller, trajectory=drawn, **options
+        )
+    except TrajectoryTooLong as error:
+        which = "--plot/--animate" if plot and animate else "--plot" if plot else "--animate"
+        raise InputError(command, f"{which}: the run is too long to draw ({_too_long(error)}): "
+                         "give fewer --strides") from None  # fmt: skip
+    except ParameterError as error:
+        raise InputError(command, str(error)) from None
 
 
 @app.command()
@@ -271,17 +236,7 @@ def sweep(
     from cpod.sweep.config import ConfigError, load_config
 
     chunk_size = runner.DEFAULT_CHUNK_SIZE if chunk_size is None else chunk_size
-    for bad, problem in (
-        (executor not in (None, *executors.EXECUTORS),
-         f"--executor must be one of {', '.join(executors.EXECUTORS)}, got {executor!r}"),
-        (address is not None and executor != "dask", "--address needs --executor dask"),
-        (address is not None and not _ADDRESS.match(address),
-         f"--address must look like tcp://HOST:PORT, got {address!r}"),
-        (workers is not None and workers < 1, f"--workers must be >= 1, got {workers}"),
-        (chunk_size < 1, f"--chunk-size must be >= 1, got {chunk_size}"),
-    ):  # fmt: skip
-        if bad:
-            raise InputError(command, problem)
+    _check_sweep_flags(command, executor, address, workers, chunk_size)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always", executors.ExecutorWarning)
@@ -305,6 +260,25 @@ def sweep(
     except OSError as error:  # the disk failed under the sweep (full, gone): what is saved stays
         raise disk_failed(command, error) from None
     typer.echo(report.summary())
+
+
+def _check_sweep_flags(
+    command: str, executor: str | None, address: str | None, workers: int | None, chunk_size: int
+) -> None:
+    """InputError for the first of `cpod sweep`'s flags that is bad."""
+    from cpod.sweep import executors
+
+    for bad, problem in (
+        (executor not in (None, *executors.EXECUTORS),
+         f"--executor must be one of {', '.join(executors.EXECUTORS)}, got {executor!r}"),
+        (address is not None and executor != "dask", "--address needs --executor dask"),
+        (address is not None and not _ADDRESS.match(address),
+         f"--address must look like tcp://HOST:PORT, got {address!r}"),
+        (workers is not None and workers < 1, f"--workers must be >= 1, got {workers}"),
+        (chunk_size < 1, f"--chunk-size must be >= 1, got {chunk_size}"),
+    ):  # fmt: skip
+        if bad:
+            raise InputError(command, problem)
 
 
 @app.command(short_help="Rebuild Table 2, Fig. 3 and a Fig. 2 from sweep results.")

@@ -1,17 +1,25 @@
-"""What the cpod commands share: the flags of a stride (typer annotations, each
-flag's name, type and help in one place), the errors a command ends with, its
-model parameters and picture files."""
+"""What the cpod commands share: the flags of a stride (each flag's name, type, help
+and default in one place, the defaults the records', cpod.models' Params and
+cpod.sim.options.StrideOptions), the errors a command ends with, its model
+parameters and picture files."""
 
 from __future__ import annotations
 
+import ast
+import contextlib
 import errno
+import importlib.util
+import math
 import os
+from collections.abc import Callable
+from inspect import Parameter, Signature
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 from typer import Option
 
 PLOT_FORMATS = (".png", ".pdf", ".svg")
+REQUIRED = Parameter.empty
 
 
 class CommandFailed(Exception):
@@ -38,13 +46,13 @@ def check_environment(command: str) -> None:
         raise InputError(command, problem)
 
 
-def model_from_flags(command: str, model: str, **values):
-    """The Params or SlipParams the flags give, or InputError."""
+def model_from_flags(command: str, flags: dict[str, Any]):
+    """The Params or SlipParams the flags (MODEL_FLAGS) give, or InputError."""
     from cpod.models import model_params
     from cpod.params import ParameterError
 
     try:
-        return model_params(model, **values)
+        return model_params(flags["model"], **{k: flags[k] for k in PARAM_FLAGS})
     except ParameterError as error:
         raise InputError(command, str(error)) from None
 
@@ -80,38 +88,79 @@ def disk_failed(command: str, error: OSError) -> CommandFailed:
     return CommandFailed(command, f"error: {where}{error.strerror or error}", code)
 
 
-Height = Annotated[float, Option("--height", help="Apex hip height [m], > 0.")]
-Speed = Annotated[float, Option("--speed", help="Apex horizontal speed [m/s].")]
-Angle = Annotated[
-    float, Option("--angle", help="Touchdown leg angle [deg]; > 0 puts the contact ahead.")
-]
-ToeToRolling = Annotated[
-    bool, Option("--toe-to-rolling", help="Let toe stance switch back to rolling.")
-]
-AsJson = Annotated[bool, Option("--json", help="Print the result as strict JSON.")]
-Model = Annotated[str, Option("--model", help="cpod (the half-circular leg) or slip.")]
-Mass = Annotated[float, Option("--mass", help="Body mass [kg].")]
-R0 = Annotated[
-    float | None, Option("--r0", help="C-Pod: uncompressed leg radius [m]. [default: 0.19]")
-]
-BendingStiffness = Annotated[
-    float | None, Option("--EI", help="C-Pod: leg bending stiffness [N m^2]. [default: 2.7859]")
-]
-LegLength = Annotated[
-    float | None, Option("--leg-length", help="SLIP: leg rest length [m]. [default: 0.38]")
-]
-Stiffness = Annotated[
-    float | None,
-    Option("--stiffness", help="SLIP: leg stiffness [N/m]. [default: 258.6, 2 EI / (pi r0^3)]"),
-]
-Gravity = Annotated[float, Option("--g", help="Gravity [m/s^2].")]
-Damping = Annotated[float, Option("--damping", help="Leg damping [N s/m], >= 0.")]
-HipTorque = Annotated[float, Option("--hip-torque", help="Hip torque in stance [N m].")]
-TouchdownAngle = Annotated[
-    str,
-    Option(
-        "--touchdown-angle",
-        help="C-Pod: --angle is the leg's (leg) or the hip-contact line's (virtual_leg).",
-    ),
-]
-Integrator = Annotated[str, Option("--integrator", help="fast (compiled) or scipy (solve_ivp).")]
+def record_defaults(module: str, record: str) -> dict[str, Any]:
+    """The field defaults of dataclass ``record`` of ``module`` (those written as
+    literals or math), read from its source, not imported: the models load numba,
+    which must wait for check_environment."""
+    spec = importlib.util.find_spec(module)
+    source = Path(spec.origin).read_text(encoding="utf-8")  # type: ignore[union-attr, arg-type]
+    found = next(n for n in ast.parse(source).body if getattr(n, "name", "") == record)
+    defaults = {}
+    for item in found.body:  # type: ignore[attr-defined]
+        if isinstance(item, ast.AnnAssign) and isinstance(item.target, ast.Name) and item.value:
+            code = compile(ast.Expression(item.value), module, "eval")
+            with contextlib.suppress(NameError):  # (a default from another module: unused)
+                defaults[item.target.id] = eval(code, {"__builtins__": {}, "math": math})
+    return defaults
+
+
+CPOD = record_defaults("cpod.models.cpod", "Params")
+SLIP = record_defaults("cpod.models.slip", "Params")
+OPTIONS = record_defaults("cpod.sim.options", "StrideOptions")
+# The flags both models have, and the model's own ones (None: the model's default).
+SHARED_PARAMS = tuple(k for k in CPOD if k in SLIP)
+PARAM_FLAGS = SHARED_PARAMS + tuple(k for k in (*CPOD, *SLIP) if k not in SHARED_PARAMS)
+if any(CPOD[k] != SLIP[k] for k in SHARED_PARAMS):  # (one flag, one default)
+    raise AssertionError("the models' shared parameters have different defaults")
+
+
+def flag(name: str, kind: Any, option: str, text: str, default: Any = REQUIRED) -> Parameter:
+    """One flag of a command: a keyword ``name`` of type ``kind``, ``option`` on the
+    command line, ``text`` its help (REQUIRED: no default)."""
+    return Parameter(name, Parameter.KEYWORD_ONLY, default=default,
+                     annotation=Annotated[kind, Option(option, help=text)])  # fmt: skip
+
+
+def with_flags(*flags: Parameter) -> Callable[[Callable], Callable]:
+    """Give a command taking ``**flags`` these flags, in this order: typer reads the
+    command's inspect.signature."""
+
+    def command(function: Callable) -> Callable:
+        function.__signature__ = Signature(flags)  # type: ignore[attr-defined]
+        return function
+
+    return command
+
+
+APEX_FLAGS = (
+    flag("height", float, "--height", "Apex hip height [m], > 0."),
+    flag("speed", float, "--speed", "Apex horizontal speed [m/s]."),
+    flag("angle", float, "--angle", "Touchdown leg angle [deg]; > 0 puts the contact ahead."),
+)
+OUTPUT_FLAGS = (
+    flag("toe_to_rolling", bool, "--toe-to-rolling", "Let toe stance switch back to rolling.",
+         OPTIONS["toe_to_rolling"]),
+    flag("as_json", bool, "--json", "Print the result as strict JSON.", False),
+)  # fmt: skip
+_STIFFNESS = f"{SLIP['stiffness']:.4g}, 2 EI / (pi r0^3)"
+MODEL_FLAGS = (
+    flag("model", str, "--model", "cpod (the half-circular leg) or slip.", OPTIONS["model"]),
+    flag("mass", float, "--mass", "Body mass [kg].", CPOD["mass"]),
+    flag("r0", float | None, "--r0",
+         f"C-Pod: uncompressed leg radius [m]. [default: {CPOD['r0']:g}]", None),
+    flag("EI", float | None, "--EI",
+         f"C-Pod: leg bending stiffness [N m^2]. [default: {CPOD['EI']:g}]", None),
+    flag("leg_length", float | None, "--leg-length",
+         f"SLIP: leg rest length [m]. [default: {SLIP['leg_length']:g}]", None),
+    flag("stiffness", float | None, "--stiffness",
+         f"SLIP: leg stiffness [N/m]. [default: {_STIFFNESS}]", None),
+    flag("g", float, "--g", "Gravity [m/s^2].", CPOD["g"]),
+    flag("damping", float, "--damping", "Leg damping [N s/m], >= 0.", CPOD["damping"]),
+    flag("hip_torque", float, "--hip-torque", "Hip torque in stance [N m].", CPOD["hip_torque"]),
+    flag("touchdown_angle", str, "--touchdown-angle",
+         "C-Pod: --angle is the leg's (leg) or the hip-contact line's (virtual_leg).",
+         OPTIONS["touchdown_angle"]),
+    flag("integrator", str, "--integrator", "fast (compiled) or scipy (solve_ivp).",
+         OPTIONS["integrator"]),
+)  # fmt: skip
+STRIDE_OPTION_FLAGS = ("toe_to_rolling", "touchdown_angle", "integrator")

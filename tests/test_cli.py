@@ -454,3 +454,16 @@ def test_a_value_echoed_in_an_error_is_cut_to_a_readable_length(capsys, quick_re
     assert code == 2 and len(err) < 400, err[:400]
     assert_one_error_line(err, f"cpod {args[0]}")
     assert "..." in err
+
+
+def test_the_stride_flags_defaults_are_the_records():
+    """cpod.cli_support reads them from the records' source (no numba before the
+    environment is checked): the same values the records have."""
+    import dataclasses
+
+    from cpod import Params, SlipParams, StrideOptions
+    from cpod.cli_support import CPOD, OPTIONS, SLIP
+
+    assert Params().as_dict() == CPOD and SlipParams().as_dict() == SLIP
+    options = dataclasses.asdict(StrideOptions())
+    assert {k: options[k] for k in OPTIONS} == OPTIONS and "integrator" in OPTIONS
