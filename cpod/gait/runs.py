@@ -140,20 +140,45 @@ def simulate_run(
         with ``trajectory``, a run of more than MAX_TRAJECTORY_SAMPLES samples in all
         (TrajectoryTooLong).
     """
-    import pandas as pd
+    strides = _checked_strides(strides)
+    height, speed, angle = check_initial_condition(height, speed, angle)
+    params, controller = _checked_model(params, controller)
+    return _chained(height, speed, angle, strides, params, controller, trajectory, stride_options)
 
+
+def _checked_strides(strides: object) -> int:
+    """simulate_run's ``strides``, checked (ParameterError)."""
     if isinstance(strides, bool) or not isinstance(strides, numbers.Integral):
         raise ParameterError(f"strides must be a whole number, got {strides!r}")
     if not 1 <= strides <= MAX_RUN_STRIDES:
         raise ParameterError(f"strides must be within 1..{MAX_RUN_STRIDES:,}, got {strides}")
-    strides = int(strides)
-    height, speed, angle = check_initial_condition(height, speed, angle)
+    return int(strides)
+
+
+def _checked_model(params, controller) -> tuple[Params | SlipParams, Controller]:
+    """simulate_run's ``params`` and ``controller``, checked (None: the default)."""
     params = Params() if params is None else params
     model_of(params)  # (ParameterError for what is no model's parameters)
     controller = FixedAngle() if controller is None else controller
     if not callable(controller):
         raise ParameterError(f"controller must be callable (apex -> (angle, torque)), got "
                              f"{type(controller).__name__}")  # fmt: skip
+    return params, controller
+
+
+def _chained(
+    height: float,
+    speed: float,
+    angle: float,
+    strides: int,
+    params: Params | SlipParams,
+    controller: Controller,
+    trajectory: bool,
+    stride_options: dict,
+) -> RunResult:
+    """simulate_run's strides, its arguments checked."""
+    import pandas as pd
+
     rows, parts = [], []
     samples = 0
     t0 = x0 = 0.0
