@@ -46,6 +46,11 @@ class Refused(Exception):
 
 def read_yaml(path: Path) -> Any:
     """The plain data of a YAML file (None for an empty one); raises Refused."""
+    return _parsed(_text(path))
+
+
+def _text(path: Path) -> str:
+    """A config file's text (a regular file, UTF-8, at most MAX_FILE_BYTES); Refused."""
     try:
         info = os.stat(path)  # a FIFO or a device is refused before it is opened
         if stat.S_ISDIR(info.st_mode):
@@ -62,13 +67,17 @@ def read_yaml(path: Path) -> Any:
             raw = file.read(MAX_FILE_BYTES + 1)  # a size of 0 (as in /proc) proves nothing
         if len(raw) > MAX_FILE_BYTES:
             raise Refused("", f"is more than {MAX_FILE_BYTES:,} bytes, more than a config may be")
-        text = raw.decode("utf-8")
+        return raw.decode("utf-8")
     except FileNotFoundError:
         raise Refused("", "no such file") from None
     except UnicodeDecodeError as error:
         raise Refused("", f"cannot be read: not UTF-8 text ({error.reason})") from None
     except (OSError, ValueError) as error:
         raise Refused("", f"cannot be read: {_reason(error)}") from None
+
+
+def _parsed(text: str) -> Any:
+    """The plain data of a YAML text (None for an empty one), checked (_check); Refused."""
     loader = _LOADER(text)
     try:
         node = loader.get_single_node()

@@ -11,6 +11,7 @@ turns back; a fold is where the parameter's share of the tangent changes sign.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable
 
@@ -64,8 +65,9 @@ class FamilySpec:
     guess: tuple[float, ...]
 
 
-def _residual_function(spec: FamilySpec, params, opts) -> tuple[Callable, int]:
-    """G(x, value) = map(x) - x for the unknowns x, and their number."""
+def _is_conservative(spec: FamilySpec, params) -> bool:
+    """Whether the family lies on energy levels (an energy or a speed given or
+    followed), after checking its parameter is one (ParameterError)."""
     model_fields = [f.name for f in dataclasses.fields(params)]
     if spec.parameter not in FAMILY_PARAMETERS and spec.parameter not in model_fields:
         choices = ", ".join((*FAMILY_PARAMETERS, *model_fields))
@@ -78,18 +80,27 @@ def _residual_function(spec: FamilySpec, params, opts) -> tuple[Callable, int]:
             "families on energy levels (give an energy or a speed), and its full map "
             "has an eigenvalue of exactly 1"
         )
+    return conservative
 
-    def setting(value: float):
-        angle, energy, speed, p = spec.angle, spec.energy, spec.speed, params
-        if spec.parameter == "angle":
-            angle = value
-        elif spec.parameter == "energy":
-            energy, speed = value, None
-        elif spec.parameter == "speed":
-            speed, energy = value, None
-        else:
-            p = dataclasses.replace(params, **{spec.parameter: value})
-        return angle, energy, speed, p
+
+def _setting(spec: FamilySpec, params, value: float):
+    """(angle, energy, speed, params) with the family's parameter at ``value``."""
+    angle, energy, speed, p = spec.angle, spec.energy, spec.speed, params
+    if spec.parameter == "angle":
+        angle = value
+    elif spec.parameter == "energy":
+        energy, speed = value, None
+    elif spec.parameter == "speed":
+        speed, energy = value, None
+    else:
+        p = dataclasses.replace(params, **{spec.parameter: value})
+    return angle, energy, speed, p
+
+
+def _residual_function(spec: FamilySpec, params, opts) -> tuple[Callable, int]:
+    """G(x, value) = map(x) - x for the unknowns x, and their number."""
+    conservative = _is_conservative(spec, params)
+    setting = functools.partial(_setting, spec, params)
 
     def G(x: np.ndarray, value: float) -> np.ndarray:
         try:
@@ -206,35 +217,40 @@ def follow_family(
         if len(points) >= MAX_POINTS:
             _ended(points, f"ended: {MAX_POINTS} points (a larger step goes further)")
             break
-        z_pred = z + ds * t * scales
-        result = _correct(G, z_pred, t, scales, steps)
-        t_new = None
-        if result is not None:
-            t_new = _tangent(_jacobian(G, result[0], steps), t, scales)
-            # a step that turns the curve sharply or lands far from its prediction may
-            # have jumped to another branch: shorten it
-            moved = np.linalg.norm((result[0] - z_pred) / scales)
-            if np.dot(t_new, t) < math.cos(math.radians(15.0)) or moved > 0.3 * ds:
-                result = None
+        result = _arclength_step(G, z, t, ds, scales, steps)
         if result is None:
             if ds < 1e-4:
                 _ended(points, "ended: the continuation failed")
                 break
             ds *= 0.5
             continue
-        z_new, _ = result
+        z_new, t_new = result
         if not low - 1e-12 * span <= z_new[-1] <= high + 1e-12 * span:
             _ended(points, "ended: left the range")
             break
-        point = _point(G, spec, z_new, steps, "")
-        if t_new[-1] * t[-1] < 0:
-            point["event"] = "fold"
+        point = _point(G, spec, z_new, steps, "fold" if t_new[-1] * t[-1] < 0 else "")
         if point["stable"] != points[-1]["stable"]:
             point["event"] = (point["event"] + ", " if point["event"] else "") + "stability change"
         points.append(point)
         z, t = z_new, t_new
         ds = min(ds * 1.3, 1.0)
     return points
+
+
+def _arclength_step(G, z, t, ds, scales, steps) -> tuple[np.ndarray, np.ndarray] | None:
+    """The next point along the family, ``ds`` on from ``z`` along the tangent ``t``,
+    and its tangent; None where the step failed or may have jumped branches."""
+    z_pred = z + ds * t * scales
+    result = _correct(G, z_pred, t, scales, steps)
+    if result is None:
+        return None
+    t_new = _tangent(_jacobian(G, result[0], steps), t, scales)
+    # a step that turns the curve sharply or lands far from its prediction may have
+    # jumped to another branch: shorten it
+    moved = np.linalg.norm((result[0] - z_pred) / scales)
+    if np.dot(t_new, t) < math.cos(math.radians(15.0)) or moved > 0.3 * ds:
+        return None
+    return result[0], t_new
 
 
 def _ended(points: list[dict], why: str) -> None:

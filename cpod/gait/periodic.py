@@ -216,16 +216,7 @@ def _on_energy_level(angle, params, energy, guess, opts) -> PeriodicGait:
     heights = low + (top - low) * np.linspace(0.0, 1.0, SCAN_POINTS + 2)[1:-1] ** 2
     if guess is not None:  # near the guess first
         heights = heights[np.argsort(np.abs(heights - guess))]
-    h, residual = math.nan, math.inf
-    for bracket in _brackets(excess, heights, guess is not None):
-        try:
-            root = brentq(excess, *bracket, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
-        except ValueError:  # the map fails inside the bracket: no root of it there
-            continue
-        if abs(excess(root)) < residual:
-            h, residual = root, abs(excess(root))
-        if residual <= RESIDUAL_TOL:
-            break
+    h, residual = _level_root(excess, heights, guess is not None)
     if not math.isfinite(h):  # (a sign change across a jump of the map is no fixed point)
         return _not_found(angle, energy, "no sign change of height' - height on the energy level")
     step = apex_map(h, _level_speed(energy, h, params, sign), angle, params, **opts)
@@ -242,6 +233,22 @@ def _on_energy_level(angle, params, energy, guess, opts) -> PeriodicGait:
     )  # fmt: skip
 
 
+def _level_root(excess, heights, near_guess: bool) -> tuple[float, float]:
+    """The root of excess in the first bracket (_brackets) where it converges, else
+    the one of least residual, and its residual (nan, inf: none)."""
+    h, residual = math.nan, math.inf
+    for bracket in _brackets(excess, heights, near_guess):
+        try:
+            root = brentq(excess, *bracket, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+        except ValueError:  # the map fails inside the bracket: no root of it there
+            continue
+        if abs(excess(root)) < residual:
+            h, residual = root, abs(excess(root))
+        if residual <= RESIDUAL_TOL:
+            break
+    return h, residual
+
+
 def _brackets(excess, heights, near_guess: bool) -> list[tuple[float, float]]:
     """Neighbouring heights of the scan between which excess changes sign: from the
     lowest, or, given a guess (``heights`` sorted by distance from it), the nearest
@@ -252,6 +259,16 @@ def _brackets(excess, heights, near_guess: bool) -> list[tuple[float, float]]:
     if near_guess:
         pairs.sort(key=lambda ab: abs(0.5 * (ab[0] + ab[1]) - heights[0]))
     return pairs
+
+
+def _damped(step_of, z: np.ndarray, dz: np.ndarray, residual: float) -> np.ndarray:
+    """The Newton step ``dz``, halved (up to 30 times) until the residual falls."""
+    for _ in range(30):
+        trial = step_of(z + dz) - (z + dz)
+        if np.all(np.isfinite(trial)) and np.max(np.abs(trial)) < residual:
+            break
+        dz *= 0.5
+    return dz
 
 
 def _central(f, x: float, h: float) -> float:
@@ -293,13 +310,7 @@ def _full_map(angle, params, guess, opts) -> PeriodicGait:
             dz = np.linalg.solve(jac, -f)
         except np.linalg.LinAlgError:
             return _not_found(angle, math.nan, "singular Jacobian (a conservative model?)", 2)
-        # damped: halve the step until the residual falls
-        for _ in range(30):
-            trial = step_of(z + dz) - (z + dz)
-            if np.all(np.isfinite(trial)) and np.max(np.abs(trial)) < residual:
-                break
-            dz *= 0.5
-        z = z + dz
+        z = z + _damped(step_of, z, dz, residual)
     found = residual <= RESIDUAL_TOL
     coarse, fine = jacobian(z, 1.0), jacobian(z, 0.5)
     eigen = tuple(complex(v) for v in np.linalg.eigvals(fine))
