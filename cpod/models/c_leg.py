@@ -57,27 +57,21 @@ def rolling_spring(
 
 @compiled
 def rolling_stance_load(
-    x: float,
-    y: float,
-    vx: float,
-    vy: float,
-    x_ctd: float,
-    l_td: float,
-    r0: float,
-    EI: float,
-    damping: float,
-    with_rate: bool,
+    x: float, y: float, vx: float, vy: float, x_ctd: float, l_td: float, p, with_rate: bool
 ) -> tuple[float, float, float, float, float]:
     """Leg force in rolling stance, its virtual leg v_c = contact - hip and the
     deflection rate: (F, v_c,x, v_c,y, rho_c, d delta/dt).
 
-    F = k(r, l) delta + c d delta/dt (rolling_spring and the damper).  The rate is
-    computed (through eq. 1) for a damped leg or ``with_rate``; it is 0 otherwise.
+    F = k(r, l) delta + c d delta/dt (rolling_spring and the damper), with r0, EI and
+    c = damping from ``p`` (the C-Pod's parameter record).  The rate is computed
+    (through eq. 1) for a damped leg or ``with_rate``; it is 0 otherwise.
     """
-    force, vc_x, vc_y, rho_c, u, sin_u, cos_u = rolling_spring(x, y, x_ctd, l_td, r0, EI)
+    damping = p.damping
+    force, vc_x, vc_y, rho_c, u, sin_u, cos_u = rolling_spring(x, y, x_ctd, l_td, p.r0, p.EI)
     rate = 0.0
     if damping != 0.0 or with_rate:
-        rate = rolling_rates_on_arc(x, y, vx, vy, x_ctd, l_td, r0, u, sin_u, cos_u)[0]
+        arc = (u, sin_u, cos_u)
+        rate = rolling_rates_on_arc(x, y, vx, vy, x_ctd, l_td, p.r0, arc)[0]
     if damping != 0.0:
         force += damping * rate
     return force, vc_x, vc_y, rho_c, rate
@@ -149,8 +143,7 @@ def rolling_stance_rates(
     """Time derivatives in rolling stance of the deflection delta = rho_c0 - rho_c and
     of the toe's circle angle psi_T, by implicit differentiation of eq. (1)
     (rolling_rates_on_arc)."""
-    u, s, c = rolling_half_arc(x, y, x_ctd, l_td)
-    return rolling_rates_on_arc(x, y, vx, vy, x_ctd, l_td, r0, u, s, c)
+    return rolling_rates_on_arc(x, y, vx, vy, x_ctd, l_td, r0, rolling_half_arc(x, y, x_ctd, l_td))
 
 
 @compiled
@@ -162,16 +155,15 @@ def rolling_rates_on_arc(
     x_ctd: float,
     l_td: float,
     r0: float,
-    u: float,
-    s: float,
-    c: float,
+    arc: tuple[float, float, float],
 ) -> tuple[float, float]:
-    """rolling_stance_rates given the half arc u (and its sine s, cosine c) of eq. (1).
+    """rolling_stance_rates given the half arc of eq. (1), ``arc`` = (u, sin u, cos u).
 
     With q = D / y = ratio(u): u' = q' / ratio'(u), ratio'(u) = 2 - N cos u / sin^3 u,
     N = 2u - sin 2u; then r = y / (2 sin^2 u), l = 2 u r, rho_c = y / sin u,
     psi_T = -2u + l0 / r are differentiated directly.
     """
+    u, s, c = arc
     l0 = PI * r0
     d = x - x_ctd + l_td
     q_rate = (vx * y - d * vy) / (y * y)

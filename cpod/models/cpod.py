@@ -261,16 +261,15 @@ def derivatives(
     phase: int,
     c: float,
     p: Record,
-    xi: float,
-    y: float,
-    vx: float,
-    vy: float,
+    s: tuple[float, float, float, float],
     full: bool,
     extras: bool,
 ) -> tuple[float, float, float, float, float, float, float, float, float]:
     """d/dt (xi, y, vx, vy, W_damping, W_torque) in stance, then with ``extras`` the
     normal force, the friction ratio and d delta/dt (cpod.models.point_mass).  Without
-    ``full`` (a lossless leg) only the spring's force: section 3's dynamics exactly."""
+    ``full`` (a lossless leg) only the spring's force: section 3's dynamics exactly.
+    ``s`` is the stance state's motion (xi, y, vx, vy)."""
+    xi, y, vx, vy = s
     if not full:
         if phase == ROLLING:
             force, vc_x, vc_y, rho_c = rolling_stance_force(xi, y, 0.0, c, p.r0, p.EI)
@@ -279,12 +278,10 @@ def derivatives(
         ax, ay = stance_acceleration(vc_x, vc_y, rho_c, force, 0.0, p.mass, p.g)
         return vx, vy, ax, ay, 0.0, 0.0, 0.0, 0.0, 0.0
     if phase == ROLLING:
-        force, vc_x, vc_y, rho_c, rate = rolling_stance_load(
-            xi, y, vx, vy, 0.0, c, p.r0, p.EI, p.damping, extras
-        )
+        load = rolling_stance_load(xi, y, vx, vy, 0.0, c, p, extras)
     else:
-        force, vc_x, vc_y, rho_c, rate = toe_stance_load(xi, y, vx, vy, 0.0, p.r0, p.EI, p.damping)
-    return point_mass_derivatives(force, vc_x, vc_y, rho_c, rate, vx, vy, p, extras)
+        load = toe_stance_load(xi, y, vx, vy, 0.0, p.r0, p.EI, p.damping)
+    return point_mass_derivatives(load, vx, vy, p, extras)
 
 
 @compiled
@@ -381,7 +378,7 @@ def leg_columns(
     if phase == ROLLING:
         u, _, _, r, l, _ = rolling_leg_shape(x, y, x_ref, c)
         angle, contact = PI - 2.0 * u, rolling_contact_x(l, c, x_ref)
-        force = rolling_stance_load(x - x_ref, y, vx, vy, 0.0, c, p.r0, p.EI, p.damping, True)
+        force = rolling_stance_load(x - x_ref, y, vx, vy, 0.0, c, p, False)
     else:
         s, _, _, r, _ = toe_leg_shape(x, y, x_ref, PI * p.r0)
         angle, contact = toe_stance_leg_angle(virtual_leg_angle(x, y, x_ref, 0.0), s), x_ref

@@ -67,20 +67,14 @@ def friction_ratio(fx: float, fy: float, vc_x: float, vc_y: float) -> float:
 
 @compiled
 def point_mass_derivatives(
-    force: float,
-    vc_x: float,
-    vc_y: float,
-    rho_c: float,
-    rate: float,
-    vx: float,
-    vy: float,
-    p,
-    extras: bool,
+    load: tuple[float, float, float, float, float], vx: float, vy: float, p, extras: bool
 ) -> tuple[float, float, float, float, float, float, float, float, float]:
-    """d/dt (xi, y, vx, vy, W_damping, W_torque) of a point mass on a leg of force
-    ``force`` along v_c (deflection rate ``rate``) and the hip torque p.hip_torque,
-    then, with ``extras``, the normal force F_y, the friction ratio |F_x / F_y| and
-    ``rate``; without, those three are 0.  ``p`` has mass, g, damping, hip_torque."""
+    """d/dt (xi, y, vx, vy, W_damping, W_torque) of a point mass on a leg whose
+    ``load`` is (F, v_c,x, v_c,y, rho_c, d delta/dt) (a model's stance load: force
+    along v_c, deflection rate) and the hip torque p.hip_torque, then, with
+    ``extras``, the normal force F_y, the friction ratio |F_x / F_y| and the rate;
+    without, those three are 0.  ``p`` has mass, g, damping, hip_torque."""
+    force, vc_x, vc_y, rho_c, rate = load
     torque = p.hip_torque
     ax, ay = stance_acceleration(vc_x, vc_y, rho_c, force, torque, p.mass, p.g)
     fy = ratio = 0.0

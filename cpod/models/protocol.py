@@ -98,9 +98,10 @@ class ModelKernel(NamedTuple):
     lossless(phase, p) -> bool
         Whether the phase's right-hand side is its spring's alone (no damper, no
         torque): the kernel then calls ``derivatives`` with ``full`` False.
-    derivatives(phase, c, p, xi, y, vx, vy, full, extras) -> 9 floats
-        d/dt of the stance state, then the normal force, the friction ratio and the
-        liftoff guard's rate (with ``extras``; else 0).  ``full`` and ``extras`` are
+    derivatives(phase, c, p, s, full, extras) -> 9 floats
+        d/dt of the stance state at its motion s = (xi, y, vx, vy), then the normal
+        force, the friction ratio and the liftoff guard's rate (with ``extras``;
+        else 0).  ``full`` and ``extras`` are
         compile-time constants where the kernel calls it.
     n_guards() -> int
         How many guards the model's phases have (at most 6).

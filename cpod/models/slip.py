@@ -204,20 +204,16 @@ def derivatives(
     phase: int,
     c: float,
     p: Record,
-    xi: float,
-    y: float,
-    vx: float,
-    vy: float,
+    s: tuple[float, float, float, float],
     full: bool,
     extras: bool,
 ) -> tuple[float, float, float, float, float, float, float, float, float]:
     """d/dt (xi, y, vx, vy, W_damping, W_torque), then with ``extras`` the normal
     force, the friction ratio and d delta/dt (cpod.models.point_mass); ``full`` is
-    not needed (lossless is False)."""
-    force, vc_x, vc_y, rho, rate = slip_stance_load(
-        xi, y, vx, vy, p.leg_length, p.stiffness, p.damping
-    )
-    return point_mass_derivatives(force, vc_x, vc_y, rho, rate, vx, vy, p, extras)
+    not needed (lossless is False); ``s`` is the stance state's motion (xi, y, vx, vy)."""
+    xi, y, vx, vy = s
+    load = slip_stance_load(xi, y, vx, vy, p.leg_length, p.stiffness, p.damping)
+    return point_mass_derivatives(load, vx, vy, p, extras)
 
 
 @compiled

@@ -113,9 +113,9 @@ def _stage(
         s3 += a * K[j, 3]
     y0, y1, y2, y3 = y[0] + h * s0, y[1] + h * s1, y[2] + h * s2, y[3] + h * s3
     if spring:  # (constant flags: each combination is compiled apart, and inlined)
-        d = model.derivatives(st.phase, st.c, st.p, y0, y1, y2, y3, False, False)
+        d = model.derivatives(st.phase, st.c, st.p, (y0, y1, y2, y3), False, False)
     else:
-        d = model.derivatives(st.phase, st.c, st.p, y0, y1, y2, y3, True, False)
+        d = model.derivatives(st.phase, st.c, st.p, (y0, y1, y2, y3), True, False)
     K[row, 0], K[row, 1], K[row, 2], K[row, 3], K[row, 4], K[row, 5] = d[:6]
 
 
@@ -137,9 +137,8 @@ def attempt_step(model, st: StancePhase, y: np.ndarray, h: float, opts, ws) -> f
         for j in range(N_STAGES):
             acc += B[j] * K[j, i]
         y_new[i] = y[i] + h * acc
-    f_new = model.derivatives(
-        st.phase, st.c, st.p, y_new[0], y_new[1], y_new[2], y_new[3], True, True
-    )
+    motion = (y_new[0], y_new[1], y_new[2], y_new[3])
+    f_new = model.derivatives(st.phase, st.c, st.p, motion, True, True)
     for i in range(N_STATE):
         K[N_STAGES, i] = f_new[i]
     reaction[0], reaction[1], reaction[2] = f_new[6], f_new[7], f_new[8]

@@ -43,15 +43,16 @@ class StancePhase(NamedTuple):
 @compiled
 def stance_rhs(model, st: StancePhase, s: np.ndarray, out: np.ndarray) -> None:
     """d/dt of the stance state into ``out[:6]`` (the model's derivatives on arrays)."""
+    motion = (s[0], s[1], s[2], s[3])
     out[0], out[1], out[2], out[3], out[4], out[5], _, _, _ = model.derivatives(
-        st.phase, st.c, st.p, s[0], s[1], s[2], s[3], True, False
+        st.phase, st.c, st.p, motion, True, False
     )
 
 
 @compiled
 def stance_ground_reaction(model, st: StancePhase, s: np.ndarray) -> tuple[float, float]:
     """The normal force F_y [N] and the friction ratio at stance state ``s``."""
-    d = model.derivatives(st.phase, st.c, st.p, s[0], s[1], s[2], s[3], True, True)
+    d = model.derivatives(st.phase, st.c, st.p, (s[0], s[1], s[2], s[3]), True, True)
     return d[6], d[7]
 
 
