@@ -61,6 +61,29 @@ def first_dip(
     return 0.0, g_start, -1.0, 0.0
 
 
+@compiled(inline=True)
+def brent_interpolation(
+    xa: float, xb: float, xc: float, fa: float, fb: float, fc: float, m: float
+) -> tuple[float, float]:
+    """Brent's trial step p / q from the best point xb, as (p, q) with p >= 0: the
+    secant through xa, xb where xa == xc, else inverse quadratic interpolation
+    through the three points; m is half the bracket's width (xc - xb) / 2."""
+    s = fb / fa
+    if xa == xc:
+        pn = 2.0 * m * s
+        qd = 1.0 - s
+    else:
+        qa = fa / fc
+        r = fb / fc
+        pn = s * (2.0 * m * qa * (qa - r) - (xb - xa) * (r - 1.0))
+        qd = (qa - 1.0) * (r - 1.0) * (s - 1.0)
+    if pn > 0.0:
+        qd = -qd
+    else:
+        pn = -pn
+    return pn, qd
+
+
 @compiled
 def locate_guard_zero(
     model,
@@ -93,19 +116,7 @@ def locate_guard_zero(
         if abs(m) <= tol or fb == 0.0:
             break
         if abs(e) >= tol and abs(fa) > abs(fb):
-            s = fb / fa
-            if xa == xc:
-                pn = 2.0 * m * s
-                qd = 1.0 - s
-            else:
-                qa = fa / fc
-                r = fb / fc
-                pn = s * (2.0 * m * qa * (qa - r) - (xb - xa) * (r - 1.0))
-                qd = (qa - 1.0) * (r - 1.0) * (s - 1.0)
-            if pn > 0.0:
-                qd = -qd
-            else:
-                pn = -pn
+            pn, qd = brent_interpolation(xa, xb, xc, fa, fb, fc, m)
             if 2.0 * pn < min(3.0 * m * qd - abs(tol * qd), abs(e * qd)):
                 e = d
                 d = pn / qd

@@ -216,6 +216,57 @@ def start_phase(
     return True, n_traj
 
 
+@compiled(inline=True)
+def step_event(
+    model, st: StancePhase, step: Step, elapsed: float, lift_rate: float, rec, opts, ws
+) -> tuple[int, float, float]:
+    """The earliest guard that fires within an accepted step, ``elapsed`` [s] after
+    the phase start at its end: (guard or -1, its step fraction, d delta/dt at the
+    step's end).  The step's dense output is built where a guard crossed, a
+    trajectory is recorded (``rec``) or the deflection may have dipped below zero:
+    its rate turned from < 0 (``lift_rate``, at the step's start) to > 0 (a liftoff
+    the step's ends do not show)."""
+    reaction = ws[ROW_REACTION]
+    any_crossed = crossed_guards(model, st, elapsed, opts, ws)
+    dips = ws[ROW_CROSSED, liftoff_guard(model)] == 0.0 and lift_rate < 0.0 < reaction[2]
+    fired, x_fire = -1, 2.0
+    if any_crossed or rec.dt > 0.0 or dips:
+        dense_coefficients(model, st, step.y_old, step.h, ws)
+        fired, x_fire = first_event(model, st, step, dips, ws)
+    return fired, x_fire, reaction[2]
+
+
+@compiled(inline=True)
+def end_at_event(
+    model, st: StancePhase, step: Step, x_fire: float, t_stop: float, rec, n_traj: int, ws
+) -> int:
+    """Set the step's start state ``step.y_old`` to the state where a guard fired,
+    at step fraction ``x_fire`` (time ``t_stop`` [s]), note the ground reaction and
+    record the sample; returns the trajectory rows written (< 0: it is full)."""
+    y = step.y_old
+    dense_state(step.F, y, x_fire, step.tmp)
+    for i in range(y.shape[0]):
+        y[i] = step.tmp[i]
+    note_reaction_at(model, st, y, ws[ROW_GROUND])
+    if rec.dt > 0.0:
+        n_traj = record_sample(rec, n_traj, t_stop, st, y)
+    return n_traj
+
+
+@compiled(inline=True)
+def take_step(model, st: StancePhase, y: np.ndarray, ws) -> None:
+    """Move to an accepted step's end: the state, its derivative and the guards, and
+    note the ground reaction there."""
+    f, K, y_new, reaction = ws[ROW_F0], ws[ROW_K:ROW_F], ws[ROW_Y_NEW], ws[ROW_REACTION]
+    g_old, g_new = ws[ROW_G_OLD], ws[ROW_G_NEW]
+    note_ground_reaction(ws[ROW_GROUND], reaction[0], reaction[1], st.p.hip_torque)
+    for i in range(y.shape[0]):
+        y[i] = y_new[i]
+        f[i] = K[12, i]
+    for k in range(model.n_guards()):
+        g_old[k] = g_new[k]
+
+
 @compiled
 def integrate_stance(
     model, st: StancePhase, t0: float, t_end: float, y: np.ndarray, opts, samples, ws
@@ -232,15 +283,11 @@ def integrate_stance(
     finite, n_traj = start_phase(model, st, t0, y, rec, n_traj, ws)
     if not finite:
         return PhaseEnd(Ending.FAILED, -1, t0, 0, n_traj, ERR_NOT_FINITE)
-    f, K, y_new, reaction = ws[ROW_F0], ws[ROW_K:ROW_F], ws[ROW_Y_NEW], ws[ROW_REACTION]
-    g_old, g_new, tmp = ws[ROW_G_OLD], ws[ROW_G_NEW], ws[ROW_TMP]
-    n = y.shape[0]
-    h_abs = initial_step(model, st, y, f, t_end - t0, opts, ws)
-    F = ws[ROW_F:ROW_TMP]
+    h_abs = initial_step(model, st, y, ws[ROW_F0], t_end - t0, opts, ws)
+    F, tmp = ws[ROW_F:ROW_TMP], ws[ROW_TMP]
     t = t0
     steps = 0
-    lift = liftoff_guard(model)
-    lift_rate = ws[ROW_RATE0, lift]  # d delta/dt at the step's start
+    lift_rate = ws[ROW_RATE0, liftoff_guard(model)]  # d delta/dt at the step's start
     while True:
         if t >= t_end:
             return PhaseEnd(Ending.REACHED_END, -1, t, steps, n_traj, ERR_NONE)
@@ -250,35 +297,17 @@ def integrate_stance(
         if h == 0.0:
             return PhaseEnd(Ending.FAILED, -1, t, steps, n_traj, ERR_STEP_TOO_SMALL)
         steps += 1
-        any_crossed = crossed_guards(model, st, t_new - t0, opts, ws)
-        # delta has a minimum inside the step (its rate turns from < 0 to > 0): it may
-        # have dipped below zero and back, a liftoff the step's ends do not show.
-        dips = ws[ROW_CROSSED, lift] == 0.0 and lift_rate < 0.0 < reaction[2]
-        lift_rate = reaction[2]
-        fired, x_fire = -1, 2.0
         step = Step(F, y, tmp, t - t0, h)
-        if any_crossed or recording or dips:
-            dense_coefficients(model, st, y, h, ws)
-            fired, x_fire = first_event(model, st, step, dips, ws)
+        fired, x_fire, lift_rate = step_event(model, st, step, t_new - t0, lift_rate, rec, opts, ws)
         t_stop = t_new if fired < 0 else t + x_fire * h
         if recording:
             n_traj = record_step_samples(rec, n_traj, st, step, t, t_stop)
         if fired >= 0:
-            dense_state(F, y, x_fire, tmp)
-            for i in range(n):
-                y[i] = tmp[i]
-            note_reaction_at(model, st, y, ws[ROW_GROUND])
-            if recording:
-                n_traj = record_sample(rec, n_traj, t_stop, st, y)
-                if n_traj < 0:
-                    return PhaseEnd(Ending.FAILED, -1, t_stop, steps, n_traj, ERR_TRAJECTORY_FULL)
+            n_traj = end_at_event(model, st, step, x_fire, t_stop, rec, n_traj, ws)
+            if n_traj < 0:
+                return PhaseEnd(Ending.FAILED, -1, t_stop, steps, n_traj, ERR_TRAJECTORY_FULL)
             return PhaseEnd(Ending.GUARD, fired, t_stop, steps, n_traj, ERR_NONE)
-        note_ground_reaction(ws[ROW_GROUND], reaction[0], reaction[1], st.p.hip_torque)
-        for i in range(n):
-            y[i] = y_new[i]
-            f[i] = K[12, i]
-        for k in range(model.n_guards()):
-            g_old[k] = g_new[k]
+        take_step(model, st, y, ws)
         t = t_new
         if recording and n_traj < 0:
             return PhaseEnd(Ending.FAILED, -1, t, steps, n_traj, ERR_TRAJECTORY_FULL)
