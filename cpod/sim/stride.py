@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 from types import ModuleType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -212,14 +212,8 @@ def simulate_stride(
     toe_to_rolling: bool = False,
     trajectory: bool = False,
     *,
-    touchdown_angle: str = "leg",
-    integrator: str = "fast",
-    rtol: float = 1.0e-10,
-    atol: float = 1.0e-12,
-    fall_height: float = 0.05,
-    t_max: float = 5.0,
-    max_switches: int = codes.MAX_SWITCHES,
     dt: float = TRAJECTORY_DT,
+    **options: Any,
 ) -> StrideResult:
     """Simulate one apex-to-apex stride of the C-Pod (or of SLIP).
 
@@ -240,6 +234,11 @@ def simulate_stride(
         below the ground (not in the paper; C-Pod only).
     trajectory : bool
         Also return the stride sampled every ``dt`` s (``StrideResult.trajectory``).
+    dt : float
+        Sampling interval of the trajectory [s], > 0 (used with ``trajectory``).
+    **options
+        The stride's other options, keywords of StrideOptions with its defaults:
+
     touchdown_angle : {"leg", "virtual_leg"}
         How ``angle`` is read for the C-Pod: the paper's leg angle phi, or the
         angle of the hip-contact line at touchdown (phi / 2 on the arc, phi on the
@@ -256,8 +255,6 @@ def simulate_stride(
         Longest stance [s], > 0; beyond it the status is ``no_liftoff``.
     max_switches : int
         More rolling/toe switches than this (0..24) in one stance is status ``zeno``.
-    dt : float
-        Sampling interval of the trajectory [s], > 0 (used with ``trajectory``).
 
     Returns
     -------
@@ -273,23 +270,15 @@ def simulate_stride(
         finite float (> 0); with ``trajectory``, a stride that would take more than
         MAX_TRAJECTORY_SAMPLES samples ``dt`` apart (TrajectoryTooLong, checked
         before any is taken: give a larger ``dt``).
+    TypeError
+        For a keyword that is no option's.
     """
     from cpod.sim.kernel import run_stride  # compiled on first use, not at import
 
     height, speed, angle = check_initial_condition(height, speed, angle)
     params = Params() if params is None else params
     model = model_of(params)
-    options = StrideOptions(
-        toe_to_rolling,
-        fall_height,
-        t_max,
-        rtol,
-        atol,
-        integrator,
-        max_switches,
-        touchdown_angle,
-        model.NAME,
-    )
+    options = StrideOptions(toe_to_rolling=toe_to_rolling, model=model.NAME, **options)
     _check_scales(height, speed, params, model)
     if trajectory:
         dt = check_dt(dt)
@@ -297,7 +286,7 @@ def simulate_stride(
     p, opts = params.record(), options.as_record()
     row = np.empty(codes.N_OUT)
     fast = row
-    if integrator == "scipy":
+    if options.integrator == "scipy":
         from cpod.sim.scipy_path import run_stride_scipy
 
         run_stride_scipy(model.KERNEL, apex, p, opts, row)
