@@ -10,6 +10,7 @@ The stride kernel (cpod.sim) is generic over them.
 from __future__ import annotations
 
 import importlib
+import sys
 from types import ModuleType
 
 from cpod.params import ParameterError
@@ -29,7 +30,7 @@ def model_module(name: str) -> ModuleType:
     """
     if name not in MODELS:
         raise ParameterError(f"model must be one of {', '.join(MODELS)}, got {name!r}")
-    return importlib.import_module(MODELS[name])
+    return sys.modules.get(MODELS[name]) or importlib.import_module(MODELS[name])
 
 
 def model_of(params: object) -> ModuleType:

@@ -10,7 +10,7 @@ module is the whole model: its compiled face ``KERNEL`` and its Python face
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, astuple, dataclass
+from dataclasses import asdict, dataclass
 from enum import IntEnum
 from typing import NamedTuple
 
@@ -140,7 +140,7 @@ class Params:
 
     def record(self) -> Record:
         """The parameters as the kernel's record."""
-        return Record(*astuple(self))
+        return Record._make(map(self.__getattribute__, Record._fields))
 
 
 def length_unit_m(params: Params) -> float:

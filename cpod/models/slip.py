@@ -7,7 +7,7 @@ This module is the whole model, as cpod.models.protocol lists.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, astuple, dataclass
+from dataclasses import asdict, dataclass
 from enum import IntEnum
 from typing import NamedTuple
 
@@ -107,7 +107,7 @@ class Params:
 
     def record(self) -> Record:
         """The parameters as the kernel's record."""
-        return Record(*astuple(self))
+        return Record._make(map(self.__getattribute__, Record._fields))
 
 
 def length_unit_m(params: Params) -> float:

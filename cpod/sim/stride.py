@@ -137,10 +137,10 @@ def _finite_or_none(value: object) -> object:
     return value
 
 
-def _hip_state(row: np.ndarray, t: float, first: int) -> HipState | None:
-    if math.isnan(row[first]):
+def _hip_state(values: list[float], t: float, first: int) -> HipState | None:
+    if math.isnan(values[first]):
         return None
-    return HipState(float(t), *(float(row[first + i]) for i in range(4)))
+    return HipState(t, *values[first : first + 4])
 
 
 def stride_message(row: np.ndarray, options: StrideOptions) -> str:
@@ -176,30 +176,31 @@ def result_from_row(
     trajectory: pd.DataFrame | None = None,
 ) -> StrideResult:
     """A StrideResult from one kernel output row."""
-    status = int(row[codes.STATUS])
+    v = row.tolist()  # (Python floats, read once)
+    status = int(v[codes.STATUS])
     model = model_of(params)
-    phases = codes.decode_phases(int(row[codes.PHASES]), model.PHASE_NAMES)
-    t_td = float(row[codes.T_TOUCHDOWN])
+    phases = codes.decode_phases(int(v[codes.PHASES]), model.PHASE_NAMES)
+    t_td = v[codes.T_TOUCHDOWN]
     return StrideResult(
         status=codes.STATUS_NAMES[status],
         phases=phases,
         stride_class=model.stride_class(phases) if status == codes.OK else None,
-        E0=float(row[codes.E0]),
-        E1=float(row[codes.E1]),
-        PE=float(row[codes.PE]),
-        W_damping=float(row[codes.W_DAMPING]),
-        W_torque=float(row[codes.W_TORQUE]),
-        E_model=float(row[codes.E_MODEL]),
-        min_normal_force=float(row[codes.MIN_NORMAL_FORCE]),
-        max_friction_ratio=float(row[codes.MAX_FRICTION_RATIO]),
-        apex_height_next=float(row[codes.APEX_HEIGHT_NEXT]),
-        apex_speed_next=float(row[codes.APEX_SPEED_NEXT]),
-        t_stance=float(row[codes.T_STANCE]),
+        E0=v[codes.E0],
+        E1=v[codes.E1],
+        PE=v[codes.PE],
+        W_damping=v[codes.W_DAMPING],
+        W_torque=v[codes.W_TORQUE],
+        E_model=v[codes.E_MODEL],
+        min_normal_force=v[codes.MIN_NORMAL_FORCE],
+        max_friction_ratio=v[codes.MAX_FRICTION_RATIO],
+        apex_height_next=v[codes.APEX_HEIGHT_NEXT],
+        apex_speed_next=v[codes.APEX_SPEED_NEXT],
+        t_stance=v[codes.T_STANCE],
         message=stride_message(row, options),
-        touchdown=_hip_state(row, t_td, codes.TD_X),
-        liftoff=_hip_state(row, t_td + float(row[codes.T_STANCE]), codes.LO_X),
-        n_switches=int(row[codes.N_SWITCHES]),
-        n_steps=int(row[codes.N_STEPS]),
+        touchdown=_hip_state(v, t_td, codes.TD_X),
+        liftoff=_hip_state(v, t_td + v[codes.T_STANCE], codes.LO_X),
+        n_switches=int(v[codes.N_SWITCHES]),
+        n_steps=int(v[codes.N_STEPS]),
         trajectory=trajectory,
     )
 
