@@ -2,7 +2,9 @@
 (executors, resume, determinism), and cpod report's survival.png."""
 
 import textwrap
+import tracemalloc
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -10,6 +12,7 @@ import yaml
 from cpod.gait import RaibertSpeed, simulate_run
 from cpod.params import SlipParams
 from cpod.report.report import ReportError, make_report
+from cpod.report.survival import save_survival_plot, survival_cells
 from cpod.sweep.config import ConfigError, load_config, parse_config
 from cpod.sweep.runner import run_sweep
 
@@ -63,6 +66,8 @@ def test_the_report_draws_the_steps_to_fall_map(swept, tmp_path):
     config, tmp = swept
     report = make_report(tmp / "threads", tmp_path / "r")
     assert "survival.png" in [p.name for p in report.files]
+    cells = survival_cells(pd.read_parquet(tmp / "threads" / "strides.parquet"), AXES)
+    assert not cells.binned and cells.n_ok.shape == (2, 4)  # (one cell per grid point)
     make_report(tmp / "threads", tmp_path / "a", axes=("speed", "height"))
     with pytest.raises(ReportError, match="--axes mass: not an axis the sweep varies"):
         make_report(tmp / "threads", tmp_path / "b", axes=("mass", "height"))
@@ -110,3 +115,46 @@ def test_a_run_sweep_of_one_swept_axis_reports_without_a_map(tmp_path):
     report = make_report(tmp_path / "o", tmp_path / "r")
     assert "survival.png" not in [p.name for p in report.files]
     assert "table2.csv" in [p.name for p in report.files]
+
+
+def scattered_runs(n: int) -> pd.DataFrame:
+    """n runs at sampled (all different) heights, speeds and angles."""
+    rng = np.random.default_rng(0)
+    values = {"height": (0.3, 0.4), "speed": (-2.0, 2.0), "angle": (-45.0, 45.0)}
+    table = pd.DataFrame({k: rng.uniform(*bounds, n) for k, bounds in values.items()})
+    return table.assign(n_ok=rng.integers(0, 25, n))
+
+
+AXES = ("height", "speed")
+
+
+def test_a_map_of_sampled_runs_takes_memory_linear_in_the_runs(tmp_path):
+    def peak(n: int) -> int:
+        tracemalloc.start()
+        try:
+            save_survival_plot(scattered_runs(n), tmp_path / f"{n}.png", AXES, 24, "s")
+            return tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+    small, large = peak(250), peak(1000)
+    assert large < 3 * small  # (a pivot of scattered values: 13 times, n squared)
+    cells = survival_cells(scattered_runs(1000), AXES)
+    assert cells.binned and cells.n_ok.size <= 1000
+    assert np.nanmean(cells.n_ok) == pytest.approx(scattered_runs(1000).n_ok.mean(), rel=0.1)
+
+
+def test_a_sampled_sweep_of_runs_reports_a_binned_map(tmp_path):
+    text = CONFIG.split("grid:")[0] + textwrap.dedent("""
+        sample:
+          method: lhs
+          n: 40
+          seed: 1
+          ranges: {height: [0.95, 1.25], speed: [2.5, 5.0], angle: [20, 25]}
+        """)  # fmt: skip
+    (tmp_path / "s.yaml").write_text(textwrap.dedent(text))
+    run_sweep(load_config(tmp_path / "s.yaml"), tmp_path / "o", quiet=True)
+    report = make_report(tmp_path / "o", tmp_path / "r")
+    assert "survival.png" in [p.name for p in report.files]
+    strides = pd.read_parquet(tmp_path / "o" / "strides.parquet")
+    assert survival_cells(strides, AXES).binned
