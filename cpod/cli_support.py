@@ -4,6 +4,8 @@ model parameters and picture files."""
 
 from __future__ import annotations
 
+import errno
+import os
 from pathlib import Path
 from typing import Annotated
 
@@ -25,9 +27,21 @@ def InputError(command: str, message: str) -> CommandFailed:  # noqa: N802 (rais
     return CommandFailed(command, f"error: {message}", 2)
 
 
+def check_environment(command: str) -> None:
+    """InputError for an environment variable the command depends on that holds an
+    unusable value (cpod.command.environment_problem: checked before numba is
+    imported, then what numba itself could not read), as for a bad flag."""
+    from cpod.command import environment_problem, numba_environment_problem
+
+    problem = environment_problem(os.environ) or numba_environment_problem()
+    if problem is not None:
+        raise InputError(command, problem)
+
+
 def model_from_flags(command: str, model: str, **values):
     """The Params or SlipParams the flags give, or InputError."""
-    from cpod.params import ParameterError, model_params
+    from cpod.models import model_params
+    from cpod.params import ParameterError
 
     try:
         return model_params(model, **values)
@@ -37,7 +51,8 @@ def model_from_flags(command: str, model: str, **values):
 
 def picture(command: str, flag: str, path: Path | None, suffixes: tuple[str, ...]) -> None:
     """InputError unless ``path`` (if given) is a file name ending in one of ``suffixes``."""
-    if path is not None and (path.suffix.lower() not in suffixes or path.is_dir()):
+    # (os.path.isdir: a name too long or through a file is no folder, not an error)
+    if path is not None and (path.suffix.lower() not in suffixes or os.path.isdir(path)):
         raise InputError(
             command, f"{flag} {path}: give a file name ending in {', '.join(suffixes)}"
         )
@@ -52,10 +67,17 @@ def write_picture(command: str, flag: str, path: Path, write) -> None:
         raise InputError(command, f"{flag} {path}: cannot write: {why}") from None
 
 
+# What a file name given is to blame for, not the disk: bad input
+_BAD_NAME = (errno.ENAMETOOLONG, errno.ENOTDIR, errno.ELOOP, errno.EISDIR)
+
+
 def disk_failed(command: str, error: OSError) -> CommandFailed:
-    """A disk failing under a command: one line, exit code 1."""
+    """A disk failing under a command: one line, exit code 1; or a file name that
+    cannot be one (too long, through a file, a loop of links): exit code 2, as for
+    any bad input."""
     where = f"{error.filename}: " if error.filename else ""
-    return CommandFailed(command, f"error: {where}{error.strerror or error}", 1)
+    code = 2 if error.errno in _BAD_NAME else 1
+    return CommandFailed(command, f"error: {where}{error.strerror or error}", code)
 
 
 Height = Annotated[float, Option("--height", help="Apex hip height [m], > 0.")]

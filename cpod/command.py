@@ -1,4 +1,5 @@
-"""The ``cpod`` command's process: its signals, its last line and its warnings.
+"""The ``cpod`` command's process: its signals, its last line, its warnings and the
+environment variables it depends on.
 
 Imported first by cpod.cli, before anything slow: from then on SIGINT or SIGTERM
 stops the command with one line (inside a sweep's chunks, run_sweep notes them
@@ -9,17 +10,21 @@ from __future__ import annotations
 
 import atexit
 import os
+import re
 import signal
 import sys
+import tempfile
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager, suppress
+from pathlib import Path
 
 COMMANDS = ("stride", "run", "sweep", "report", "gaits")
 
 
-def _command(args: list[str]) -> str:
-    """``cpod CMD`` for the command the arguments name, for the lines printed."""
+def command_of(args: list[str]) -> str:
+    """``cpod CMD`` for the command the arguments name (``cpod`` for none), for the
+    lines printed."""
     name = next((a for a in args if not a.startswith("-")), None)
     return f"cpod {name}" if name in COMMANDS else "cpod"
 
@@ -35,7 +40,7 @@ def _stop_now(signum: int, frame: object) -> None:
     for other in (signal.SIGINT, signal.SIGTERM):
         signal.signal(other, signal.SIG_IGN)
     with suppress(OSError):
-        os.write(2, f"{_command(sys.argv[1:])}: interrupted\n".encode())
+        os.write(2, f"{command_of(sys.argv[1:])}: interrupted\n".encode())
     os._exit(128 + signum)
 
 
@@ -60,18 +65,54 @@ def _at_exit() -> None:
     work_done(ignore=True)
     if _LATE:
         with suppress(OSError):
-            os.write(2, f"{_command(sys.argv[1:])}: interrupted\n".encode())
+            os.write(2, f"{command_of(sys.argv[1:])}: interrupted\n".encode())
         os._exit(128 + _LATE[0])
 
 
+MAX_QUOTED = 60  # characters of a quoted value echoed in a line, quotes included
+MAX_WORD = 200  # of anything else without a space (a path is seldom longer)
+_QUOTED = re.compile(r"""(?<![\w'"])('(?:[^'\\]|\\.)*'|"(?:[^"\\]|\\.)*")(?!\w)""")
+_WORD = re.compile(rf"\S{{{MAX_WORD + 1},}}")
+
+
+def readable(line: str) -> str:
+    """``line`` as one readable line: its line breaks escaped (a file name may hold
+    them), each quoted value (as repr writes them) of more than MAX_QUOTED
+    characters cut to its start, ``...`` and its closing quote, and each other run
+    of more than MAX_WORD characters without a space cut in the middle.  The same
+    cut for every command's line, whatever echoed the value (cpod's checks,
+    numba's, typer's).
+
+    Parameters
+    ----------
+    line : str
+        A line to print.
+
+    Returns
+    -------
+    str
+        The line to print.
+    """
+    one_line = line.replace("\r", "\\r").replace("\n", "\\n")
+
+    def quoted(found: re.Match) -> str:
+        text = found[0]
+        return text if len(text) <= MAX_QUOTED else text[: MAX_QUOTED - 4] + "..." + text[-1]
+
+    def word(found: re.Match) -> str:
+        text = found[0]
+        return f"{text[: MAX_WORD * 2 // 3]}...{text[-(MAX_WORD // 3) :]}"
+
+    return _WORD.sub(word, _QUOTED.sub(quoted, one_line))
+
+
 def say(line: str) -> None:
-    """The last line the command prints on stderr."""
+    """The last line the command prints on stderr (made readable: ``readable``)."""
     work_done(ignore=True)
     with suppress(OSError, ValueError):  # (a closed or broken stream: the code still says it)
         sys.stdout.flush()
-    one_line = line.replace("\r", "\\r").replace("\n", "\\n")  # (a file name may hold them)
     with suppress(OSError, ValueError):
-        print(one_line, file=sys.stderr, flush=True)
+        print(readable(line), file=sys.stderr, flush=True)
 
 
 def _worker_process() -> bool:
@@ -95,6 +136,75 @@ if _COMMAND_PROCESS:
     if not sys.warnoptions:  # (the user's -W or PYTHONWARNINGS win)
         warnings.simplefilter("ignore")
         os.environ["PYTHONWARNINGS"] = "ignore"  # and in worker processes
+    # cpod draws into files with Agg whatever the backend: an interactive one the user
+    # set is not cpod's, and a misspelt one would stop matplotlib's import.
+    os.environ["MPLBACKEND"] = "agg"
+
+
+_WHOLE_NUMBER = re.compile(r"^\s*\+?[0-9]{1,18}\s*$")
+_NUMBA_UNREAD = re.compile(
+    r"^Environment variable '(NUMBA_\w+)' is defined but its associated value '(.*?)' "
+    r"could not be parsed",
+    re.DOTALL,
+)
+
+
+def environment_problem(environ: Mapping[str, str]) -> str | None:
+    """What is wrong with the environment variables cpod reads before numba starts,
+    as ``environment variable NAME: problem``, or None.  An empty value is unset.
+
+    NUMBA_NUM_THREADS must be a whole number >= 1 (numba's import fails on 0 or
+    less); NUMBA_CACHE_DIR, if set, must be a folder cpod can make and write in (it
+    would otherwise cache elsewhere without a word: cpod.model._jit).
+
+    Parameters
+    ----------
+    environ : Mapping[str, str]
+        The environment, e.g. ``os.environ``.
+
+    Returns
+    -------
+    str or None
+        The first problem, one line, or None if there is none.
+    """
+    threads = environ.get("NUMBA_NUM_THREADS", "")
+    if threads and not (_WHOLE_NUMBER.match(threads) and int(threads) >= 1):
+        return (
+            f"environment variable NUMBA_NUM_THREADS: must be a whole number >= 1, got {threads!r}"
+        )
+    cache = environ.get("NUMBA_CACHE_DIR", "")
+    if cache:
+        try:
+            if os.path.exists(cache) and not os.path.isdir(cache):
+                raise NotADirectoryError(0, "not a folder")
+            Path(cache).mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=cache):
+                pass
+        except (OSError, ValueError) as error:
+            why = getattr(error, "strerror", None) or error
+            return (
+                "environment variable NUMBA_CACHE_DIR: must be a folder cpod can write "
+                f"numba's cache in, got {cache!r}: {why}"
+            )
+    return None
+
+
+def numba_environment_problem() -> str | None:
+    """Imports numba (if no one has yet), and says which NUMBA_* environment variable
+    its configuration could not read (numba would warn and use its default), as
+    ``environment variable NAME: problem``; None if none (an empty value is unset),
+    or if numba was imported before (its environment read then)."""
+    if "numba" in sys.modules:
+        return None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        import numba  # noqa: F401
+    for warning in caught:
+        unread = _NUMBA_UNREAD.match(str(warning.message))
+        if unread and unread[2]:  # (an empty value is unset: numba's default)
+            name, value = unread.groups()
+            return f"environment variable {name}: not a value numba can read, got {value!r}"
+    return None
 
 
 @contextmanager

@@ -1,5 +1,5 @@
-"""``cpod gaits CONFIG.yaml``: a gait family's config, and the run that writes
-gaits.csv and gaits.png.
+"""``cpod gaits CONFIG.yaml``: a gait family's config, and the lines the command prints
+(cpod.report.gaits follows the family into gaits.csv and gaits.png).
 
     name: slip-seyfarth-angle          # results go to results/<name>/
     model: {kind: slip}                # model, params and solver as in a sweep config
@@ -20,10 +20,18 @@ from pathlib import Path
 
 import pandas as pd
 
-from cpod.config_file import ConfigError, Refused, checked_mapping, checked_number, read_sections
-from cpod.gait.families import FAMILY_COLUMNS, FAMILY_PARAMETERS, FamilySpec, follow_family
-from cpod.params import MODEL_PARAMS, ParameterError
-from cpod.sweep.config import PARAM_DEFAULTS, parse_config, stride_options
+from cpod.config_file import (
+    ConfigError,
+    Refused,
+    checked_mapping,
+    checked_name,
+    checked_number,
+    read_sections,
+)
+from cpod.gait.families import FAMILY_PARAMETERS, FamilySpec
+from cpod.gait.stride_config import PARAM_DEFAULTS, options_from, resolve_stride_sections
+from cpod.models import model_module
+from cpod.params import ParameterError
 
 TOP_KEYS = ("name", "params", "model", "solver", "gait", "family")
 GAIT_KEYS = ("angle", "energy", "speed", "guess")
@@ -48,25 +56,23 @@ def load_gaits_config(path: str | Path) -> GaitsConfig:
     data = read_sections(path)
     try:
         checked_mapping("", data, TOP_KEYS, ("gait", "family"))
-        rest = {k: v for k, v in data.items() if k not in ("gait", "family")}
         gait = checked_mapping("gait", data["gait"], GAIT_KEYS, ("angle", "guess"))
         family = checked_mapping("family", data["family"], FAMILY_KEYS, FAMILY_KEYS)
+        name = checked_name("name", data.get("name", path.stem))
+        # model, params and solver as in a sweep config
+        sections = resolve_stride_sections(data)
+        kind = sections["model"]["kind"]
+        guess = gait["guess"] if isinstance(gait["guess"], list) else [gait["guess"]]
+        spec = _spec(gait, family, guess, kind)
+        params = model_module(kind).Params(**sections["params"])
     except Refused as error:
         raise ConfigError(str(path), error.key, error.problem) from None
-    guess = gait["guess"] if isinstance(gait["guess"], list) else [gait["guess"]]
-    # model, params and solver as a sweep validates them (its point a placeholder: the
-    # gait's own values are checked below, under their own keys)
-    placeholder = {"height": 1.0, "speed": 0.0, "angle": 0.0}
-    sweep = parse_config({**rest, "points": [placeholder]}, str(path), default_name=path.stem)
-    try:
-        spec = _spec(gait, family, guess, sweep.kind)
-    except Refused as error:
-        raise ConfigError(str(path), error.key, error.problem) from None
-    options = dataclasses.asdict(stride_options(sweep))
+    except ParameterError as error:  # (the values were checked one by one above)
+        raise ConfigError(str(path), "params", str(error)) from None
+    options = dataclasses.asdict(options_from(sections["model"], sections["solver"]))
     for key in ("model", "max_switches"):
         options.pop(key)
-    params = MODEL_PARAMS[sweep.kind](**sweep.params)
-    return GaitsConfig(str(path), sweep.name, params, options, spec)
+    return GaitsConfig(str(path), name, params, options, spec)
 
 
 def _spec(gait: dict, family: dict, guess: list, kind: str) -> FamilySpec:
@@ -92,49 +98,6 @@ def _spec(gait: dict, family: dict, guess: list, kind: str) -> FamilySpec:
     if not -90.0 < angle < 90.0:
         raise Refused("gait.angle", f"must be within (-90, 90) degrees, got {angle!r}")
     return FamilySpec(parameter, start, stop, step, angle, energy, speed, tuple(values))
-
-
-GAITS_FILES = ("gaits.csv", "gaits.png")
-
-
-def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Path]]:
-    """Follow the config's family and write gaits.csv and gaits.png into ``out_dir``.
-
-    As cpod report does, it replaces only files of those names that an earlier run
-    wrote (the folder's report.json records them), and holds the folder's lock:
-    FolderRefused otherwise."""
-    from cpod.output_folder import FolderLock, FolderRefused, write_report_record
-    from cpod.report.report import ReportError, check_ownership
-
-    try:
-        points = follow_family(config.spec, config.params, **config.options)
-    except ParameterError as error:
-        raise ConfigError(config.source, "gait", str(error)) from None
-    table = pd.DataFrame(points, columns=list(FAMILY_COLUMNS))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    names = list(GAITS_FILES)
-    lock = FolderLock(out_dir)
-    try:
-        check_ownership(out_dir, names)  # (before writing anything, the lock included)
-        lock.acquire()
-        check_ownership(out_dir, names)
-        write_report_record(out_dir, names)
-        return table, _write_gaits(config, table, out_dir)
-    except ReportError as error:
-        raise FolderRefused(str(error)) from None
-    finally:
-        lock.release()
-
-
-def _write_gaits(config: GaitsConfig, table: pd.DataFrame, out_dir: Path) -> list[Path]:
-    from cpod.output_folder import write_atomic
-    from cpod.report.gaits_plot import save_gaits_plot
-
-    csv = out_dir / "gaits.csv"
-    text = table.to_csv(index=False, lineterminator="\n", float_format="%.10g")
-    write_atomic(csv, lambda handle: handle.write(text.encode()))
-    title = f"{config.name}: periodic gaits along {config.spec.parameter}"
-    return [csv, save_gaits_plot(table, out_dir / "gaits.png", title)]
 
 
 def format_gaits(table: pd.DataFrame) -> str:

@@ -18,13 +18,10 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import brentq
 
-from cpod.params import (
-    ParameterError,
-    Params,
-    SlipParams,
-    require_number,
-    require_positive_finite,
-)
+from cpod.models import model_of
+from cpod.models.cpod import Params
+from cpod.models.slip import Params as SlipParams
+from cpod.params import ParameterError, require_number, require_positive_finite
 from cpod.sim.stride import simulate_stride
 
 RESIDUAL_TOL = 1e-10  # |height' - height| [m] (and |speed' - speed| [m/s]) at a fixed point
@@ -107,22 +104,21 @@ def apex_map(
 def touchdown_height_of(angle: float, params: Params | SlipParams, opts: dict) -> float:
     """The hip height at which the leg at touchdown angle ``angle`` meets the ground
     (below it no stride is feasible), as the kernel computes it."""
-    from cpod.sim.hybrid import first_stance, touchdown_leg_angle
-    from cpod.sim.options import StrideOptions, model_of, params_array
+    from cpod.sim.options import StrideOptions
 
+    model = model_of(params)
     reading = opts.get("touchdown_angle", "leg")
-    packed = StrideOptions(touchdown_angle=reading, model=model_of(params)).as_array()
-    phi = touchdown_leg_angle(float(angle), packed)
-    return float(first_stance(phi, params_array(params), packed)[1])
+    packed = StrideOptions(touchdown_angle=reading, model=model.NAME).as_record()
+    return float(model.KERNEL.touchdown(float(angle), params.record(), packed).y)
 
 
 def conserves_energy(params: Params | SlipParams) -> bool:
     """A model whose every stride keeps its energy (SLIP without damping or torque)."""
-    return isinstance(params, SlipParams) and params.damping == 0.0 and params.hip_torque == 0.0
+    return model_of(params).conserves_energy(params)
 
 
 def _length_scale(params: Params | SlipParams) -> float:
-    return params.r0 if isinstance(params, Params) else 0.5 * params.leg_length
+    return model_of(params).length_unit_m(params)
 
 
 def _level_speed(energy: float, height: float, params, sign: float) -> float:
