@@ -4,7 +4,6 @@ and an animation of the body and its leg (the real arc, or SLIP's spring)."""
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import matplotlib
@@ -12,11 +11,12 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib import animation  # noqa: E402
 
 from cpod.gait.runs import RunResult  # noqa: E402
 from cpod.models.cpod import Params  # noqa: E402
 from cpod.models.slip import Params as SlipParams  # noqa: E402
+from cpod.output_folder import write_atomic  # noqa: E402
+from cpod.report.gif_writer import StreamingGifWriter  # noqa: E402
 from cpod.report.stride_plot import PHASE_COLOURS, leg_arc, leg_spring, save_figure  # noqa: E402
 
 FRAMES_PER_SECOND = 30  # of simulated time
@@ -79,8 +79,9 @@ def frame_times(result: RunResult) -> np.ndarray:
 def save_run_animation(
     result: RunResult, params: Params | SlipParams, path: Path | str
 ) -> tuple[Path, int]:
-    """An animated GIF (Pillow) of the run: the body, its leg as drawn in Fig. 2, the
-    phase; returns the path and the number of frames."""
+    """An animated GIF of the run: the body, its leg as drawn in Fig. 2, the phase;
+    returns the path and the number of frames.  Each frame is written as it is drawn
+    (StreamingGifWriter): memory does not grow with the run's length."""
     traj = _trajectory(result)
     times = frame_times(result)
     t = traj.t.to_numpy()
@@ -112,14 +113,15 @@ def save_run_animation(
             label.set_text(f"t {times[i]:.2f} s   stride {int(row.stride)}   {row.phase}")
             return leg, body, path_line, label
 
-        movie = animation.FuncAnimation(fig, draw, frames=len(times), blit=False)
+        def write(handle) -> None:  # (each frame written as it is drawn: memory O(1))
+            writer = StreamingGifWriter(fps=FRAMES_PER_SECOND)
+            with writer.saving(fig, handle, fig.dpi):
+                for i in range(len(times)):
+                    draw(i)
+                    writer.grab_frame()
+
         # written aside and renamed: a killed run leaves the old file or the new one
-        partial = path.with_name(f".{path.name}.{os.getpid()}.partial{path.suffix}")
-        try:
-            movie.save(partial, writer=animation.PillowWriter(fps=FRAMES_PER_SECOND))
-            os.replace(partial, path)
-        finally:
-            partial.unlink(missing_ok=True)
+        write_atomic(path, write)
     finally:
         plt.close(fig)
     return path, len(times)
