@@ -39,6 +39,9 @@ def _stop_now(signum: int, frame: object) -> None:
         return
     for other in (signal.SIGINT, signal.SIGTERM):
         signal.signal(other, signal.SIG_IGN)
+    partial = sys.modules.get("cpod.partial_files")
+    if partial is not None:  # (a file being written: its temporary file goes too)
+        partial.remove_partial_files()
     with suppress(OSError):
         os.write(2, f"{command_of(sys.argv[1:])}: interrupted\n".encode())
     os._exit(128 + signum)

@@ -30,6 +30,7 @@ from cpod.output_folder import (
     write_atomic,
     write_report_record,
 )
+from cpod.partial_files import removed_if_stopped
 from cpod.report.fig3 import save_fig3
 from cpod.report.representative import representative_stride, save_fig2
 from cpod.report.results import ReportError, load_results, model_kind
@@ -262,7 +263,8 @@ def make_reports(
 
 
 def _write_text(path: Path, text: str) -> Path:
-    write_atomic(path, lambda handle: handle.write(text.encode()))
+    with removed_if_stopped(path):  # (a stop meanwhile leaves no temporary file)
+        write_atomic(path, lambda handle: handle.write(text.encode()))
     return path
 
 

@@ -16,6 +16,7 @@ from cpod.gait.runs import RunResult  # noqa: E402
 from cpod.models.cpod import Params  # noqa: E402
 from cpod.models.slip import Params as SlipParams  # noqa: E402
 from cpod.output_folder import write_atomic  # noqa: E402
+from cpod.partial_files import removed_if_stopped  # noqa: E402
 from cpod.report.gif_writer import StreamingGifWriter  # noqa: E402
 from cpod.report.stride_plot import PHASE_COLOURS, leg_arc, leg_spring, save_figure  # noqa: E402
 
@@ -120,8 +121,10 @@ def save_run_animation(
                     draw(i)
                     writer.grab_frame()
 
-        # written aside and renamed: a killed run leaves the old file or the new one
-        write_atomic(path, write)
+        # written aside and renamed: a killed run leaves the old file or the new one, a
+        # stopped one (SIGINT, SIGTERM) no temporary file either
+        with removed_if_stopped(path):
+            write_atomic(path, write)
     finally:
         plt.close(fig)
     return path, len(times)

@@ -30,13 +30,16 @@ PNG_METADATA = {"Software": None}
 
 
 def save_figure(fig, path: Path) -> Path:
-    """Write a figure atomically (a killed run leaves the old file or the new one), in
-    the format its suffix names, with no version or date in PNG metadata."""
+    """Write a figure atomically (a killed run leaves the old file or the new one; a
+    stopped one, no temporary file either), in the format its suffix names, with no
+    version or date in PNG metadata."""
     from cpod.output_folder import write_atomic
+    from cpod.partial_files import removed_if_stopped
 
     fmt = path.suffix.lstrip(".").lower() or "png"
     metadata = PNG_METADATA if fmt == "png" else None
-    write_atomic(path, lambda handle: fig.savefig(handle, format=fmt, metadata=metadata))
+    with removed_if_stopped(path):  # (a stop meanwhile leaves no temporary file)
+        write_atomic(path, lambda handle: fig.savefig(handle, format=fmt, metadata=metadata))
     return path
 
 
