@@ -37,13 +37,24 @@ def _stop_now(signum: int, frame: object) -> None:
     sweep = sys.modules.get("cpod.sweep.schedule")
     if sweep is not None and sweep.STOPPED_BY:  # (the sweep took the first: it says so)
         return
+    _end("interrupted", signum)
+
+
+def end_now(line: str, signum: int) -> None:
+    """End the cpod command at once: ``line`` after its name, exit code 128 + ``signum``
+    (a second signal while a sweep stops, say).  Does nothing outside its process."""
+    if _COMMAND_PROCESS:
+        _end(line.replace("\r", "\\r").replace("\n", "\\n"), signum)
+
+
+def _end(line: str, signum: int) -> None:
     for other in (signal.SIGINT, signal.SIGTERM):
         signal.signal(other, signal.SIG_IGN)
     partial = sys.modules.get("cpod.partial_files")
     if partial is not None:  # (a file being written: its temporary file goes too)
         partial.remove_partial_files()
     with suppress(OSError):
-        os.write(2, f"{command_of(sys.argv[1:])}: interrupted\n".encode())
+        os.write(2, f"{command_of(sys.argv[1:])}: {line}\n".encode())
     os._exit(128 + signum)
 
 

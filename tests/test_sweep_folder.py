@@ -361,9 +361,9 @@ def test_a_signal_stops_with_one_line_and_nothing_is_lost(
     assert f"interrupted: {saved} of {N_SLOW} strides are saved" in err
     time.sleep(0.3)
     assert not any(alive(pid) for pid in workers)
-    if executor == "process":  # (the rerun of a stopped sweep, as after SIGKILL above)
-        assert subprocess.run(args, capture_output=True).returncode == 0
-        assert same_tables(out, slow_reference)
+    # the rerun of a stopped sweep (threads gave their chunks up mid-way), as after SIGKILL
+    assert subprocess.run(args, capture_output=True).returncode == 0
+    assert same_tables(out, slow_reference)
 
 
 def test_workers_die_with_a_parent_killed_by_sigkill(tmp_path):

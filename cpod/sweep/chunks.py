@@ -6,8 +6,11 @@ read and is computed again.  ``chunks/plan.json`` says which config and build th
 
 from __future__ import annotations
 
+import os
 import time
 import zlib
+from collections.abc import Callable
+from contextlib import suppress
 from pathlib import Path
 from typing import NamedTuple
 
@@ -52,14 +55,49 @@ class RunSpec(NamedTuple):
 
 
 _LOADED: set[str] = set()  # the integrators this process has called
+# Strides per call of the compiled kernel (a fraction of a second): a stop is seen
+# between calls, so that a chunk of long runs stops as promptly as one of strides.  A
+# run is never cut (one call holds at least one whole run); each row's result is the
+# kernel's whatever rows are called with it, so the tables do not depend on this.
+STRIDES_PER_CALL = 2048
+
+
+class ChunkStopped(Exception):
+    """run_chunk gave its chunk up at a stop request: nothing of it is saved."""
+
+
+def rows_per_call(options: StrideOptions, run: RunSpec | None = None) -> int:
+    """How many rows one call of the kernel simulates: STRIDES_PER_CALL strides'
+    worth (whole runs, at least one); the scipy integrator, one stride per call."""
+    if options.integrator == "scipy":
+        return 1
+    return max(1, STRIDES_PER_CALL // (1 if run is None else run.strides))
 
 
 def _simulate(
-    inputs: np.ndarray, options: StrideOptions, run: RunSpec | None = None
+    inputs: np.ndarray,
+    options: StrideOptions,
+    run: RunSpec | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """The kernel's output rows (cpod.sim.codes) of strides ``inputs``; for runs, each
-    run's first stride and the runs' summaries (cpod.sim.run_kernel)."""
+    run's first stride and the runs' summaries (cpod.sim.run_kernel).  The rows go to
+    the kernel a few at a time (rows_per_call); ChunkStopped as soon as ``stop()``."""
     ics, params = inputs[:, :3], inputs[:, 3:]
+    step = rows_per_call(options, run)
+    parts = []
+    for a in range(0, max(len(inputs), 1), step):  # (no rows: one call, of none)
+        if stop is not None and stop():
+            raise ChunkStopped(f"rows {a}..{len(inputs)} of the chunk were not run")
+        parts.append(_call_kernel(ics[a : a + step], params[a : a + step], options, run))
+    out = np.concatenate([part[0] for part in parts])
+    return out, None if run is None else np.concatenate([part[1] for part in parts])
+
+
+def _call_kernel(
+    ics: np.ndarray, params: np.ndarray, options: StrideOptions, run: RunSpec | None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """One call of the kernel on rows ``ics``, ``params``: _simulate's output of them."""
     if run is not None:
         return run_rows(ics, params, options, np.array(run.controller), run.strides)
     return stride_rows(ics, params, options), None
@@ -82,12 +120,16 @@ def run_chunk(
     folder: str,
     config_hash: str,
     run: RunSpec | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> ChunkDone:
     """Simulate the strides (or runs) ``inputs`` (rows start .. of the sweep of config
-    ``config_hash``) and save their results table in the chunk folder ``folder``."""
+    ``config_hash``) and save their results table in the chunk folder ``folder``.
+
+    ``stop``, if given, is asked between calls of the kernel (rows_per_call); once
+    it says True the chunk is given up (ChunkStopped), nothing of it saved."""
     load_kernel(options, run)
     cpu = time.thread_time()
-    out, summary = _simulate(inputs, options, run)
+    out, summary = _simulate(inputs, options, run, stop)
     cpu = time.thread_time() - cpu
     path = save_chunk(
         Path(folder), start, results_table(inputs, out, options, summary), config_hash
@@ -161,6 +203,19 @@ class ChunkStore:
                 found[int(match[1])] = (int(match[2]), path)
                 covered = int(match[2])
         return found
+
+    def saved(self, n: int) -> int:
+        """How many of rows 0 .. n the chunk files' names cover (their contents not read:
+        a count for a line, quick at any moment; stored() checks them)."""
+        found: dict[int, tuple[int, Path]] = {}
+        covered = 0
+        with suppress(OSError):
+            for name in sorted(os.listdir(self.dir)):
+                match = CHUNK_NAME.match(name)
+                if match and covered <= int(match[1]) and int(match[2]) <= n:
+                    found[int(match[1])] = (int(match[2]), self.dir / name)
+                    covered = int(match[2])
+        return n - sum(stop - start for start, stop in gaps(found, n))
 
     def remove(self) -> None:
         """Remove the folder, renamed aside first: a killed run leaves no planless chunks."""

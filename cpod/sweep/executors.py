@@ -5,13 +5,17 @@ worker costs only its chunk) and dask.distributed (a scheduler, or a LocalCluste
 from __future__ import annotations
 
 import logging
+import math
 import multiprocessing
 import os
 import signal
 import threading
 import time
+import uuid
 import warnings
+from collections.abc import Callable
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from contextlib import suppress
 from typing import Any
 
 EXECUTORS = ("thread", "process", "dask")
@@ -49,6 +53,30 @@ def _worker_setup(parent: int) -> None:
     threading.Thread(target=watch, name="cpod-parent-watch", daemon=True).start()
 
 
+class DaskStopFlag:
+    """A stop request dask's workers see, a picklable callable: True once the worker is
+    closing (a LocalCluster's, as the sweep closes it) or, for a scheduler's workers
+    (``remote``: they may be on other machines, and are not closed), once the
+    distributed Event ``name`` is set."""
+
+    ASK_EVERY = 0.5  # [s] between questions to the scheduler (each is a round trip)
+
+    def __init__(self, name: str, remote: bool) -> None:
+        self.name, self.remote = name, remote
+        self._asked = -math.inf  # (time.monotonic() of the last question)
+
+    def __call__(self) -> bool:
+        from distributed import Event, get_worker
+
+        status = get_worker().status.name  # (closing, closing_gracefully, closed, failed)
+        if status.startswith("clos") or status == "failed":
+            return True
+        if not self.remote or time.monotonic() - self._asked < self.ASK_EVERY:
+            return False
+        self._asked = time.monotonic()
+        return Event(self.name).is_set()
+
+
 class Pool:
     """Opens an executor of one ``kind``, replaces a broken process pool, closes it."""
 
@@ -60,6 +88,7 @@ class Pool:
         self._client: Any = None
         self._cluster: Any = None
         self._children_before: set = set()
+        self._stop_event = f"cpod-stop-{uuid.uuid4().hex}"  # (dask: DaskStopFlag)
 
     def open(self) -> Executor:
         if self.kind == "thread":
@@ -102,6 +131,16 @@ class Pool:
             self._client = Client(self._cluster)
         return self._client.get_executor(pure=False)
 
+    def stop_flag(self, requested: Callable[[], bool]) -> Callable[[], bool] | None:
+        """What the workers ask between calls of the kernel to see a stop (run_chunk's
+        ``stop``): threads, ``requested`` itself; dask's workers, a DaskStopFlag (which
+        close(kill=True) raises); worker processes, nothing (they are killed)."""
+        if self.kind == "thread":
+            return requested
+        if self.kind == "dask":
+            return DaskStopFlag(self._stop_event, remote=self.address is not None)
+        return None
+
     def reopen(self) -> Executor:
         """A fresh process pool after a worker died (dask reschedules; threads do not die)."""
         if self.kind != "process":
@@ -110,9 +149,15 @@ class Pool:
         return self.open()
 
     def close(self, kill: bool = False) -> None:
-        """Close what was opened; ``kill``: kill a process pool's workers mid-chunk.
-        Threads are waited for (they save their chunks): none writes after the sweep."""
+        """Close what was opened; ``kill``: kill a process pool's workers mid-chunk, stop
+        threads and dask's workers at their next call of the kernel (stop_flag).  Threads
+        are waited for (their current call of the kernel): none writes after the sweep."""
         executor, self.executor = self.executor, None
+        if self.address is not None and self._client is not None and kill:
+            from distributed import Event
+
+            with suppress(Exception):  # (a scheduler gone: nothing runs there any more)
+                Event(self._stop_event, self._client).set()
         if isinstance(executor, ProcessPoolExecutor) and kill:
             # (the children started since the pool opened: its workers)
             for child in set(multiprocessing.active_children()) - self._children_before:

@@ -143,8 +143,12 @@ def _progress(total: int, initial: int, quiet: bool):
 @contextmanager
 def _locked(out_dir: Path, shown: Path, n: int) -> Iterator[StopSignals]:
     """The folder locked, and SIGINT and SIGTERM noted: the sweep stops at its next
-    turn, and cleaning up is never cut short (keeps: nothing finished is lost)."""
+    turn, and cleaning up is never cut short (keeps: nothing finished is lost) unless
+    a second signal comes meanwhile."""
     with stop_signals_noted() as signals:
+        # (a second signal: the command ends at once, with what is saved by then)
+        store = ChunkStore(out_dir)
+        signals.last_words = lambda: str(SweepInterrupted(store.saved(n), n, shown, 0))
         lock = FolderLock(out_dir)
         lock.acquire()  # keeps: one sweep per folder at a time
         try:
@@ -264,16 +268,20 @@ def run_sweep(
                         tables.add(start, stop, save_chunk(store.dir, start, table, config.hash))
                         bar.update(stop - start)
 
+                    stop_flag = pool.stop_flag(signals.requested)  # (seen between kernel calls)
+
                     def task(start: int, stop: int) -> tuple:
                         inputs = chunk_inputs(config, start, stop)
                         folder = str(store.dir)
-                        return run_chunk, start, inputs, options, folder, config.hash, run
+                        args = (start, inputs, options, folder, config.hash, run, stop_flag)
+                        return run_chunk, *args
 
                     try:
                         with suppress(StopRequested):
                             run_chunks(pool, work, task, keep, give_up, signals.requested)
                     finally:
-                        # (threads finish and save the chunks they run; processes are killed)
+                        # (threads and dask's workers give their chunks up at their next
+                        # call of the kernel; processes are killed)
                         pool.close(kill=signals.requested())
                     if signals.requested():
                         saved = n - sum(b - a for a, b in gaps(store.stored(n, config.hash), n))

@@ -6,6 +6,7 @@ failed chunk is tried again, then split: only a stride that always fails is an e
 from __future__ import annotations
 
 import signal
+import sys
 from collections import deque
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, wait
@@ -33,16 +34,31 @@ STOPPED_BY: list[int] = []
 
 
 class StopSignals:
-    """SIGINT and SIGTERM while a sweep runs: noted (the first one's number), not raised
-    (into concurrent.futures' locking or a thread's join); the chunk loop stops next turn."""
+    """SIGINT and SIGTERM while a sweep runs: the first noted (its number), not raised
+    (into concurrent.futures' locking or a thread's join); the chunk loop stops next turn.
+    A second one means the user will not wait for the stop: the cpod command ends at
+    once with ``last_words()`` (cpod.command.end_now); elsewhere it gets what it would
+    have got without the sweep (the previous handler: a KeyboardInterrupt, say)."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.previous: dict[int, Any] = {}  # (stop_signals_noted: the handlers before)
+        self.last_words: Callable[[], str] | None = None
 
     def __call__(self, signum: int, frame) -> None:
         if self.signum is None:
             self.signum = signum
             STOPPED_BY.append(signum)
+            return
+        command = sys.modules.get("cpod.command")
+        if command is not None and self.last_words is not None:
+            command.end_now(self.last_words(), self.signum)  # (only in the cpod command)
+        previous = self.previous.get(signum)
+        if previous == signal.SIG_DFL:
+            signal.signal(signum, signal.SIG_DFL)
+            signal.raise_signal(signum)
+        elif callable(previous):
+            previous(signum, frame)
 
     def requested(self) -> bool:
         return self.signum is not None
@@ -50,8 +66,10 @@ class StopSignals:
 
 @contextmanager
 def stop_signals_noted() -> Iterator[StopSignals]:
-    """While it lasts, SIGINT and SIGTERM are noted (StopSignals), not raised."""
-    noted, previous = StopSignals(), {}
+    """While it lasts, SIGINT and SIGTERM are noted (StopSignals), not raised; a second
+    one is not ignored."""
+    noted = StopSignals()
+    previous = noted.previous
     with suppress(ValueError):  # not the main thread: signals are not ours to handle
         for signum in (signal.SIGINT, signal.SIGTERM):
             previous[signum] = signal.signal(signum, noted)
