@@ -366,3 +366,23 @@ def test_a_slip_sweep_reports_one_group_and_its_ledger(tmp_path):
         ReportError, match=r"--by r0: must be a parameter of the sweep's model \(slip\)"
     ):
         make_report(tmp_path / "results", tmp_path / "by", by="r0")
+
+
+def test_pictures_ask_the_model_how_to_draw_its_leg_and_name_its_phases():
+    import math
+
+    from cpod.models import cpod as cpod_model
+    from cpod.models import slip as slip_model
+    from cpod.report.stride_plot import leg_points, phase_legend
+
+    assert phase_legend(cpod_model) == "I flight, II rolling stance, III toe stance"
+    assert phase_legend(slip_model) == "I flight, II stance"
+    flight = {"x": 0.0, "y": 0.5, "leg_angle": 0.0, "phase": "flight", "r": 0.19,
+              "contact_x": math.nan}  # fmt: skip
+    for params in (cpod_model.Params(), slip_model.Params()):  # (both legs 0.38 m long)
+        xs, ys = leg_points(flight, params)
+        assert (xs[0], ys[0]) == pytest.approx((0.0, 0.5)), params  # the hip
+        assert (xs[-1], ys[-1]) == pytest.approx((0.0, 0.5 - 0.38)), params  # the foot
+    stance = {**flight, "phase": "stance", "contact_x": 0.1}
+    xs, ys = leg_points(stance, slip_model.Params())
+    assert (xs[-1], ys[-1]) == pytest.approx((0.1, 0.0))

@@ -3,7 +3,6 @@ and an animation of the body and its leg (the real arc, or SLIP's spring)."""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import matplotlib
@@ -13,12 +12,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cpod.gait.runs import RunResult  # noqa: E402
+from cpod.models import model_of  # noqa: E402
 from cpod.models.cpod import Params  # noqa: E402
 from cpod.models.slip import Params as SlipParams  # noqa: E402
 from cpod.output_folder import write_atomic  # noqa: E402
 from cpod.partial_files import removed_if_stopped  # noqa: E402
 from cpod.report.gif_writer import StreamingGifWriter  # noqa: E402
-from cpod.report.stride_plot import PHASE_COLOURS, leg_arc, leg_spring, save_figure  # noqa: E402
+from cpod.report.stride_plot import PHASE_COLOURS, leg_points, save_figure  # noqa: E402
 
 FRAMES_PER_SECOND = 30  # of simulated time
 MAX_FRAMES = 3000  # 100 s of run: a longer one is refused (AnimationTooLong)
@@ -89,8 +89,7 @@ def save_run_animation(
     rows = np.minimum(np.searchsorted(t, times), len(traj) - 1)
     first = np.searchsorted(t, times - PATH_SECONDS)  # (the recent path only: frames cost O(1))
     xs_all, ys_all = traj.x.to_numpy(), traj.y.to_numpy()
-    slip = isinstance(params, SlipParams)
-    scale = 0.5 * params.leg_length if slip else params.r0
+    scale = model_of(params).length_unit_m(params)  # lengths of the picture
     fig, ax = plt.subplots(figsize=(7, 3.2), dpi=90)
     path = Path(path)
     try:
@@ -105,7 +104,7 @@ def save_run_animation(
 
         def draw(i: int):
             row = traj.iloc[rows[i]]
-            xs, ys = _leg(row, params, slip)
+            xs, ys = leg_points(row, params)
             leg.set_data(xs, ys)
             leg.set_color(PHASE_COLOURS[row.phase])
             body.set_data([row.x], [row.y])
@@ -128,15 +127,3 @@ def save_run_animation(
     finally:
         plt.close(fig)
     return path, len(times)
-
-
-def _leg(row, params, slip: bool):
-    phi = math.radians(row.leg_angle)
-    if not slip:
-        return leg_arc(row.x, row.y, phi, row.r, params.l0)
-    if row.phase == "flight":
-        length = params.leg_length
-        return leg_spring(
-            row.x, row.y, row.x + length * math.sin(phi), row.y - length * math.cos(phi)
-        )
-    return leg_spring(row.x, row.y, row.contact_x, 0.0)

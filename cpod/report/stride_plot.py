@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from cpod.models import model_of  # noqa: E402
 from cpod.models.cpod import Params  # noqa: E402
 from cpod.models.slip import Params as SlipParams  # noqa: E402
 from cpod.sim.stride import StrideResult  # noqa: E402
@@ -63,6 +64,29 @@ def leg_spring(x_h: float, y_h: float, x_f: float, y_f: float, coils: int = 8, n
     return x_h + s * dx + wiggle * nx, y_h + s * dy + wiggle * ny
 
 
+def leg_points(row, params: Params | SlipParams):
+    """Points of the leg of a trajectory's ``row`` (its hip, leg_angle, phase, r,
+    contact_x), drawn as the model's LEG_SHAPE says: its real arc, or a straight
+    spring (at rest length in flight, to the contact in stance)."""
+    phi = math.radians(row["leg_angle"])
+    if model_of(params).LEG_SHAPE == "arc":
+        return leg_arc(row["x"], row["y"], phi, row["r"], params.l0)
+    if row["phase"] == "flight":  # the leg at rest length, at the touchdown angle
+        length = params.leg_length
+        foot = (row["x"] + length * math.sin(phi), row["y"] - length * math.cos(phi))
+    else:
+        foot = (row["contact_x"], 0.0)
+    return leg_spring(row["x"], row["y"], *foot)
+
+
+def phase_legend(model) -> str:
+    """The numerals of the model's phases: "I flight, II rolling stance, III toe
+    stance" (the C-Pod's), "I flight, II stance" (SLIP's)."""
+    stances = [f"{PHASE_NUMERALS[name]} {name}" + " stance" * (name != "stance")
+               for name in model.PHASE_NAMES]  # fmt: skip
+    return ", ".join([f"{PHASE_NUMERALS['flight']} flight", *stances])
+
+
 def snapshot_rows(trajectory: pd.DataFrame) -> list[int]:
     """Row indices of the snapshots: flight at the apex, the middle of every stance
     phase (in order), flight at the next apex (or the last row)."""
@@ -87,24 +111,13 @@ def draw_stride(
     traj = result.trajectory
     if traj is None:
         raise ValueError("the stride has no trajectory: simulate it with trajectory=True")
-    slip = isinstance(params, SlipParams)
-    scale = 0.5 * params.leg_length if slip else params.r0  # lengths of the picture
+    model = model_of(params)
+    scale = model.length_unit_m(params)  # lengths of the picture
     ax.plot(traj["x"], traj["y"], color="black", lw=1.2, label="hip path")
     for i in snapshot_rows(traj):
         row = traj.iloc[i]
         phase = row["phase"]
-        phi = math.radians(row["leg_angle"])
-        if slip:
-            if phase == "flight":  # the leg at rest length, at the touchdown angle
-                foot = (
-                    row["x"] + params.leg_length * math.sin(phi),
-                    row["y"] - params.leg_length * math.cos(phi),
-                )
-            else:
-                foot = (row["contact_x"], 0.0)
-            xs, ys = leg_spring(row["x"], row["y"], *foot)
-        else:
-            xs, ys = leg_arc(row["x"], row["y"], phi, row["r"], params.l0)
+        xs, ys = leg_points(row, params)
         ax.plot(xs, ys, color=PHASE_COLOURS[phase], lw=2.5)
         ax.plot([row["x"]], [row["y"]], "o", color="black", ms=7)
         if phase != "flight":
@@ -130,11 +143,7 @@ def draw_stride(
     caption = (
         f"{result.status}, phases {result.phases or '-'}"
         + (f", PE = {result.PE:.3g} %" if result.status == "ok" else "")
-        + (
-            "   (I flight, II stance: SLIP)"
-            if slip
-            else "   (I flight, II rolling stance, III toe stance)"
-        )
+        + f"   ({phase_legend(model)})"
     )
     ax.set_title(caption if title is None else f"{title}\n{caption}", fontsize=9)
 
