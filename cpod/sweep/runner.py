@@ -9,10 +9,13 @@ import math
 import os
 import sys
 import time
+from collections import deque
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
+from typing import NamedTuple
 
 from cpod.output_folder import (
     MANIFEST,
@@ -28,6 +31,7 @@ from cpod.output_folder import (
     remove_leftovers,
     write_json,
 )
+from cpod.sim.options import StrideOptions
 from cpod.sweep.chunks import (
     ChunkDone,
     ChunkStore,
@@ -209,107 +213,180 @@ def run_sweep(
     SweepInterrupted
         SIGINT or SIGTERM while the chunks ran; the finished chunks are saved.
     """
-    if executor is not None and executor not in EXECUTORS:
-        raise ValueError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
-    if address is not None and executor != "dask":
-        raise ValueError(f"address {address!r} needs executor='dask', got {executor!r}")
-    if chunk_size < 1 or workers < 1:
-        raise ValueError(f"chunk_size and workers must be >= 1, got {chunk_size}, {workers}")
+    how = _How(workers, executor, address, chunk_size, quiet)
+    how.check()
     started = time.perf_counter()
     shown = Path(out_dir) if out_dir is not None else Path("results") / config.name
     # Where the system will put it (``new/..`` included), checked before anything is made.
     out_dir = Path(os.path.realpath(shown))
     n = count_strides(config)
-    store = ChunkStore(out_dir)
     check_folder(out_dir)  # (before writing anything there, the lock included)
     make_folder(out_dir, "results")
     with _locked(out_dir, shown, n) as signals:
         check_folder(out_dir)  # (again: the folder may have changed before the lock)
-        builds = {"kernel": kernel_fingerprint(), "tables": tables_fingerprint()}
-        now = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
-        plan = {"config_hash": config.hash, **builds, "n_strides": n, "started": now}
-        remove_leftovers(out_dir)
-        state = _existing_state(out_dir, store, plan, force)
-        if state == "complete":
+        sweep = _Sweep.of(config, out_dir, shown, n)
+        plan = sweep.plan(force)
+        if plan is None:  # (complete)
             counts = read_manifest(out_dir)["status_counts"]  # type: ignore[index]
             return SweepReport(shown, n, 0, counts, 0.0, True, runs="run" in config.resolved)
-        if state == "new":
-            store.start(plan)
-        plan = store.plan() or plan
-        options = stride_options(config)
+        return _finish(sweep, plan, how, signals, started)
+
+
+class _How(NamedTuple):
+    """How run_sweep runs its chunks (its arguments of that name)."""
+
+    workers: int
+    executor: str | None
+    address: str | None
+    chunk_size: int
+    quiet: bool
+
+    def check(self) -> None:
+        """ValueError for arguments run_sweep cannot take."""
+        executor, address = self.executor, self.address
+        if executor is not None and executor not in EXECUTORS:
+            raise ValueError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
+        if address is not None and executor != "dask":
+            raise ValueError(f"address {address!r} needs executor='dask', got {executor!r}")
+        if self.chunk_size < 1 or self.workers < 1:
+            raise ValueError(
+                f"chunk_size and workers must be >= 1, got {self.chunk_size}, {self.workers}"
+            )
+
+
+def _finish(
+    sweep: _Sweep, plan: dict, how: _How, signals: StopSignals, started: float
+) -> SweepReport:
+    """Compute the rows not stored yet, write the tables and the manifest (run_sweep's
+    steps once the folder is locked and its plan made)."""
+    n, config = sweep.n, sweep.config
+    stored = sweep.store.stored(n, config.hash)
+    work = chunks_of(gaps(stored, n), how.chunk_size, how.workers)
+    computed = sum(stop - start for start, stop, _ in work)
+    kind = how.executor or default_executor(sweep.options.integrator)
+    pool = Pool(kind, min(how.workers, max(1, len(work))), how.address)  # (no idle workers)
+    writer = TableWriter(sweep.out_dir, SCHEMAS[config.kind, int(sweep.run is not None)])
+    tables = InRowOrder(writer, stored, config.hash)
+    try:
+        if work:
+            _compute(sweep, work, pool, tables, signals, how.quiet)
+        tables.advance()  # (a resumed sweep's stored chunks, if nothing else came)
+        if tables.next_row != n:
+            raise RuntimeError(f"rows {tables.next_row}.. of {n} were never computed")
+        paths, outputs, counts = writer.finish()
+    except BaseException:
+        pool.close(kill=True)
+        writer.abort()
+        raise
+    for name in TABLES:
+        paths[name].replace(sweep.out_dir / name)
+    wall = time.perf_counter() - started
+    sweep.write_manifest(plan, counts, outputs, pool.describe(), how.chunk_size, wall)
+    wall, cpu = time.perf_counter() - started, math.fsum(sweep.kernel_cpu)
+    return SweepReport(sweep.shown, n, computed, counts, wall, False, cpu, sweep.run is not None)
+
+
+@dataclass
+class _Sweep:
+    """One sweep under way in its locked folder: what run_sweep's steps share."""
+
+    config: SweepConfig
+    out_dir: Path
+    shown: Path  # (the folder as the user named it)
+    n: int  # strides (or runs)
+    store: ChunkStore
+    options: StrideOptions
+    run: RunSpec | None  # (a sweep of runs: their strides and controller)
+    kernel_cpu: list[float] = field(default_factory=list)  # (per chunk computed now)
+    facts: dict = field(default_factory=dict)  # manifest.environment()
+
+    @classmethod
+    def of(cls, config: SweepConfig, out_dir: Path, shown: Path, n: int) -> _Sweep:
         from cpod.gait.run_config import run_settings  # (a sweep of runs' settings)
 
         settings = run_settings(config.resolved.get("run"))
         run = None if settings is None else RunSpec(*settings)
-        stored = store.stored(n, config.hash)
-        work = chunks_of(gaps(stored, n), chunk_size, workers)
-        computed = sum(stop - start for start, stop, _ in work)
-        kind = executor or default_executor(options.integrator)
-        pool = Pool(kind, min(workers, max(1, len(work))), address)  # (no idle workers)
-        kernel_cpu: list[float] = []
-        facts: dict = {}  # manifest.environment()
-        writer = TableWriter(out_dir, SCHEMAS[config.kind, int(run is not None)])
-        tables = InRowOrder(writer, stored, config.hash)
-        try:
-            if work:
-                load_kernel(options, run)  # (threads share it, forked workers inherit it)
-                with _progress(n, n - computed, quiet) as bar:
+        return cls(config, out_dir, shown, n, ChunkStore(out_dir), stride_options(config), run)
 
-                    def keep(done: ChunkDone) -> None:
-                        if not facts:  # (asked while the workers compute)
-                            facts.update(environment())
-                        tables.add(done.start, done.stop, Path(done.path))
-                        kernel_cpu.append(done.kernel_cpu)
-                        bar.update(done.stop - done.start)
+    def plan(self, force: bool) -> dict | None:
+        """The chunks' plan (a new one, or the stored one resumed); None if the results
+        are complete (_existing_state)."""
+        builds = {"kernel": kernel_fingerprint(), "tables": tables_fingerprint()}
+        now = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+        plan = {"config_hash": self.config.hash, **builds, "n_strides": self.n, "started": now}
+        remove_leftovers(self.out_dir)
+        state = _existing_state(self.out_dir, self.store, plan, force)
+        if state == "complete":
+            return None
+        if state == "new":
+            self.store.start(plan)
+        return self.store.plan() or plan
 
-                    def give_up(start: int, stop: int) -> None:
-                        inputs = chunk_inputs(config, start, stop)
-                        table = failed_table(inputs, options, run is not None)
-                        tables.add(start, stop, save_chunk(store.dir, start, table, config.hash))
-                        bar.update(stop - start)
+    def task(self, start: int, stop: int, stop_flag) -> tuple:
+        """What a worker runs for rows start .. stop: run_chunk and its arguments."""
+        inputs = chunk_inputs(self.config, start, stop)
+        config, folder = self.config, str(self.store.dir)
+        return run_chunk, start, inputs, self.options, folder, config.hash, self.run, stop_flag
 
-                    stop_flag = pool.stop_flag(signals.requested)  # (seen between kernel calls)
+    def failed_chunk(self, start: int, stop: int) -> Path:
+        """The chunk of rows start .. stop that always failed, saved as error rows."""
+        inputs = chunk_inputs(self.config, start, stop)
+        table = failed_table(inputs, self.options, self.run is not None)
+        return save_chunk(self.store.dir, start, table, self.config.hash)
 
-                    def task(start: int, stop: int) -> tuple:
-                        inputs = chunk_inputs(config, start, stop)
-                        folder = str(store.dir)
-                        args = (start, inputs, options, folder, config.hash, run, stop_flag)
-                        return run_chunk, *args
+    def saved(self) -> int:
+        """The rows the stored chunks hold."""
+        missing = gaps(self.store.stored(self.n, self.config.hash), self.n)
+        return self.n - sum(stop - start for start, stop in missing)
 
-                    try:
-                        with suppress(StopRequested):
-                            run_chunks(pool, work, task, keep, give_up, signals.requested)
-                    finally:
-                        # (threads and dask's workers give their chunks up at their next
-                        # call of the kernel; processes are killed)
-                        pool.close(kill=signals.requested())
-                    if signals.requested():
-                        saved = n - sum(b - a for a, b in gaps(store.stored(n, config.hash), n))
-                        raise SweepInterrupted(saved, n, shown, int(signals.signum))
-            tables.advance()  # (a resumed sweep's stored chunks, if nothing else came)
-            if tables.next_row != n:
-                raise RuntimeError(f"rows {tables.next_row}.. of {n} were never computed")
-            paths, outputs, counts = writer.finish()
-        except BaseException:
-            pool.close(kill=True)
-            writer.abort()
-            raise
-        for name in TABLES:
-            paths[name].replace(out_dir / name)
+    def write_manifest(
+        self, plan: dict, counts: dict, outputs: dict, executor: str, chunk_size: int, wall: float
+    ) -> None:
+        """manifest.json, flushed to disk (a manifest a power cut lost would leave the
+        tables unaccounted for); then the chunks go."""
         manifest = build_manifest(
-            config,
+            self.config,
             plan,
             counts,
             outputs,
-            executor=pool.describe(),
+            executor=executor,
             chunk_size=chunk_size,
-            wall_time=time.perf_counter() - started,
-            kernel_cpu=math.fsum(kernel_cpu),
-            facts=facts or None,
+            wall_time=wall,
+            kernel_cpu=math.fsum(self.kernel_cpu),
+            facts=self.facts or None,
         )
-        # Flushed to disk: a manifest a power cut lost would leave the tables unaccounted.
-        write_json(out_dir / MANIFEST, manifest, durable=True)
-        store.remove()
-        wall = time.perf_counter() - started
-        cpu = math.fsum(kernel_cpu)
-        return SweepReport(shown, n, computed, counts, wall, False, cpu, run is not None)
+        write_json(self.out_dir / MANIFEST, manifest, durable=True)
+        self.store.remove()
+
+
+def _compute(
+    sweep: _Sweep, work: deque, pool: Pool, tables: InRowOrder, signals: StopSignals, quiet: bool
+) -> None:
+    """Run the chunks of ``work`` on ``pool`` into ``tables``, a progress bar on the
+    way; SweepInterrupted at a stop request, once the workers are done."""
+    load_kernel(sweep.options, sweep.run)  # (threads share it, forked workers inherit it)
+    computed = sum(stop - start for start, stop, _ in work)
+    with _progress(sweep.n, sweep.n - computed, quiet) as bar:
+
+        def keep(done: ChunkDone) -> None:
+            if not sweep.facts:  # (asked while the workers compute)
+                sweep.facts.update(environment())
+            tables.add(done.start, done.stop, Path(done.path))
+            sweep.kernel_cpu.append(done.kernel_cpu)
+            bar.update(done.stop - done.start)
+
+        def give_up(start: int, stop: int) -> None:
+            tables.add(start, stop, sweep.failed_chunk(start, stop))
+            bar.update(stop - start)
+
+        stop_flag = pool.stop_flag(signals.requested)  # (seen between kernel calls)
+        task = partial(sweep.task, stop_flag=stop_flag)
+        try:
+            with suppress(StopRequested):
+                run_chunks(pool, work, task, keep, give_up, signals.requested)
+        finally:
+            # (threads and dask's workers give their chunks up at their next call of
+            # the kernel; processes are killed)
+            pool.close(kill=signals.requested())
+    if signals.requested():
+        raise SweepInterrupted(sweep.saved(), sweep.n, sweep.shown, int(signals.signum))

@@ -109,19 +109,12 @@ def run_chunks(
     ``give_up``.  Raises StopRequested within STOP_POLL_SECONDS of ``stop_requested()``."""
     executor = pool.open()
     window = max(2, IN_FLIGHT_PER_WORKER * pool.workers)
-    running: dict = {}
+    running: dict = {}  # future -> its chunk
     failures_in_a_row = 0
     while work or running:
         if stop_requested():
             raise StopRequested
-        broken = False
-        try:
-            while work and len(running) < window:
-                chunk = work.popleft()
-                running[executor.submit(*task(chunk[0], chunk[1]))] = chunk
-        except BrokenProcessPool:  # a worker died since the last wait
-            work.appendleft(chunk)
-            broken = True
+        broken = not _submit(executor, task, work, running, window)
         done = wait(list(running), STOP_POLL_SECONDS, FIRST_COMPLETED)[0] if running else ()
         for future in done:
             chunk = running.pop(future)
@@ -132,19 +125,8 @@ def run_chunks(
             except Exception as error:  # a dead worker, a lost dask worker
                 broken = broken or isinstance(error, BrokenProcessPool)
                 failures_in_a_row += 1
-                if failures_in_a_row > 4 * window + 10:
-                    raise SweepWorkersFailing(
-                        f"the workers failed {failures_in_a_row} times in a row; last: "
-                        f"{type(error).__name__}: {error}"
-                    ) from error
-                start, stop, attempts = chunk  # tried again, then split, then given up
-                if attempts + 1 < MAX_ATTEMPTS:
-                    work.appendleft((start, stop, attempts + 1))
-                elif stop - start > 1:
-                    middle = (start + stop) // 2
-                    work.extendleft([(middle, stop, 0), (start, middle, 0)])
-                else:
-                    give_up(start, stop)  # keeps: failures are rows, not the end
+                _check_not_failing(failures_in_a_row, window, error)
+                _try_again(chunk, work, give_up)
                 continue
             failures_in_a_row = 0
             keep(result)
@@ -154,3 +136,38 @@ def run_chunks(
                 work.appendleft(chunk)
             running.clear()
             executor = pool.reopen()  # keeps: a dead worker's chunk is run again
+
+
+def _submit(executor, task: Callable, work: deque, running: dict, window: int) -> bool:
+    """Submit chunks of ``work`` until ``window`` are running; False if the process
+    pool is broken (a worker died since the last wait: the chunk goes back)."""
+    while work and len(running) < window:
+        chunk = work.popleft()
+        try:
+            running[executor.submit(*task(chunk[0], chunk[1]))] = chunk
+        except BrokenProcessPool:
+            work.appendleft(chunk)
+            return False
+    return True
+
+
+def _check_not_failing(failures_in_a_row: int, window: int, error: Exception) -> None:
+    """SweepWorkersFailing once the workers have failed far more often in a row than
+    chunks are in flight: a broken installation, not a bad stride."""
+    if failures_in_a_row > 4 * window + 10:
+        raise SweepWorkersFailing(
+            f"the workers failed {failures_in_a_row} times in a row; last: "
+            f"{type(error).__name__}: {error}"
+        ) from error
+
+
+def _try_again(chunk: tuple[int, int, int], work: deque, give_up: Callable) -> None:
+    """A failed chunk: tried again, then split, then (a single stride) given up."""
+    start, stop, attempts = chunk
+    if attempts + 1 < MAX_ATTEMPTS:
+        work.appendleft((start, stop, attempts + 1))
+    elif stop - start > 1:
+        middle = (start + stop) // 2
+        work.extendleft([(middle, stop, 0), (start, middle, 0)])
+    else:
+        give_up(start, stop)  # keeps: failures are rows, not the end
