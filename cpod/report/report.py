@@ -10,7 +10,8 @@ report.json names), into a folder of reports or the sweep's own results folder
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -115,7 +116,14 @@ def make_report(
     out_dir = results_dir if out_dir is None else out_dir
     if inside_chunks(Path(os.path.realpath(out_dir))):
         raise ReportError(f"{out_dir}: is inside the chunks folder of a sweep")
-    # The results are read, and the report written, with no sweep writing them.
+    with _no_sweep_writing(results_dir):
+        return _report_locked(results_dir, out_dir, by, groups, axes)
+
+
+@contextmanager
+def _no_sweep_writing(results_dir: Path) -> Iterator[None]:
+    """While it lasts, no sweep writes the results (read, and the report written,
+    meanwhile): their folder's lock, if it is one of cpod's results."""
     results_lock = FolderLock(results_dir, REPORT)
     try:
         if read_manifest(results_dir) is not None:  # (a folder of cpod's results)
@@ -123,7 +131,7 @@ def make_report(
     except FolderRefused as error:
         raise ReportError(str(error)) from None
     try:
-        return _report_locked(results_dir, out_dir, by, groups, axes)
+        yield
     finally:
         results_lock.release()
 
@@ -132,21 +140,7 @@ def _report_locked(
     results_dir: Path, out_dir: Path, by: str | None, groups: bool, axes: tuple | None
 ) -> Report:
     strides, manifest = load_results(results_dir)
-    runs = "run" in manifest["config"]
-    if axes is not None and not runs:
-        raise ReportError(f"--axes: {results_dir} holds single strides (a sweep without run)")
-    try:
-        survival = survival_axes(strides, manifest["config"], axes) if runs else None
-    except AxesError as error:
-        raise ReportError(f"{results_dir}: {error}") from None
-    params = input_columns(model_kind(manifest))[len(IC_NAMES) :]
-    if by is not None and by not in params:
-        model = f"the sweep's model ({model_kind(manifest)})"
-        raise ReportError(f"--by {by}: must be a parameter of {model}: {', '.join(params)}")
-    values = strides[by].unique() if by is not None else ()
-    if by is not None and len(values) < 2:
-        every = f" (every stride has {by} = {values[0]:g})" if len(values) else ""
-        raise ReportError(f"--by {by}: not swept in {results_dir}{every}")
+    survival = _checked_split(strides, manifest, results_dir, by, axes)
     suffix = "" if by is None else f"-by-{by}"
     names = [f"{stem}{suffix}.csv" for stem in ("table2", "status_counts", "ledger")]
     names += [f"table2{suffix}.md", f"fig3{suffix}.png"] + (["survival.png"] if survival else [])
@@ -178,6 +172,29 @@ def _report_locked(
     finally:
         lock.release()
     return Report(results_dir, out_dir, files, markdown)
+
+
+def _checked_split(
+    strides: pd.DataFrame, manifest: dict, results_dir: Path, by: str | None, axes: tuple | None
+) -> tuple[str, str] | None:
+    """The axes of survival.png (None for a sweep of single strides); ReportError for
+    an ``axes`` or ``by`` these results cannot be shown by."""
+    runs = "run" in manifest["config"]
+    if axes is not None and not runs:
+        raise ReportError(f"--axes: {results_dir} holds single strides (a sweep without run)")
+    try:
+        survival = survival_axes(strides, manifest["config"], axes) if runs else None
+    except AxesError as error:
+        raise ReportError(f"{results_dir}: {error}") from None
+    params = input_columns(model_kind(manifest))[len(IC_NAMES) :]
+    if by is not None and by not in params:
+        model = f"the sweep's model ({model_kind(manifest)})"
+        raise ReportError(f"--by {by}: must be a parameter of {model}: {', '.join(params)}")
+    values = strides[by].unique() if by is not None else ()
+    if by is not None and len(values) < 2:
+        every = f" (every stride has {by} = {values[0]:g})" if len(values) else ""
+        raise ReportError(f"--by {by}: not swept in {results_dir}{every}")
+    return survival
 
 
 def _write_report(
