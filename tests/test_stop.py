@@ -143,3 +143,21 @@ def test_the_rows_do_not_depend_on_how_many_go_to_the_kernel_at_once(monkeypatch
     assert whole[0].tobytes() == cut[0].tobytes()
     assert (whole[1] is None) == (run is None)
     assert run is None or whole[1].tobytes() == cut[1].tobytes()
+
+
+def test_a_second_signal_ends_the_sweep_at_once_with_its_line(tmp_path):
+    (tmp_path / "long.yaml").write_text(LONG_RUNS)
+    out = tmp_path / "o"
+    args = [sys.executable, "-m", "cpod", "sweep", str(tmp_path / "long.yaml"), "--out",
+            str(out), "--workers", "1", "--chunk-size", "100", "--quiet"]  # fmt: skip
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: [n for n in chunk_names(out) if n.startswith("rows-")], proc, "a chunk")
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)  # (the user will not wait; nor does the sweep)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 128 + signal.SIGINT, err
+    assert err.count("\n") == 1 and "interrupted: 100 of 200 strides are saved" in err, err
+    assert sorted(p.name for p in out.iterdir()) == [".cpod.lock", "chunks"]  # (no temporary)
+    assert len(chunk_names(out)) == 2  # (the plan, the finished chunk)

@@ -11,7 +11,7 @@ import sys
 import time
 from collections import deque
 from collections.abc import Iterator
-from contextlib import contextmanager, suppress
+from contextlib import ExitStack, contextmanager, suppress
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -31,6 +31,7 @@ from cpod.output_folder import (
     remove_leftovers,
     write_json,
 )
+from cpod.partial_files import removed_if_stopped
 from cpod.sim.options import StrideOptions
 from cpod.sweep.chunks import (
     ChunkDone,
@@ -265,21 +266,24 @@ def _finish(
     computed = sum(stop - start for start, stop, _ in work)
     kind = how.executor or default_executor(sweep.options.integrator)
     pool = Pool(kind, min(how.workers, max(1, len(work))), how.address)  # (no idle workers)
-    writer = TableWriter(sweep.out_dir, SCHEMAS[config.kind, int(sweep.run is not None)])
-    tables = InRowOrder(writer, stored, config.hash)
-    try:
-        if work:
-            _compute(sweep, work, pool, tables, signals, how.quiet)
-        tables.advance()  # (a resumed sweep's stored chunks, if nothing else came)
-        if tables.next_row != n:
-            raise RuntimeError(f"rows {tables.next_row}.. of {n} were never computed")
-        paths, outputs, counts = writer.finish()
-    except BaseException:
-        pool.close(kill=True)
-        writer.abort()
-        raise
-    for name in TABLES:
-        paths[name].replace(sweep.out_dir / name)
+    with ExitStack() as stack:  # (a second signal ends the command: no temporary tables)
+        for name in TABLES:
+            stack.enter_context(removed_if_stopped(sweep.out_dir / name))
+        writer = TableWriter(sweep.out_dir, SCHEMAS[config.kind, int(sweep.run is not None)])
+        tables = InRowOrder(writer, stored, config.hash)
+        try:
+            if work:
+                _compute(sweep, work, pool, tables, signals, how.quiet)
+            tables.advance()  # (a resumed sweep's stored chunks, if nothing else came)
+            if tables.next_row != n:
+                raise RuntimeError(f"rows {tables.next_row}.. of {n} were never computed")
+            paths, outputs, counts = writer.finish()
+        except BaseException:
+            pool.close(kill=True)
+            writer.abort()
+            raise
+        for name in TABLES:
+            paths[name].replace(sweep.out_dir / name)
     wall = time.perf_counter() - started
     sweep.write_manifest(plan, counts, outputs, pool.describe(), how.chunk_size, wall)
     wall, cpu = time.perf_counter() - started, math.fsum(sweep.kernel_cpu)
