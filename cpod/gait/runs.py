@@ -13,7 +13,7 @@ from cpod.models import model_of
 from cpod.models.cpod import Params
 from cpod.models.point_mass import mechanical_energy
 from cpod.models.slip import Params as SlipParams
-from cpod.params import ParameterError
+from cpod.params import ANGLE, ParameterError, checked_float
 from cpod.sim.options import check_initial_condition
 from cpod.sim.stride import StrideResult, simulate_stride
 from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TRAJECTORY_DT, TrajectoryTooLong
@@ -42,6 +42,8 @@ STRIDE_COLUMNS = (
     "t_stance",
     "message",
 )
+# Strides of one run (simulate_run, `cpod run --strides`); a sweep's runs have their own
+# smaller limit, cpod.gait.run_config.MAX_SWEEP_RUN_STRIDES.
 MAX_RUN_STRIDES = 100_000
 
 
@@ -138,20 +140,45 @@ def simulate_run(
         with ``trajectory``, a run of more than MAX_TRAJECTORY_SAMPLES samples in all
         (TrajectoryTooLong).
     """
-    import pandas as pd
+    strides = _checked_strides(strides)
+    height, speed, angle = check_initial_condition(height, speed, angle)
+    params, controller = _checked_model(params, controller)
+    return _chained(height, speed, angle, strides, params, controller, trajectory, stride_options)
 
+
+def _checked_strides(strides: object) -> int:
+    """simulate_run's ``strides``, checked (ParameterError)."""
     if isinstance(strides, bool) or not isinstance(strides, numbers.Integral):
         raise ParameterError(f"strides must be a whole number, got {strides!r}")
     if not 1 <= strides <= MAX_RUN_STRIDES:
         raise ParameterError(f"strides must be within 1..{MAX_RUN_STRIDES:,}, got {strides}")
-    strides = int(strides)
-    height, speed, angle = check_initial_condition(height, speed, angle)
+    return int(strides)
+
+
+def _checked_model(params, controller) -> tuple[Params | SlipParams, Controller]:
+    """simulate_run's ``params`` and ``controller``, checked (None: the default)."""
     params = Params() if params is None else params
     model_of(params)  # (ParameterError for what is no model's parameters)
     controller = FixedAngle() if controller is None else controller
     if not callable(controller):
         raise ParameterError(f"controller must be callable (apex -> (angle, torque)), got "
                              f"{type(controller).__name__}")  # fmt: skip
+    return params, controller
+
+
+def _chained(
+    height: float,
+    speed: float,
+    angle: float,
+    strides: int,
+    params: Params | SlipParams,
+    controller: Controller,
+    trajectory: bool,
+    stride_options: dict,
+) -> RunResult:
+    """simulate_run's strides, its arguments checked."""
+    import pandas as pd
+
     rows, parts = [], []
     samples = 0
     t0 = x0 = 0.0
@@ -209,22 +236,12 @@ def _action(controller: Controller, apex: Apex) -> tuple[float, float]:
     chosen = []
     for name, value, own in (("angle", angle, apex.angle), ("hip_torque", torque, apex.hip_torque)):
         value = own if value is None else value
-        try:
-            number = math.nan if isinstance(value, bool | str) else float(value)
-        except (TypeError, ValueError):
-            number = math.nan
-        if not math.isfinite(number):
-            raise ParameterError(
-                f"stride {apex.stride}: the controller's {name} must be a finite number, "
-                f"got {value!r}"
-            )
-        chosen.append(number)
-    angle, torque = chosen
-    if not -90.0 < angle < 90.0:
-        raise ParameterError(
-            f"stride {apex.stride}: the controller's angle must be within (-90, 90) "
-            f"degrees, got {angle!r}"
+        chosen.append(
+            checked_float(value, f"stride {apex.stride}: the controller's {name}", text=False)
         )
+    angle, torque = chosen
+    name = f"stride {apex.stride}: the controller's angle"
+    checked_float(angle, name, inside=ANGLE, unit=" degrees")
     return float(angle), float(torque)
 
 
