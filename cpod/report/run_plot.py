@@ -3,8 +3,6 @@ and an animation of the body and its leg (the real arc, or SLIP's spring)."""
 
 from __future__ import annotations
 
-import math
-import os
 from pathlib import Path
 
 import matplotlib
@@ -12,12 +10,15 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib import animation  # noqa: E402
 
 from cpod.gait.runs import RunResult  # noqa: E402
+from cpod.models import model_of  # noqa: E402
 from cpod.models.cpod import Params  # noqa: E402
 from cpod.models.slip import Params as SlipParams  # noqa: E402
-from cpod.report.stride_plot import PHASE_COLOURS, leg_arc, leg_spring, save_figure  # noqa: E402
+from cpod.output_folder import write_atomic  # noqa: E402
+from cpod.partial_files import removed_if_stopped  # noqa: E402
+from cpod.report.gif_writer import StreamingGifWriter  # noqa: E402
+from cpod.report.stride_plot import PHASE_COLOURS, leg_points, save_figure  # noqa: E402
 
 FRAMES_PER_SECOND = 30  # of simulated time
 MAX_FRAMES = 3000  # 100 s of run: a longer one is refused (AnimationTooLong)
@@ -79,16 +80,16 @@ def frame_times(result: RunResult) -> np.ndarray:
 def save_run_animation(
     result: RunResult, params: Params | SlipParams, path: Path | str
 ) -> tuple[Path, int]:
-    """An animated GIF (Pillow) of the run: the body, its leg as drawn in Fig. 2, the
-    phase; returns the path and the number of frames."""
+    """An animated GIF of the run: the body, its leg as drawn in Fig. 2, the phase;
+    returns the path and the number of frames.  Each frame is written as it is drawn
+    (StreamingGifWriter): memory does not grow with the run's length."""
     traj = _trajectory(result)
     times = frame_times(result)
     t = traj.t.to_numpy()
     rows = np.minimum(np.searchsorted(t, times), len(traj) - 1)
     first = np.searchsorted(t, times - PATH_SECONDS)  # (the recent path only: frames cost O(1))
     xs_all, ys_all = traj.x.to_numpy(), traj.y.to_numpy()
-    slip = isinstance(params, SlipParams)
-    scale = 0.5 * params.leg_length if slip else params.r0
+    scale = model_of(params).length_unit_m(params)  # lengths of the picture
     fig, ax = plt.subplots(figsize=(7, 3.2), dpi=90)
     path = Path(path)
     try:
@@ -103,7 +104,7 @@ def save_run_animation(
 
         def draw(i: int):
             row = traj.iloc[rows[i]]
-            xs, ys = _leg(row, params, slip)
+            xs, ys = leg_points(row, params)
             leg.set_data(xs, ys)
             leg.set_color(PHASE_COLOURS[row.phase])
             body.set_data([row.x], [row.y])
@@ -112,26 +113,17 @@ def save_run_animation(
             label.set_text(f"t {times[i]:.2f} s   stride {int(row.stride)}   {row.phase}")
             return leg, body, path_line, label
 
-        movie = animation.FuncAnimation(fig, draw, frames=len(times), blit=False)
-        # written aside and renamed: a killed run leaves the old file or the new one
-        partial = path.with_name(f".{path.name}.{os.getpid()}.partial{path.suffix}")
-        try:
-            movie.save(partial, writer=animation.PillowWriter(fps=FRAMES_PER_SECOND))
-            os.replace(partial, path)
-        finally:
-            partial.unlink(missing_ok=True)
+        def write(handle) -> None:  # (each frame written as it is drawn: memory O(1))
+            writer = StreamingGifWriter(fps=FRAMES_PER_SECOND)
+            with writer.saving(fig, handle, fig.dpi):
+                for i in range(len(times)):
+                    draw(i)
+                    writer.grab_frame()
+
+        # written aside and renamed: a killed run leaves the old file or the new one, a
+        # stopped one (SIGINT, SIGTERM) no temporary file either
+        with removed_if_stopped(path):
+            write_atomic(path, write)
     finally:
         plt.close(fig)
     return path, len(times)
-
-
-def _leg(row, params, slip: bool):
-    phi = math.radians(row.leg_angle)
-    if not slip:
-        return leg_arc(row.x, row.y, phi, row.r, params.l0)
-    if row.phase == "flight":
-        length = params.leg_length
-        return leg_spring(
-            row.x, row.y, row.x + length * math.sin(phi), row.y - length * math.cos(phi)
-        )
-    return leg_spring(row.x, row.y, row.contact_x, 0.0)

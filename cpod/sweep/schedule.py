@@ -6,6 +6,7 @@ failed chunk is tried again, then split: only a stride that always fails is an e
 from __future__ import annotations
 
 import signal
+import sys
 from collections import deque
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, wait
@@ -33,16 +34,31 @@ STOPPED_BY: list[int] = []
 
 
 class StopSignals:
-    """SIGINT and SIGTERM while a sweep runs: noted (the first one's number), not raised
-    (into concurrent.futures' locking or a thread's join); the chunk loop stops next turn."""
+    """SIGINT and SIGTERM while a sweep runs: the first noted (its number), not raised
+    (into concurrent.futures' locking or a thread's join); the chunk loop stops next turn.
+    A second one means the user will not wait for the stop: the cpod command ends at
+    once with ``last_words()`` (cpod.command.end_now); elsewhere it gets what it would
+    have got without the sweep (the previous handler: a KeyboardInterrupt, say)."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.previous: dict[int, Any] = {}  # (stop_signals_noted: the handlers before)
+        self.last_words: Callable[[], str] | None = None
 
     def __call__(self, signum: int, frame) -> None:
         if self.signum is None:
             self.signum = signum
             STOPPED_BY.append(signum)
+            return
+        command = sys.modules.get("cpod.command")
+        if command is not None and self.last_words is not None:
+            command.end_now(self.last_words(), self.signum)  # (only in the cpod command)
+        previous = self.previous.get(signum)
+        if previous == signal.SIG_DFL:
+            signal.signal(signum, signal.SIG_DFL)
+            signal.raise_signal(signum)
+        elif callable(previous):
+            previous(signum, frame)
 
     def requested(self) -> bool:
         return self.signum is not None
@@ -50,8 +66,10 @@ class StopSignals:
 
 @contextmanager
 def stop_signals_noted() -> Iterator[StopSignals]:
-    """While it lasts, SIGINT and SIGTERM are noted (StopSignals), not raised."""
-    noted, previous = StopSignals(), {}
+    """While it lasts, SIGINT and SIGTERM are noted (StopSignals), not raised; a second
+    one is not ignored."""
+    noted = StopSignals()
+    previous = noted.previous
     with suppress(ValueError):  # not the main thread: signals are not ours to handle
         for signum in (signal.SIGINT, signal.SIGTERM):
             previous[signum] = signal.signal(signum, noted)
@@ -91,19 +109,12 @@ def run_chunks(
     ``give_up``.  Raises StopRequested within STOP_POLL_SECONDS of ``stop_requested()``."""
     executor = pool.open()
     window = max(2, IN_FLIGHT_PER_WORKER * pool.workers)
-    running: dict = {}
+    running: dict = {}  # future -> its chunk
     failures_in_a_row = 0
     while work or running:
         if stop_requested():
             raise StopRequested
-        broken = False
-        try:
-            while work and len(running) < window:
-                chunk = work.popleft()
-                running[executor.submit(*task(chunk[0], chunk[1]))] = chunk
-        except BrokenProcessPool:  # a worker died since the last wait
-            work.appendleft(chunk)
-            broken = True
+        broken = not _submit(executor, task, work, running, window)
         done = wait(list(running), STOP_POLL_SECONDS, FIRST_COMPLETED)[0] if running else ()
         for future in done:
             chunk = running.pop(future)
@@ -114,19 +125,8 @@ def run_chunks(
             except Exception as error:  # a dead worker, a lost dask worker
                 broken = broken or isinstance(error, BrokenProcessPool)
                 failures_in_a_row += 1
-                if failures_in_a_row > 4 * window + 10:
-                    raise SweepWorkersFailing(
-                        f"the workers failed {failures_in_a_row} times in a row; last: "
-                        f"{type(error).__name__}: {error}"
-                    ) from error
-                start, stop, attempts = chunk  # tried again, then split, then given up
-                if attempts + 1 < MAX_ATTEMPTS:
-                    work.appendleft((start, stop, attempts + 1))
-                elif stop - start > 1:
-                    middle = (start + stop) // 2
-                    work.extendleft([(middle, stop, 0), (start, middle, 0)])
-                else:
-                    give_up(start, stop)  # keeps: failures are rows, not the end
+                _check_not_failing(failures_in_a_row, window, error)
+                _try_again(chunk, work, give_up)
                 continue
             failures_in_a_row = 0
             keep(result)
@@ -136,3 +136,38 @@ def run_chunks(
                 work.appendleft(chunk)
             running.clear()
             executor = pool.reopen()  # keeps: a dead worker's chunk is run again
+
+
+def _submit(executor, task: Callable, work: deque, running: dict, window: int) -> bool:
+    """Submit chunks of ``work`` until ``window`` are running; False if the process
+    pool is broken (a worker died since the last wait: the chunk goes back)."""
+    while work and len(running) < window:
+        chunk = work.popleft()
+        try:
+            running[executor.submit(*task(chunk[0], chunk[1]))] = chunk
+        except BrokenProcessPool:
+            work.appendleft(chunk)
+            return False
+    return True
+
+
+def _check_not_failing(failures_in_a_row: int, window: int, error: Exception) -> None:
+    """SweepWorkersFailing once the workers have failed far more often in a row than
+    chunks are in flight: a broken installation, not a bad stride."""
+    if failures_in_a_row > 4 * window + 10:
+        raise SweepWorkersFailing(
+            f"the workers failed {failures_in_a_row} times in a row; last: "
+            f"{type(error).__name__}: {error}"
+        ) from error
+
+
+def _try_again(chunk: tuple[int, int, int], work: deque, give_up: Callable) -> None:
+    """A failed chunk: tried again, then split, then (a single stride) given up."""
+    start, stop, attempts = chunk
+    if attempts + 1 < MAX_ATTEMPTS:
+        work.appendleft((start, stop, attempts + 1))
+    elif stop - start > 1:
+        middle = (start + stop) // 2
+        work.extendleft([(middle, stop, 0), (start, middle, 0)])
+    else:
+        give_up(start, stop)  # keeps: failures are rows, not the end
