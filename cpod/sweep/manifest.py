@@ -9,6 +9,7 @@ import sys
 from contextlib import suppress
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+from typing import NamedTuple
 
 from cpod import __version__
 from cpod.output_folder import TABLES
@@ -72,16 +73,23 @@ def environment() -> dict:
     }
 
 
+class LastRun(NamedTuple):
+    """How the sweep's last run went: the executor's description, the chunk size, its
+    wall time and the CPU time its strides took in the kernel, summed over the
+    workers [s]."""
+
+    executor: str
+    chunk_size: int
+    wall_time: float
+    kernel_cpu: float = 0.0
+
+
 def build_manifest(
     config: SweepConfig,
     plan: dict,
     counts: dict[str, int],
     outputs: dict[str, dict],
-    *,
-    executor: str,
-    chunk_size: int,
-    wall_time: float,
-    kernel_cpu: float = 0.0,
+    run: LastRun,
     facts: dict | None = None,
 ) -> dict:
     """manifest.json's content (read_manifest checks it); ``facts``: environment()."""
@@ -96,11 +104,11 @@ def build_manifest(
         "kernel_fingerprint": plan["kernel"],
         "tables_fingerprint": plan["tables"],
         **(facts if facts is not None else environment()),
-        "executor": executor,
-        "chunk_size": chunk_size,
+        "executor": run.executor,
+        "chunk_size": run.chunk_size,
         "started": plan.get("started"),
         "finished": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        "wall_time_last_run_s": round(wall_time, 3),
+        "wall_time_last_run_s": round(run.wall_time, 3),
         # (summed over the workers: against wall time x workers, the sweep's own cost)
-        "kernel_cpu_last_run_s": round(kernel_cpu, 3),
+        "kernel_cpu_last_run_s": round(run.kernel_cpu, 3),
     }

@@ -46,7 +46,13 @@ from cpod.sweep.chunks import (
 from cpod.sweep.config import SweepConfig, stride_options
 from cpod.sweep.executors import EXECUTORS, Pool, default_executor
 from cpod.sweep.initial_conditions import chunk_inputs, count_strides
-from cpod.sweep.manifest import build_manifest, environment, kernel_fingerprint, tables_fingerprint
+from cpod.sweep.manifest import (
+    LastRun,
+    build_manifest,
+    environment,
+    kernel_fingerprint,
+    tables_fingerprint,
+)
 from cpod.sweep.schedule import (  # (SweepWorkersFailing: raised through run_sweep)
     StopRequested,
     StopSignals,
@@ -348,17 +354,8 @@ class _Sweep:
     ) -> None:
         """manifest.json, flushed to disk (a manifest a power cut lost would leave the
         tables unaccounted for); then the chunks go."""
-        manifest = build_manifest(
-            self.config,
-            plan,
-            counts,
-            outputs,
-            executor=executor,
-            chunk_size=chunk_size,
-            wall_time=wall,
-            kernel_cpu=math.fsum(self.kernel_cpu),
-            facts=self.facts or None,
-        )
+        run = LastRun(executor, chunk_size, wall, math.fsum(self.kernel_cpu))
+        manifest = build_manifest(self.config, plan, counts, outputs, run, self.facts or None)
         write_json(self.out_dir / MANIFEST, manifest, durable=True)
         self.store.remove()
 
