@@ -48,27 +48,43 @@ def checked_float(
     given if a short int, else as its float).
     """
     start = f"{name} " if name else ""
+    if type(value) is float:  # (the common case, checked at every stride's call)
+        number, written = value, None
+    else:
+        number, written = _as_float(value, start, text, shown)
+    if not math.isfinite(number):  # (a number written beyond float range: echoed as written)
+        got = repr(number) if not written or written.group(3) else shown(value)
+        raise ParameterError(f"{start}must be finite, got {got}")
+    if above is not None and not number > above:
+        raise ParameterError(f"{start}must be > {above:g}, got {_given(value, number)}")
+    if at_least is not None and not number >= at_least:
+        raise ParameterError(f"{start}must be >= {at_least:g}, got {_given(value, number)}")
+    if inside is not None and not inside[0] < number < inside[1]:
+        low, high = inside
+        bound = f"({low:g}, {high:g}){unit}"
+        raise ParameterError(f"{start}must be within {bound}, got {_given(value, number)}")
+    return number
+
+
+def _as_float(
+    value: object, start: str, text: bool, shown: Callable[[object], str]
+) -> tuple[float, re.Match | None]:
+    """checked_float's number from what is not a float, and the text's match if it was
+    written out."""
     written = isinstance(value, str) and text and FLOAT_TEXT.fullmatch(value.strip())
     if isinstance(value, bool | bytes) or (isinstance(value, str) and not written):
         raise ParameterError(f"{start}must be a number, got {shown(value)}")
     try:
-        number = float(value)  # type: ignore[arg-type]
+        return float(value), written or None  # type: ignore[arg-type]
     except OverflowError:
         raise ParameterError(f"{start}must be finite, got {_BEYOND}") from None
     except (TypeError, ValueError):
         raise ParameterError(f"{start}must be a number, got {shown(value)}") from None
-    if not math.isfinite(number):  # (a number written beyond float range: echoed as written)
-        got = repr(number) if not written or written.group(3) else shown(value)
-        raise ParameterError(f"{start}must be finite, got {got}")
-    given = repr(value) if type(value) is int and len(repr(value)) <= 20 else repr(number)
-    if above is not None and not number > above:
-        raise ParameterError(f"{start}must be > {above:g}, got {given}")
-    if at_least is not None and not number >= at_least:
-        raise ParameterError(f"{start}must be >= {at_least:g}, got {given}")
-    if inside is not None and not inside[0] < number < inside[1]:
-        low, high = inside
-        raise ParameterError(f"{start}must be within ({low:g}, {high:g}){unit}, got {given}")
-    return number
+
+
+def _given(value: object, number: float) -> str:
+    """A number echoed in a message: as given if a short int, else as its float."""
+    return repr(value) if type(value) is int and len(repr(value)) <= 20 else repr(number)
 
 
 def bound_of(name: str) -> dict[str, float]:

@@ -327,3 +327,34 @@ def test_a_finely_sampled_trajectory_is_whole(args, status):
 def test_max_switches_is_bounded_so_the_phase_list_stays_exact():
     with pytest.raises(ParameterError, match=r"max_switches must be a whole number within 0..24"):
         simulate_stride(0.36, 0.7, 35.0, max_switches=100)
+
+
+def test_options_are_checked_at_every_call_whatever_came_before():
+    # A call's options are checked once per set of values: a value of another type
+    # (20.0 for 20, 1 for True) is still refused after the good one was taken.
+    assert simulate_stride(0.36, 0.7, 35.0, max_switches=20).status == "ok"
+    with pytest.raises(ParameterError, match="max_switches"):
+        simulate_stride(0.36, 0.7, 35.0, max_switches=20.0)
+    assert simulate_stride(0.36, 0.7, 35.0, toe_to_rolling=True).status == "ok"
+    with pytest.raises(ParameterError, match="toe_to_rolling"):
+        simulate_stride(0.36, 0.7, 35.0, toe_to_rolling=1)
+    with pytest.raises(ParameterError, match="rtol"):
+        simulate_stride(0.36, 0.7, 35.0, rtol=[1e-8])  # (unhashable: checked afresh)
+    with pytest.raises(TypeError, match="rtoll"):
+        simulate_stride(0.36, 0.7, 35.0, rtoll=1e-8)
+
+
+def test_a_loop_of_single_strides_is_the_batch_bit_for_bit():
+    # After a model's first call simulate_stride runs the kernel's machine code
+    # directly (entry_point): the same bits as the batch entry, for both models.
+    from cpod import SlipParams
+
+    ics = table2_domain_sample(40, seed=3)
+    for params in (Params(damping=0.2), SlipParams()):
+        table = np.tile(np.array(params.record()), (len(ics), 1))
+        model = "slip" if isinstance(params, SlipParams) else "cpod"
+        rows = stride_rows(ics, table, StrideOptions(model=model))
+        for (h, v, a), row in zip(ics, rows, strict=True):
+            result = simulate_stride(h, v, a, params)
+            assert result.status == codes.STATUS_NAMES[int(row[codes.STATUS])]
+            assert np.array_equal([result.E1, result.PE], row[[codes.E1, codes.PE]], equal_nan=True)

@@ -128,3 +128,21 @@ def compiled(function=None, *, inline: bool = False):
     name = f"{function.__module__}.{function.__qualname__}"
     dispatcher._set_uuid(f"cpod-{CACHE_DIR.name}-{name}")
     return dispatcher
+
+
+def entry_point(dispatcher, args: tuple):
+    """The machine code ``dispatcher`` runs for ``args``, as a function of arguments
+    of exactly their types (numba's compiled overload for them, compiled or loaded
+    from the cache by this call of the dispatcher).
+
+    A call through it skips numba's per-call resolution of the arguments' types,
+    which for the kernel's model argument (a tuple of 18 functions) and records is
+    done in Python: some 40 us, a third of a stride's cost, in a loop of single
+    strides.  The caller must pass values of the same types every call.  Where
+    numba's dispatcher keeps its overloads otherwise, the dispatcher itself."""
+    dispatcher(*args)
+    try:
+        signature = tuple(dispatcher.typeof_pyval(a) for a in args)
+        return dispatcher.overloads[signature].entry_point
+    except (AttributeError, KeyError):
+        return dispatcher

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
@@ -10,12 +12,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from cpod.models import model_of
+from cpod.models._jit import entry_point
 from cpod.models.cpod import Params
 from cpod.models.slip import Params as SlipParams
 from cpod.params import ParameterError
 from cpod.sim import codes
 from cpod.sim.integrate import Samples
-from cpod.sim.options import StrideOptions, check_initial_condition
+from cpod.sim.options import KernelOptions, StrideOptions, check_initial_condition
 from cpod.sim.trajectory import (
     MAX_TRAJECTORY_SAMPLES,
     TRAJECTORY_DT,
@@ -279,12 +282,12 @@ def simulate_stride(
     height, speed, angle = check_initial_condition(height, speed, angle)
     params = Params() if params is None else params
     model = model_of(params)
-    options = StrideOptions(toe_to_rolling=toe_to_rolling, model=model.NAME, **options)
+    options, opts = _stride_options(toe_to_rolling, model.NAME, options)
     _check_scales(height, speed, params, model)
     if trajectory:
         dt = check_dt(dt)
     apex = (height, speed, angle, 0.0)
-    p, opts = params.record(), options.as_record()
+    p = params.record()
     row = np.empty(codes.N_OUT)
     fast = row
     if options.integrator == "scipy":
@@ -295,7 +298,7 @@ def simulate_stride(
         if trajectory:
             run_stride(model.KERNEL, apex, p, opts, fast, _NO_SAMPLES)
     else:
-        run_stride(model.KERNEL, apex, p, opts, row, _NO_SAMPLES)
+        _run_single_stride(model, apex, p, opts, row)
     table = _trajectory(model, apex[:3], params, options, dt, fast) if trajectory else None
     return result_from_row(row, height, params, options, table)
 
@@ -322,7 +325,48 @@ def _check_scales(height: float, speed: float, params: object, model: ModuleType
         )
 
 
+def _stride_options(
+    toe_to_rolling: object, model: str, options: dict[str, Any]
+) -> tuple[StrideOptions, KernelOptions]:
+    """The StrideOptions of a call and its kernel record, checked once for each set of
+    values (a loop of single strides passes the same ones every call)."""
+    typed = tuple((name, type(value), value) for name, value in sorted(options.items()))
+    try:
+        return _checked_options(type(toe_to_rolling), toe_to_rolling, model, typed)
+    except TypeError:  # (a value that cannot be hashed: checked afresh, refused there)
+        checked = StrideOptions(toe_to_rolling=toe_to_rolling, model=model, **options)
+        return checked, checked.as_record()
+
+
+@functools.lru_cache(maxsize=64)
+def _checked_options(
+    kind: type, toe_to_rolling: object, model: str, typed: tuple
+) -> tuple[StrideOptions, KernelOptions]:
+    """_stride_options' cache: each value keyed with its type (1 is not True)."""
+    options = StrideOptions(
+        toe_to_rolling=toe_to_rolling, model=model, **{k: v for k, _, v in typed}
+    )
+    return options, options.as_record()
+
+
 _NO_SAMPLES = Samples(np.empty((0, codes.N_TRAJ)), 0.0)
+_SINGLE_STRIDE: dict[str, Callable] = {}  # each model's run_stride, by entry_point
+
+
+def _run_single_stride(model: ModuleType, apex: tuple, p: tuple, opts: tuple, row) -> None:
+    """run_stride(model.KERNEL, apex, p, opts, row, no samples) through the machine
+    code its first call chose (cpod.models._jit.entry_point): the arguments here are
+    checked floats and the model's records, of the same types every call."""
+    args = (model.KERNEL, apex, p, opts, row, _NO_SAMPLES)
+    run = _SINGLE_STRIDE.get(model.NAME)
+    if run is None:
+        from cpod.sim.kernel import run_stride
+
+        _SINGLE_STRIDE[model.NAME] = entry_point(run_stride, args)  # (runs it too)
+    else:
+        run(*args)
+
+
 _FIRST_ROWS = 4096  # room for a typical stance when its length is not known
 
 
