@@ -12,6 +12,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from cpod.models._jit import entry_point
 from cpod.sim import codes
 from cpod.sim.codes import Ending
 from cpod.sim.dop853 import N_CONTROLLED, N_STATE
@@ -34,15 +35,22 @@ from cpod.sim.stance import (
 )
 
 
+def _state(y: np.ndarray) -> np.ndarray:
+    """A state from solve_ivp as the compiled functions' entry points take it (they
+    were chosen for a contiguous float array, and do not check)."""
+    return np.ascontiguousarray(y, dtype=np.float64)
+
+
 def _stance_events(model, st: StancePhase, opts, t0: float, s0: np.ndarray) -> tuple[list, list]:
     events, which = [], []
     for k in range(model.n_guards()):
         if not model.guard_active(st.phase, k, opts):
             continue
-        rate0 = model.guard_rate(st.phase, k, st.c, st.p, s0)
+        rate0 = float(model.guard_rate(st.phase, k, st.c, st.p, s0))
+        guard = entry_point(phase_guard, (model, st, k, s0, 0.0, rate0))
 
-        def event(t: float, y: np.ndarray, k: int = k, rate0: float = rate0) -> float:
-            return phase_guard(model, st, k, y, t - t0, rate0)
+        def event(t: float, y: np.ndarray, k: int = k, rate0: float = rate0, guard=guard) -> float:
+            return guard(model, st, k, _state(y), t - t0, rate0)
 
         event.terminal = True
         event.direction = model.guard_direction(st.phase, k)
@@ -52,8 +60,10 @@ def _stance_events(model, st: StancePhase, opts, t0: float, s0: np.ndarray) -> t
 
 
 def _note_reactions(model, st: StancePhase, states, ground: np.ndarray) -> None:
+    states = [_state(state) for state in states]
+    reaction = entry_point(stance_ground_reaction, (model, st, states[0]))
     for state in states:
-        fy, ratio = stance_ground_reaction(model, st, state)
+        fy, ratio = reaction(model, st, state)
         note_ground_reaction(ground, fy, ratio, st.p.hip_torque)
 
 
@@ -67,9 +77,11 @@ def _integrate_stance_scipy(
     p = st.p
     n = N_STATE if (p.damping != 0.0 or p.hip_torque != 0.0) else N_CONTROLLED
 
+    derivatives = entry_point(stance_rhs, (model, st, s.copy(), np.empty(N_STATE)))
+
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         out = np.empty(N_STATE)
-        stance_rhs(model, st, y, out)
+        derivatives(model, st, _state(y), out)
         return out[:n]
 
     events, which = _stance_events(model, st, opts, t0, s.copy())
