@@ -180,17 +180,31 @@ def read_report_record(folder: Path) -> list[str] | None:
     return record[1] if record is not None and record[0] == REPORT else None
 
 
-def write_record(folder: Path, command: str, names: list[str]) -> None:
+def write_record(folder: Path, command: str, names: list[str], of_itself: bool = False) -> None:
     """Record in report.json (adding to what ``command`` recorded there) the files
-    ``command`` (cpod report or cpod gaits) wrote into ``folder``."""
+    ``command`` (cpod report or cpod gaits) wrote into ``folder``; ``of_itself``: a
+    report of the results in ``folder`` (``"of": "."``), if all it recorded are."""
     record = read_record(folder)
-    known = set(record[1] if record is not None and record[0] == command else ()) | set(names)
-    write_json(folder / REPORT_RECORD, {"made_by": command, "files": sorted(known)})
+    earlier = record is not None and record[0] == command
+    known = set(record[1] if earlier else ()) | set(names)
+    content: dict[str, Any] = {"made_by": command, "files": sorted(known)}
+    if of_itself and (not earlier or report_of_itself(folder)):
+        content["of"] = "."
+    write_json(folder / REPORT_RECORD, content)
 
 
-def write_report_record(folder: Path, names: list[str]) -> None:
+def write_report_record(folder: Path, names: list[str], of_itself: bool = False) -> None:
     """Record (adding to what is recorded) the files a report wrote into ``folder``."""
-    write_record(folder, REPORT, names)
+    write_record(folder, REPORT, names, of_itself)
+
+
+def report_of_itself(folder: Path) -> bool:
+    """Whether ``folder``'s report.json is a valid record of ``cpod report`` made from
+    the results in ``folder`` itself (a sweep's folder, whose manifest and tables are
+    not committed with the report, say)."""
+    record = read_json(folder / REPORT_RECORD)
+    own = isinstance(record, dict) and record.get("of") == "."
+    return own and read_report_record(folder) is not None
 
 
 def folder_owners(folder: Path) -> set[str]:
@@ -214,6 +228,8 @@ def check_owner(folder: Path, command: str, results: Path | None = None) -> None
     own_results = command == REPORT and results is not None and _same(folder, results)
     if SWEEP in owners and (command == SWEEP or own_results):
         allowed |= {SWEEP, REPORT}
+    if command == SWEEP and REPORT in owners and report_of_itself(folder):
+        allowed |= {REPORT}  # (the report of results swept here before)
     if others := [owner for owner in (SWEEP, REPORT, GAITS) if owner in owners - allowed]:
         raise FolderRefused(
             f"{folder}: holds the output of {others[0]}, which {command} does not "

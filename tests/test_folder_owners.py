@@ -102,3 +102,25 @@ def test_the_lock_names_the_command_that_holds_it(tmp_path):
             FolderLock(tmp_path).acquire()
     finally:
         held.release()
+
+
+def test_a_clones_results_folder_takes_its_sweep_again(capsys, configs, tmp_path):
+    # results/ commits a sweep's reports, not its manifest and tables: the folder holds
+    # only a report, made from the results swept there, and make reproduce sweeps it.
+    sweep, _ = configs
+    results = tmp_path / "results"
+    assert cpod(capsys, "sweep", sweep, "--out", results, "--quiet")[0] == 0
+    assert cpod(capsys, "report", results)[0] == 0
+    assert json.loads((results / "report.json").read_text())["of"] == "."
+    for name in ("manifest.json", "strides.csv", "strides.parquet"):
+        (results / name).unlink()
+    report = set(files(results))
+    assert cpod(capsys, "sweep", sweep, "--out", results, "--quiet", "--force")[0] == 0
+    assert cpod(capsys, "report", results)[0] == 0  # (--force took the old report away)
+    assert report <= set(files(results))
+    # A report of another folder's results is no sweep's: refused as before.
+    reports = tmp_path / "reports"
+    assert cpod(capsys, "report", results, "--out", reports)[0] == 0
+    assert "of" not in json.loads((reports / "report.json").read_text())
+    result = cpod(capsys, "sweep", sweep, "--out", reports, "--quiet", "--force")
+    assert_refused(result, "cpod sweep", "cpod report")
