@@ -45,12 +45,19 @@ def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Pa
         lock.release()
 
 
+CSV_FLOAT_FORMAT = "%.7g"  # gaits.csv's numbers: the digits a gait has
+
+
 def _write_gaits(config: GaitsConfig, table: pd.DataFrame, out_dir: Path) -> list[Path]:
     from cpod.output_folder import write_atomic
     from cpod.report.gaits_plot import save_gaits_plot
 
     csv = out_dir / "gaits.csv"
-    text = table.to_csv(index=False, lineterminator="\n", float_format="%.10g")
+    # Seven digits, and residuals to 1e-12: a gait is converged to 1e-10 m and its
+    # eigenvalues come from finite differences, so the 8th digit on is the CPU's (its
+    # libm's and BLAS's last bits, amplified): two VMs differed in the 10th.
+    shown = table.assign(residual=table["residual"].round(12))
+    text = shown.to_csv(index=False, lineterminator="\n", float_format=CSV_FLOAT_FORMAT)
     write_atomic(csv, lambda handle: handle.write(text.encode()))
     title = f"{config.name}: periodic gaits along {config.spec.parameter}"
     return [csv, save_gaits_plot(table, out_dir / "gaits.png", title)]
