@@ -25,7 +25,11 @@ class ReportError(ValueError):
 
 
 # Never null in a sweep's table (the outputs are, where a stride did not get that far).
-NOT_NULL = (*input_columns("cpod"), *input_columns("slip"), "toe_to_rolling", *STRING_COLUMNS)
+NOT_NULL = (
+    *(name for kind in MODEL_NAMES for name in input_columns(kind)),
+    "toe_to_rolling",
+    *STRING_COLUMNS,
+)
 # What Fig. 2 needs of the manifest's config to simulate a stride again as the sweep did.
 CONFIG_FIELDS = {
     "model": {
