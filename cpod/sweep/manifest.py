@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import functools
 import platform
 import subprocess
 import sys
@@ -57,17 +58,24 @@ def git_commit(package: Path = CPOD_PACKAGE) -> dict | None:
     return {"commit": heads[0], "cpod_sources_modified": modified}
 
 
-def environment() -> dict:
-    """What ran the sweep: cpod, git, Python, packages, host."""
+@functools.cache
+def package_versions() -> dict[str, str]:
+    """The installed versions of PACKAGES, read once a process (reading the packages'
+    metadata takes some 0.2 s, a sweep's 1 % and a small one's 4 %)."""
     packages = {}
     for name in PACKAGES:
         with suppress(PackageNotFoundError):
             packages[name] = version(name)
+    return packages
+
+
+def environment() -> dict:
+    """What ran the sweep: cpod, git, Python, packages, host."""
     return {
         "cpod_version": __version__,
         "git": git_commit(),
         "python": sys.version.split()[0],
-        "packages": packages,
+        "packages": dict(package_versions()),
         "host": platform.node(),
         "platform": platform.platform(),
     }
