@@ -1,7 +1,7 @@
 """An animation is written frame by frame: its memory does not grow with the run, and
 its file is the one matplotlib's PillowWriter would write."""
 
-import gc
+import weakref
 
 import matplotlib
 import pytest
@@ -60,15 +60,21 @@ def test_an_animation_holds_a_few_frames_whatever_its_length(tmp_path, monkeypat
     from cpod.report.run_plot import save_run_animation
 
     held = []  # the frames (PIL images) alive as each frame is drawn
-    savefig = Figure.savefig
+    made = []  # weak references to every PIL image (one holds no cycle: it goes when let go)
+    savefig, image_init = Figure.savefig, Image.Image.__init__
 
     def counting(self, *args, **kwargs):
         if kwargs.get("format") == "rgba":
-            gc.collect()
-            held.append(sum(isinstance(o, Image.Image) for o in gc.get_objects()))
+            made[:] = [image for image in made if image() is not None]
+            held.append(len(made))
         return savefig(self, *args, **kwargs)
 
+    def tracked(self, *args, **kwargs):
+        image_init(self, *args, **kwargs)
+        made.append(weakref.ref(self))
+
     monkeypatch.setattr(Figure, "savefig", counting)
+    monkeypatch.setattr(Image.Image, "__init__", tracked)
     run = simulate_run(0.36, 0.7, 35.0, 3, trajectory=True)
     _, frames = save_run_animation(run, Params(), tmp_path / "run.gif")
     assert frames >= 30 and len(held) >= frames  # (the old writer: one more per frame)
