@@ -4,6 +4,7 @@ ParameterError it raises for a bad value."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections.abc import Callable
@@ -119,6 +120,6 @@ def check_fields(params: object, positive: tuple[str, ...]) -> None:
     """Check a frozen parameter dataclass in place: the ``positive`` fields finite and
     > 0, the others within their bound (bound_of: ``damping`` >= 0, ``hip_torque``
     any finite number), ParameterError naming the first that is not."""
-    for name in params.__dataclass_fields__:  # type: ignore[attr-defined]
+    for name in (f.name for f in dataclasses.fields(params)):  # type: ignore[arg-type]
         bound = {"above": 0.0} if name in positive else bound_of(name)
         object.__setattr__(params, name, checked_float(getattr(params, name), name, **bound))

@@ -9,6 +9,7 @@ The stride kernel (cpod.sim) is generic over them.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import sys
 from types import ModuleType
@@ -59,7 +60,7 @@ def model_params(kind: str, **values: float | None) -> object:
         For an unknown kind, a parameter of another model (named) or a bad value.
     """
     params_class = model_module(kind).Params
-    own = params_class.__dataclass_fields__
+    own = [f.name for f in dataclasses.fields(params_class)]
     for name, value in values.items():
         if value is not None and name not in own:
             takes = ", ".join(own)

@@ -10,9 +10,9 @@ module is the whole model: its compiled face ``KERNEL`` and its Python face
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from enum import IntEnum
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 from cpod.models._jit import compiled
 from cpod.models.c_leg import (
@@ -40,7 +40,13 @@ from cpod.models.point_mass import (
     point_mass_derivatives,
     stance_acceleration,
 )
-from cpod.models.protocol import ModelKernel, PhaseSwitch, Touchdown, typed_once
+from cpod.models.protocol import (
+    ModelParams,
+    PhaseSwitch,
+    Touchdown,
+    kernel_of,
+    typed_once,
+)
 from cpod.params import check_fields
 
 NAME = "cpod"
@@ -92,7 +98,7 @@ class Record(NamedTuple):
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(ModelParams):
     """Body and leg parameters of the C-Pod, by default the paper's RHex values.
 
     Parameters
@@ -119,6 +125,8 @@ class Params:
         not > 0 (damping: < 0).
     """
 
+    RECORD: ClassVar[type] = Record
+
     mass: float = 1.5
     r0: float = 0.19
     EI: float = 2.7859
@@ -133,14 +141,6 @@ class Params:
     def l0(self) -> float:
         """Arc length of the whole leg, pi r0 (a half circle at rest)."""
         return math.pi * self.r0
-
-    def as_dict(self) -> dict[str, float]:
-        """The parameters by name."""
-        return asdict(self)
-
-    def record(self) -> Record:
-        """The parameters as the kernel's record."""
-        return Record._make(map(self.__getattribute__, Record._fields))
 
 
 def length_unit_m(params: Params) -> float:
@@ -386,23 +386,4 @@ def leg_columns(
     return angle, r, contact, force[0]
 
 
-KERNEL = ModelKernel(
-    record_of_row,
-    with_hip_torque,
-    touchdown,
-    fall_level,
-    energy,
-    n_phases,
-    lossless,
-    derivatives,
-    n_guards,
-    guard_values,
-    guard_rate,
-    guard_direction,
-    guard_action,
-    guard_active,
-    switch_phase,
-    leaves_boundary,
-    scuffs,
-    leg_columns,
-)
+KERNEL = kernel_of(globals())

@@ -17,8 +17,10 @@ and ``hip_torque``) and, where options matter, the kernel's options record ``opt
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import asdict
 from enum import IntEnum
-from typing import Any, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 from numba.extending import typeof_impl
 
@@ -144,6 +146,28 @@ class ModelKernel(NamedTuple):
     leaves_boundary: Any
     scuffs: Any
     leg_columns: Any
+
+
+def kernel_of(namespace: Mapping[str, Any]) -> ModelKernel:
+    """A model module's ModelKernel: its functions of ModelKernel's field names
+    (``KERNEL = kernel_of(globals())``)."""
+    return ModelKernel(*(namespace[name] for name in ModelKernel._fields))
+
+
+class ModelParams:
+    """What every model's frozen parameter dataclass has beside its fields: the
+    parameters by name and as the kernel's record (``RECORD``, the model's Record,
+    whose fields are the dataclass's in order)."""
+
+    RECORD: ClassVar[type]
+
+    def as_dict(self) -> dict[str, float]:
+        """The parameters by name."""
+        return asdict(self)  # type: ignore[call-overload]
+
+    def record(self) -> Any:
+        """The parameters as the kernel's record."""
+        return self.RECORD._make(map(self.__getattribute__, self.RECORD._fields))
 
 
 def _typeof_model_kernel(val: ModelKernel, c: object) -> object:

@@ -7,14 +7,20 @@ This module is the whole model, as cpod.models.protocol lists.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from enum import IntEnum
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 from cpod.models._jit import compiled
 from cpod.models.geometry import virtual_leg_angle
 from cpod.models.point_mass import mechanical_energy, point_mass_derivatives
-from cpod.models.protocol import ModelKernel, PhaseSwitch, Touchdown, typed_once
+from cpod.models.protocol import (
+    ModelParams,
+    PhaseSwitch,
+    Touchdown,
+    kernel_of,
+    typed_once,
+)
 from cpod.models.slip_leg import (
     slip_foot_offset,
     slip_leg_length_rate,
@@ -64,7 +70,7 @@ class Record(NamedTuple):
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(ModelParams):
     """The spring-loaded inverted pendulum (SLIP): a point mass on a massless
     telescoping leg.  The defaults are the C-Pod's equivalent SLIP at the paper's
     values: the same mass, leg length 2 r0 and the toe-stance stiffness at rest,
@@ -91,6 +97,8 @@ class Params:
         (a ValueError) naming the parameter, as for Params.
     """
 
+    RECORD: ClassVar[type] = Record
+
     mass: float = 1.5
     leg_length: float = 2.0 * 0.19
     stiffness: float = 2.0 * 2.7859 / (math.pi * 0.19**3)
@@ -100,14 +108,6 @@ class Params:
 
     def __post_init__(self) -> None:
         check_fields(self, ("mass", "leg_length", "stiffness", "g"))
-
-    def as_dict(self) -> dict[str, float]:
-        """The parameters by name."""
-        return asdict(self)
-
-    def record(self) -> Record:
-        """The parameters as the kernel's record."""
-        return Record._make(map(self.__getattribute__, Record._fields))
 
 
 def length_unit_m(params: Params) -> float:
@@ -284,23 +284,4 @@ def leg_columns(
     return virtual_leg_angle(x, y, x_ref, 0.0), math.nan, x_ref, force
 
 
-KERNEL = ModelKernel(
-    record_of_row,
-    with_hip_torque,
-    touchdown,
-    fall_level,
-    energy,
-    n_phases,
-    lossless,
-    derivatives,
-    n_guards,
-    guard_values,
-    guard_rate,
-    guard_direction,
-    guard_action,
-    guard_active,
-    switch_phase,
-    leaves_boundary,
-    scuffs,
-    leg_columns,
-)
+KERNEL = kernel_of(globals())

@@ -3,6 +3,7 @@ trajectory and drawn with its leg snapshots in phases I / II / III."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pandas as pd
@@ -33,7 +34,7 @@ def save_fig2(strides: pd.DataFrame, config: dict, path: Path) -> tuple[Path, pd
         return None
     model, solver = config["model"], config["solver"]
     cls = model_module(model["kind"]).Params
-    params = cls(**{name: float(row[name]) for name in cls.__dataclass_fields__})
+    params = cls(**{name: float(row[name]) for name in (f.name for f in dataclasses.fields(cls))})
     result = simulate_stride(
         row["height"],
         row["speed"],
