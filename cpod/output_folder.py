@@ -24,7 +24,7 @@ import zlib
 from collections.abc import Callable
 from contextlib import suppress
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any, BinaryIO, NamedTuple
 
 PARQUET = "strides.parquet"
 CSV = "strides.csv"
@@ -157,11 +157,20 @@ def _typed(value: Any, keys: dict[str, type]) -> dict | None:
     return value if ok else None
 
 
-def read_record(folder: Path) -> tuple[str, list[str]] | None:
-    """The command that wrote ``folder``'s report.json and the files it names, if that
-    is a valid record: made by ``cpod report`` or ``cpod gaits``, naming only files
-    of that command's.  (A record of earlier versions, made_by ``cpod report`` for
-    gaits.csv and gaits.png, is read as ``cpod gaits``'s.)"""
+class ReportRecord(NamedTuple):
+    """A valid report.json: the command that wrote it, the files it names, and whether
+    it is a report of the results in its own folder (``"of": "."``)."""
+
+    made_by: str
+    files: list[str]
+    of_itself: bool
+
+
+def read_record(folder: Path) -> ReportRecord | None:
+    """``folder``'s report.json, if that is a valid record: made by ``cpod report`` or
+    ``cpod gaits``, naming only files of that command's.  (A record of earlier
+    versions, made_by ``cpod report`` for gaits.csv and gaits.png, is read as ``cpod
+    gaits``'s.)"""
     record = read_json(folder / REPORT_RECORD)
     files = record.get("files") if isinstance(record, dict) else None
     if not isinstance(files, list) or not all(isinstance(name, str) for name in files):
@@ -171,7 +180,8 @@ def read_record(folder: Path) -> tuple[str, list[str]] | None:
         made_by = GAITS
     pattern = RECORDED_FILES.get(made_by)
     ok = pattern is not None and all(pattern.match(name) for name in files)
-    return (made_by, files) if ok else None
+    of_itself = made_by == REPORT and record.get("of") == "."
+    return ReportRecord(made_by, files, of_itself) if ok else None
 
 
 def read_report_record(folder: Path) -> list[str] | None:
@@ -188,7 +198,7 @@ def write_record(folder: Path, command: str, names: list[str], of_itself: bool =
     earlier = record is not None and record[0] == command
     known = set(record[1] if earlier else ()) | set(names)
     content: dict[str, Any] = {"made_by": command, "files": sorted(known)}
-    if of_itself and (not earlier or report_of_itself(folder)):
+    if of_itself and (not earlier or record.of_itself):  # type: ignore[union-attr]
         content["of"] = "."
     write_json(folder / REPORT_RECORD, content)
 
@@ -202,9 +212,8 @@ def report_of_itself(folder: Path) -> bool:
     """Whether ``folder``'s report.json is a valid record of ``cpod report`` made from
     the results in ``folder`` itself (a sweep's folder, whose manifest and tables are
     not committed with the report, say)."""
-    record = read_json(folder / REPORT_RECORD)
-    own = isinstance(record, dict) and record.get("of") == "."
-    return own and read_report_record(folder) is not None
+    record = read_record(folder)
+    return record is not None and record.of_itself
 
 
 def folder_owners(folder: Path) -> set[str]:
@@ -225,7 +234,7 @@ def check_owner(folder: Path, command: str, results: Path | None = None) -> None
     it reports on) is that folder."""
     owners = folder_owners(folder)
     allowed = {command}
-    own_results = command == REPORT and results is not None and _same(folder, results)
+    own_results = command == REPORT and results is not None and same_folder(folder, results)
     if SWEEP in owners and (command == SWEEP or own_results):
         allowed |= {SWEEP, REPORT}
     if command == SWEEP and REPORT in owners and report_of_itself(folder):
@@ -237,7 +246,8 @@ def check_owner(folder: Path, command: str, results: Path | None = None) -> None
         )
 
 
-def _same(a: Path, b: Path) -> bool:
+def same_folder(a: Path, b: Path) -> bool:
+    """Whether two paths name one folder (links resolved)."""
     return os.path.realpath(a) == os.path.realpath(b)
 
 

@@ -28,6 +28,7 @@ from cpod.output_folder import (
     inside_chunks,
     make_folder,
     read_manifest,
+    same_folder,
     write_atomic,
     write_report_record,
 )
@@ -154,7 +155,7 @@ def _report_locked(
     check_ownership(out_dir, names, results_dir)  # (before writing anything, the lock too)
     lock = FolderLock(out_dir, REPORT)  # (a sweep there would remove a report's temporary files)
     try:
-        if not _same_folder(out_dir, results_dir):  # (else it is held)
+        if not same_folder(out_dir, results_dir):  # (else it is held)
             lock.acquire()
     except FolderRefused as error:
         raise ReportError(str(error)) from None
@@ -162,7 +163,7 @@ def _report_locked(
         recorded = check_ownership(out_dir, names, results_dir)
         try:
             # Recorded first: a run killed midway leaves only files that report.json names.
-            write_report_record(out_dir, names, _same_folder(out_dir, results_dir))
+            write_report_record(out_dir, names, same_folder(out_dir, results_dir))
         except OSError as error:
             raise ReportError(f"{out_dir}: cannot write the report there: {error}") from None
         files, markdown = _write_report(strides, manifest, out_dir, by, groups, with_fig2, survival)
@@ -290,7 +291,3 @@ def results_folders(root: Path = Path("results")) -> list[Path]:
     if not root.is_dir():
         return []
     return sorted(p for p in root.iterdir() if (p / PARQUET).exists() or (p / CSV).exists())
-
-
-def _same_folder(a: Path, b: Path) -> bool:
-    return os.path.realpath(a) == os.path.realpath(b)
