@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import fcntl
 import json
+import math
 import os
 import re
 import uuid
@@ -87,9 +88,22 @@ def write_atomic(path: Path, write: Callable[[BinaryIO], object], durable: bool 
             os.close(fd)
 
 
+def json_ready(value: Any) -> Any:
+    """``value`` with every infinite float written as the text "inf" or "-inf" (a
+    friction coefficient with no limit), which cpod's number checks read back."""
+    if isinstance(value, float) and math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_ready(v) for v in value]
+    return value
+
+
 def write_json(path: Path, data: dict, durable: bool = False) -> None:
-    """Strict JSON (no NaN or Infinity tokens), written atomically."""
-    text = json.dumps(data, indent=2, sort_keys=True, allow_nan=False) + "\n"
+    """Strict JSON (no NaN or Infinity tokens; infinities as text, json_ready),
+    written atomically."""
+    text = json.dumps(json_ready(data), indent=2, sort_keys=True, allow_nan=False) + "\n"
     write_atomic(path, lambda handle: handle.write(text.encode()), durable)
 
 

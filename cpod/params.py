@@ -19,6 +19,7 @@ _BEYOND = "a number beyond 1.8e308"  # an int too large for a float
 # any finite number for these, >= 0 for damping, > 0 for any other.
 SIGNED_NAMES = ("speed", "hip_torque")
 AT_LEAST_ZERO_NAMES = ("damping",)
+UNBOUNDED_NAMES = ("friction",)  # >= 0, and inf is a value (no limit)
 
 
 class ParameterError(ValueError):
@@ -32,20 +33,21 @@ def checked_float(
     above: float | None = None,
     at_least: float | None = None,
     inside: tuple[float, float] | None = None,
-    unit: str = "",
     text: bool = True,
     shown: Callable[[object], str] = repr,
+    infinite: bool = False,
 ) -> float:
     """``value`` as a finite float, or ParameterError ``"{name} must be ..."``.
 
     ``value``: a number (not a bool) or, with ``text``, one written out (FLOAT_TEXT);
     ``name``: the message's start ('' for none); ``above``, ``at_least``, ``inside``:
-    it must be > above, >= at_least, within the open interval inside (ANGLE: a
-    touchdown angle's), ``unit`` named after it (`` degrees``); ``shown``: how a value
-    that is no number is echoed (``repr``; a config's: cut short).
+    it must be > above, >= at_least, within the open interval of angles ``inside``
+    [degrees] (ANGLE: a touchdown angle's); ``shown``: how a value
+    that is no number is echoed (``repr``; a config's: cut short); ``infinite``:
+    +inf is a value too (a friction coefficient's: no limit).
 
     The problems: ``must be a number``, ``must be finite``, ``must be > A``, ``must be
-    >= A`` or ``must be within (A, B) unit``, each ``, got ...`` (a number echoed as
+    >= A`` or ``must be within (A, B) degrees``, each ``, got ...`` (a number echoed as
     given if a short int, else as its float).
     """
     start = f"{name} " if name else ""
@@ -53,6 +55,8 @@ def checked_float(
         number, written = value, None
     else:
         number, written = _as_float(value, start, text, shown)
+    if infinite and number == math.inf:
+        return number
     if not math.isfinite(number):  # (a number written beyond float range: echoed as written)
         got = repr(number) if not written or written.group(3) else shown(value)
         raise ParameterError(f"{start}must be finite, got {got}")
@@ -62,7 +66,7 @@ def checked_float(
         raise ParameterError(f"{start}must be >= {at_least:g}, got {_given(value, number)}")
     if inside is not None and not inside[0] < number < inside[1]:
         low, high = inside
-        bound = f"({low:g}, {high:g}){unit}"
+        bound = f"({low:g}, {high:g}) degrees"
         raise ParameterError(f"{start}must be within {bound}, got {_given(value, number)}")
     return number
 
@@ -88,11 +92,14 @@ def _given(value: object, number: float) -> str:
     return repr(value) if type(value) is int and len(repr(value)) <= 20 else repr(number)
 
 
-def bound_of(name: str) -> dict[str, float]:
+def bound_of(name: str) -> dict[str, float | bool]:
     """The bound of a parameter or input checked by name, as checked_float's keywords:
-    none for SIGNED_NAMES, ``at_least=0`` for AT_LEAST_ZERO_NAMES, else ``above=0``."""
+    none for SIGNED_NAMES, ``at_least=0`` for AT_LEAST_ZERO_NAMES, ``at_least=0`` and
+    inf allowed for UNBOUNDED_NAMES, else ``above=0``."""
     if name in SIGNED_NAMES:
         return {}
+    if name in UNBOUNDED_NAMES:
+        return {"at_least": 0.0, "infinite": True}
     return {"at_least": 0.0} if name in AT_LEAST_ZERO_NAMES else {"above": 0.0}
 
 
@@ -119,7 +126,8 @@ def require_finite(name: str, value: object, minimum: float = -math.inf) -> floa
 def check_fields(params: object, positive: tuple[str, ...]) -> None:
     """Check a frozen parameter dataclass in place: the ``positive`` fields finite and
     > 0, the others within their bound (bound_of: ``damping`` >= 0, ``hip_torque``
-    any finite number), ParameterError naming the first that is not."""
+    any finite number, ``friction`` >= 0 or inf), ParameterError naming the first that
+    is not."""
     for name in (f.name for f in dataclasses.fields(params)):  # type: ignore[arg-type]
         bound = {"above": 0.0} if name in positive else bound_of(name)
         object.__setattr__(params, name, checked_float(getattr(params, name), name, **bound))

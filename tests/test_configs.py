@@ -29,7 +29,7 @@ def test_shipped_configs_are_valid(path):
     assert config.name == path.stem
     n = count_strides(config)
     whole = expand_inputs(config)
-    assert whole.shape == (n, N_INPUT) and np.all(np.isfinite(whole))
+    assert whole.shape == (n, N_INPUT) and not np.any(np.isnan(whole))
     for start, stop in [(0, min(n, 8000)), (n // 3, n // 3 + 1), (max(n - 8000, 0), n)]:
         assert chunk_inputs(config, start, stop).tobytes() == whole[start:stop].tobytes()
 

@@ -82,12 +82,13 @@ def test_an_unstable_gaits_eigenvalue_is_the_growth_of_a_small_perturbation():
 def test_the_full_map_of_a_damped_torqued_runner_has_isolated_fixed_points():
     """With damping and a hip torque the energy is not conserved: the fixed point of
     (height, speed) -> (height', speed') balances the damper's loss with the torque's
-    work, and its two eigenvalues are those of the map's Jacobian."""
+    work (and the spring's energy left at liftoff), and its two eigenvalues are those
+    of the map's Jacobian."""
     params = dataclasses.replace(SEYFARTH, damping=20.0, hip_torque=10.0)
     gait = find_periodic_gait(22.0, params, guess=(0.9379, 5.2177))
     assert gait.found and gait.residual <= 1e-10 and len(gait.eigenvalues) == 2
     step = simulate_stride(gait.height, gait.speed, 22.0, params)
-    assert step.W_damping == pytest.approx(step.W_torque, rel=1e-7)
+    assert step.W_damping + step.W_release == pytest.approx(step.W_torque, rel=1e-7)
     # the Jacobian's eigenvalues against one-sided differences of another step
     d = 1e-6
     image = np.array(apex_map(gait.height + d, gait.speed, 22.0, params)[:2])
@@ -107,7 +108,7 @@ def test_a_conservative_run_keeps_its_energy_and_a_full_runs_ledger_adds_up():
     ok = full.strides[full.strides.status == "ok"]
     assert len(ok) >= 1
     total = ok.E1.iloc[-1] - ok.E0.iloc[0]
-    ledger = (ok.W_torque - ok.W_damping + ok.E_model).sum()
+    ledger = (ok.W_torque - ok.W_damping - ok.W_release + ok.E_model).sum()
     assert total == pytest.approx(ledger, abs=1e-12)
 
 

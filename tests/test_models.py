@@ -58,7 +58,8 @@ def _sample(n, seed, angles, damping=1.0, torque=0.1):
 
 def test_toe_only_ledgers_close():
     """Toe stance is a radial spring and damper about a fixed toe: E1 - E0 is exactly
-    the torque's work less the damper's loss, so E_model vanishes."""
+    the torque's work less the damper's loss and the energy the leg still held at
+    liftoff, so E_model vanishes, and so do both its parts."""
     checked = 0
     for h, v, a, c, tau in _sample(600, 1, (-45.0, -1.0)):
         r = simulate_stride(h, v, a, Params(damping=c, hip_torque=tau))
@@ -67,7 +68,9 @@ def test_toe_only_ledgers_close():
         checked += 1
         assert r.W_damping >= 0.0
         assert abs(r.E_model) <= 1e-9 * r.E0
-        assert pytest.approx(r.W_torque - r.W_damping, abs=1e-9 * r.E0) == r.E1 - r.E0
+        assert abs(r.E_spring) <= 1e-9 * r.E0 and abs(r.E_damper) <= 1e-9 * r.E0
+        ledger = r.W_torque - r.W_damping - r.W_release
+        assert pytest.approx(ledger, abs=1e-9 * r.E0) == r.E1 - r.E0
     assert checked > 30
 
 
@@ -75,8 +78,8 @@ def test_a_damped_toe_stance_loses_what_the_damper_dissipates():
     for c in (0.1, 0.3, 1.0):
         r = simulate_stride(0.3326779, -1.7279543, -38.29348, Params(damping=c))
         assert r.status == "ok" and r.phases == "toe"
-        assert r.W_torque == 0.0 and r.W_damping > 0.0
-        assert pytest.approx(r.W_damping, abs=1e-9 * r.E0) == r.E0 - r.E1
+        assert r.W_torque == 0.0 and r.W_damping > 0.0 and r.W_release > 0.0
+        assert pytest.approx(r.W_damping + r.W_release, abs=1e-9 * r.E0) == r.E0 - r.E1
 
 
 def test_slip_ledgers_close():
@@ -88,6 +91,8 @@ def test_slip_ledgers_close():
         checked += 1
         assert r.phases == "stance" and r.stride_class == ""
         assert abs(r.E_model) <= 1e-9 * r.E0
+        ledger = r.W_torque - r.W_damping - r.W_release
+        assert pytest.approx(ledger, abs=1e-9 * r.E0) == r.E1 - r.E0
     assert checked > 40
 
 
@@ -195,18 +200,25 @@ def test_a_lossless_slip_needs_the_friction_of_its_steepest_leg():
         assert abs(r.min_normal_force) < 1e-9
 
 
-def test_a_damped_leg_pulls_on_the_ground_before_liftoff():
+def test_a_damped_leg_lifts_off_where_its_force_falls_to_zero_short_of_rest_length():
     p = SlipParams(damping=2.0)
     r = simulate_stride(0.45, 0.0, 0.0, p)
-    # vertical: at liftoff (rest length) the damper's force is c * d rho/dt, downwards
-    assert r.status == "ok"
-    assert r.min_normal_force == pytest.approx(-p.damping * r.liftoff.vy, rel=1e-9)
+    assert r.status == "ok" and r.min_normal_force == 0.0
+    delta = p.leg_length - r.liftoff.y  # vertical: the leg is the hip's height
+    assert delta > 1e-3  # the damper's pull would have begun at delta = c rho' / k
+    assert p.stiffness * delta - p.damping * r.liftoff.vy == pytest.approx(0.0, abs=1e-9)
+    assert r.W_release == pytest.approx(0.5 * p.stiffness * delta**2, rel=1e-12)
     assert r.max_friction_ratio < 1e-9
 
 
-def test_with_a_torque_through_zero_normal_force_the_friction_ratio_is_unbounded():
-    r = simulate_stride(0.375, 0.7, 20.0, Params(hip_torque=0.3))
-    assert r.min_normal_force < 0.0 and r.max_friction_ratio == math.inf
+def test_a_torque_is_cut_where_the_ground_would_pull():
+    """Without a friction limit the ground still only pushes: near liftoff, where the
+    leg's force no longer balances the torque's pull, the torque is cut to R_y = 0
+    (a friction ratio of inf there, for a while)."""
+    r = simulate_stride(0.4174324723568622, -0.2204213699737864, -0.367148571919703,
+                        Params(hip_torque=0.3))  # fmt: skip
+    assert r.status == "ok" and r.min_normal_force == 0.0
+    assert r.max_friction_ratio == math.inf and 0.0 < r.torque_limited_time < r.t_stance
 
 
 def test_the_virtual_leg_reading_sets_the_hip_contact_line_at_touchdown():

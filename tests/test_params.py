@@ -30,7 +30,7 @@ from cpod.sweep.config import ConfigError, parse_config
         (0, {"above": 0.0}, "must be > 0, got 0"),
         (np.float64(-1.5), {"above": 0.0}, "must be > 0, got -1.5"),
         (-1, {"at_least": 0.0}, "must be >= 0, got -1"),
-        (90, {"inside": ANGLE, "unit": " degrees"}, "must be within (-90, 90) degrees, got 90"),
+        (90, {"inside": ANGLE}, "must be within (-90, 90) degrees, got 90"),
         ("1.5", {"text": False}, "must be a number, got '1.5'"),
     ],
 )

@@ -52,6 +52,8 @@ def test_every_status_is_produced_by_some_input():
         ),
         # no step can meet a tolerance of 1e-30: the solver gives up, and says so
         "error": dict(height=0.36, speed=0.7, angle=35.0, rtol=1e-30, atol=1e-30),
+        # the hip-toe line 20 deg from the vertical, beyond the friction angle of 0.3
+        "slip": dict(height=0.45, speed=1.0, angle=-20.0, params=Params(friction=0.3)),
     }
     assert set(cases) == set(codes.STATUS_NAMES)
     for status, kwargs in cases.items():

@@ -2,6 +2,7 @@
 a config's strides, whole or chunk by chunk."""
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -288,7 +289,7 @@ def test_a_slip_config_runs_on_slips_parameters_with_leg_length_scaling():
     text = text.replace("speed:", "stiffness: [200, 400]\n  speed:")
     config = parse_config(yaml.safe_load(text + "params: {leg_length: 0.5}\n"), "s.yaml")
     assert config.kind == "slip"
-    assert set(config.params) == {"mass", "leg_length", "g", "damping", "hip_torque"}
+    assert set(config.params) == {"mass", "leg_length", "g", "damping", "hip_torque", "friction"}
     rows = expand_inputs(config)
     names = input_columns("slip")
     assert set(rows[:, names.index("height")]) == {0.5, 0.75, 1.0}  # in units of the leg
@@ -380,6 +381,7 @@ def test_defaults_are_filled_in_and_the_hash_is_of_the_content():
         "g": 9.81,
         "damping": 0.0,
         "hip_torque": 0.0,
+        "friction": math.inf,
     }
     same = parse_config(yaml.safe_load(GOOD.replace("name: demo", "name: other")), "b.yaml")
     assert same.hash == config.hash  # where results go is not what they are

@@ -94,7 +94,7 @@ def _spec(gait: dict, family: dict, guess: list, kind: str) -> FamilySpec:
     values = [checked_number(f"gait.guess[{i}]", v) for i, v in enumerate(guess)]
     if not values[0] > 0.0:
         raise Refused("gait.guess", f"the apex height must be > 0, got {values[0]!r}")
-    angle = checked_number("gait.angle", gait["angle"], inside=ANGLE, unit=" degrees")
+    angle = checked_number("gait.angle", gait["angle"], inside=ANGLE)
     return FamilySpec(parameter, start, stop, step, angle, energy, speed, tuple(values))
 
 

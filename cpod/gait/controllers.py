@@ -80,8 +80,8 @@ class RaibertSpeed(_BuiltIn):
     def __post_init__(self) -> None:
         for name in ("angle0", "gain", "target_speed", "max_angle"):
             object.__setattr__(self, name, require_number(name, getattr(self, name)))
-        checked_float(self.max_angle, "max_angle", inside=(0.0, 90.0), unit=" degrees")
-        checked_float(self.angle0, "angle0", inside=ANGLE, unit=" degrees")
+        checked_float(self.max_angle, "max_angle", inside=(0.0, 90.0))
+        checked_float(self.angle0, "angle0", inside=ANGLE)
 
     def as_array(self) -> np.ndarray:
         row = (run_kernel.RAIBERT_SPEED, self.angle0, self.gain, self.target_speed)

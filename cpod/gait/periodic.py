@@ -167,7 +167,7 @@ def find_periodic_gait(
         ``found`` False (with ``message``) where no fixed point was converged.
     """
     params = Params() if params is None else params
-    angle = checked_float(angle, "angle", inside=ANGLE, unit=" degrees")
+    angle = checked_float(angle, "angle", inside=ANGLE)
     if guess is not None:
         values = [guess] if np.ndim(guess) == 0 else list(guess)
         if len(values) not in (1, 2):

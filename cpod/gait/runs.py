@@ -34,9 +34,13 @@ STRIDE_COLUMNS = (
     "PE",
     "W_damping",
     "W_torque",
+    "W_release",
     "E_model",
+    "E_spring",
+    "E_damper",
     "min_normal_force",
     "max_friction_ratio",
+    "torque_limited_time",
     "apex_height_next",
     "apex_speed_next",
     "t_stance",
@@ -241,14 +245,15 @@ def _action(controller: Controller, apex: Apex) -> tuple[float, float]:
         )
     angle, torque = chosen
     name = f"stride {apex.stride}: the controller's angle"
-    checked_float(angle, name, inside=ANGLE, unit=" degrees")
+    checked_float(angle, name, inside=ANGLE)
     return float(angle), float(torque)
 
 
 def _row(k: int, height: float, speed: float, angle: float, torque: float, r: StrideResult):
     return (
         k, float(height), float(speed), angle, torque, r.status, r.phases, r.E0, r.E1, r.PE,
-        r.W_damping, r.W_torque, r.E_model, r.min_normal_force, r.max_friction_ratio,
+        r.W_damping, r.W_torque, r.W_release, r.E_model, r.E_spring, r.E_damper,
+        r.min_normal_force, r.max_friction_ratio, r.torque_limited_time,
         r.apex_height_next, r.apex_speed_next, r.t_stance, r.message,
     )  # fmt: skip
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from cpod.models._jit import compiled
 from cpod.models.geometry import (
     PI,
@@ -24,6 +26,10 @@ from cpod.models.geometry import (
     toe_stance_radius,
 )
 from cpod.models.stiffness import castigliano_stiffness_trig, leg_force, rest_leg_length
+
+# Gauss-Legendre nodes on [-1, 1] for the toe stance's spring energy (its force is
+# smooth in rho_c: 16 nodes reach rounding over any deflection of a running stride).
+_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(16)
 
 
 @compiled(inline=True)
@@ -224,3 +230,40 @@ def toe_stance_toe_circle_angle(x: float, y: float, x_t: float, r0: float) -> fl
     dx = x_t - x
     s = toe_half_arc(math.hypot(dx, y), PI * r0)[0]
     return math.atan2(dx, y) + s - 0.5 * PI
+
+
+@compiled
+def toe_stance_spring_force(rho_c: float, r0: float, EI: float) -> float:
+    """The spring's force in toe stance at virtual leg length rho_c [N]: F = k(r, l0)
+    (2 r0 - rho_c), eqs. (2)-(3) with l = l0 (toe_spring)."""
+    l0 = PI * r0
+    s, sin_s, cos_s = toe_half_arc(rho_c, l0)
+    sin_t, cos_t = double_angle(sin_s, cos_s)
+    k = castigliano_stiffness_trig(toe_stance_radius(l0, s), 2.0 * s, sin_t, cos_t, EI)
+    return leg_force(k, rest_leg_length(l0, r0), rho_c)
+
+
+@compiled
+def toe_stance_spring_energy(rho_c: float, r0: float, EI: float) -> float:
+    """The toe stance spring's potential energy at rho_c [J]: the integral of its force
+    (toe_stance_spring_force) from rho_c to the rest length 2 r0, by 16-point
+    Gauss-Legendre quadrature.  The force is radial about the fixed toe and depends on
+    rho_c alone, so this is the energy the leg holds exactly (its W_release)."""
+    rest = rest_leg_length(PI * r0, r0)
+    mid, half = 0.5 * (rest + rho_c), 0.5 * (rest - rho_c)
+    total = 0.0
+    for i in range(_GAUSS_NODES.shape[0]):
+        total += _GAUSS_WEIGHTS[i] * toe_stance_spring_force(mid + half * _GAUSS_NODES[i], r0, EI)
+    return half * total
+
+
+@compiled
+def rolling_stance_spring_energy(
+    x: float, y: float, x_ctd: float, l_td: float, r0: float, EI: float
+) -> float:
+    """k delta^2 / 2 at the rolling stance's shape [J], k = k(r, l) of eq. (2) and
+    delta = rho_c0(l) - rho_c: the rolling leg's W_release (it has no potential: its
+    force field is not conservative, docs/model.md section 4)."""
+    force = rolling_spring(x, y, x_ctd, l_td, r0, EI)
+    u, sin_u, cos_u, r, l, rho_c = rolling_leg_shape(x, y, x_ctd, l_td)
+    return 0.5 * force[0] * (rest_leg_length(l, r0) - rho_c)

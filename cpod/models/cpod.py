@@ -21,10 +21,12 @@ from cpod.models.c_leg import (
     rolling_stance_force,
     rolling_stance_load,
     rolling_stance_rates,
+    rolling_stance_spring_energy,
     toe_leg_shape,
     toe_stance_force,
     toe_stance_load,
     toe_stance_rates,
+    toe_stance_spring_energy,
     toe_stance_toe_circle_angle,
 )
 from cpod.models.geometry import (
@@ -39,6 +41,7 @@ from cpod.models.point_mass import (
     mechanical_energy,
     point_mass_derivatives,
     stance_acceleration,
+    stance_slip_margin,
 )
 from cpod.models.protocol import (
     ModelParams,
@@ -63,9 +66,10 @@ ROLLING, TOE = map(int, Phase)  # (plain ints for compiled code)
 N_PHASES = len(Phase)
 PHASE_NAMES = ("rolling", "toe")  # Phase k is PHASE_NAMES[k - 1]
 
-# Guards: liftoff (delta falls to 0), the rolling/toe switch (psi_T through 0), fall.
-GUARD_LIFTOFF, GUARD_SWITCH, GUARD_FALL = 0, 1, 2
-N_GUARDS = 3
+# Guards: liftoff (F falls to 0), the rolling/toe switch (psi_T through 0), fall, and
+# slip (the reaction leaves the friction cone).
+GUARD_LIFTOFF, GUARD_SWITCH, GUARD_FALL, GUARD_SLIP = 0, 1, 2, 3
+N_GUARDS = 4
 
 # Touchdown angles this close to 0 [rad] start on the rolling/toe boundary.
 BOUNDARY_ANGLE = 1.0e-12
@@ -95,6 +99,7 @@ class Record(NamedTuple):
     g: float
     damping: float
     hip_torque: float
+    friction: float
 
 
 @dataclass(frozen=True)
@@ -116,13 +121,17 @@ class Params(ModelParams):
         leg [N s/m] (0: the paper's lossless leg).
     hip_torque : float
         Constant torque tau between body and leg during stance [N m]; > 0 pushes
-        the body towards +x when the leg is vertical.
+        the body towards +x when the leg is vertical; cut where the ground's
+        friction cannot hold it (docs/model.md, *Contact*).
+    friction : float
+        Friction coefficient mu >= 0 of the foot on the ground (inf: no limit, the
+        ground only has to push).
 
     Raises
     ------
     ParameterError
         (a ValueError) naming the parameter, if one is not a number, not finite,
-        not > 0 (damping: < 0).
+        not > 0 (damping, friction: < 0; friction may be inf).
     """
 
     RECORD: ClassVar[type] = Record
@@ -133,6 +142,7 @@ class Params(ModelParams):
     g: float = 9.81
     damping: float = 0.0
     hip_torque: float = 0.0
+    friction: float = math.inf
 
     def __post_init__(self) -> None:
         check_fields(self, ("mass", "r0", "EI", "g"))
@@ -190,13 +200,13 @@ def stride_class(phases: str) -> str:
 @compiled
 def record_of_row(row) -> Record:
     """The record of a row of Params' fields in order (a sweep's parameter columns)."""
-    return Record(row[0], row[1], row[2], row[3], row[4], row[5])
+    return Record(row[0], row[1], row[2], row[3], row[4], row[5], row[6])
 
 
 @compiled
 def with_hip_torque(p: Record, torque: float) -> Record:
     """``p`` with another hip torque (a controller's, stride by stride)."""
-    return Record(p.mass, p.r0, p.EI, p.g, p.damping, torque)
+    return Record(p.mass, p.r0, p.EI, p.g, p.damping, torque, p.friction)
 
 
 @compiled
@@ -218,13 +228,16 @@ def touchdown(angle_deg: float, p: Record, opts) -> Touchdown:
     about the circle's lowest point, y_td = r0 (1 + cos phi_td), x_c,td = x + r0 sin
     phi_td, l_td = (pi - phi_td) r0 (c = l_td); phi_td < 0: toe stance with the toe at
     x + 2 r0 sin phi_td, y_td = 2 r0 cos phi_td.  Within BOUNDARY_ANGLE of 0 the toe is
-    the circle's lowest point: the motion decides the phase.
+    the circle's lowest point: the motion decides the phase.  The liftoff guard is 0
+    there by construction for the undamped leg (delta = 0); the damper's force
+    c delta' is not.
     """
     phi = touchdown_leg_angle(angle_deg, opts)
     r0 = p.r0
     y_td = touchdown_height(phi, r0)
     on_boundary = abs(phi) <= BOUNDARY_ANGLE
-    zero = (1 << GUARD_LIFTOFF) | ((1 << GUARD_SWITCH) if on_boundary else 0)
+    lift = (1 << GUARD_LIFTOFF) if p.damping == 0.0 else 0
+    zero = lift | ((1 << GUARD_SWITCH) if on_boundary else 0)
     if phi >= 0.0:
         return Touchdown(ROLLING, y_td, r0 * math.sin(phi), (PI - phi) * r0, on_boundary, zero)
     return Touchdown(TOE, y_td, 2.0 * r0 * math.sin(phi), 0.0, on_boundary, zero)
@@ -264,10 +277,11 @@ def derivatives(
     s: tuple[float, float, float, float],
     full: bool,
     extras: bool,
-) -> tuple[float, float, float, float, float, float, float, float, float]:
-    """d/dt (xi, y, vx, vy, W_damping, W_torque) in stance, then with ``extras`` the
-    normal force, the friction ratio and d delta/dt (cpod.models.point_mass).  Without
-    ``full`` (a lossless leg) only the spring's force: section 3's dynamics exactly.
+) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float]:
+    """d/dt of the stance state (xi, y, vx, vy and the ledger's five integrals), then
+    with ``extras`` the normal force, the friction ratio and d delta/dt
+    (cpod.models.point_mass.point_mass_derivatives).  Without ``full`` (a lossless
+    leg) only the spring's force, the ledger's rates 0: section 3's dynamics exactly.
     ``s`` is the stance state's motion (xi, y, vx, vy)."""
     xi, y, vx, vy = s
     if not full:
@@ -276,41 +290,65 @@ def derivatives(
         else:
             force, vc_x, vc_y, rho_c = toe_stance_force(xi, y, 0.0, p.r0, p.EI)
         ax, ay = stance_acceleration(vc_x, vc_y, rho_c, force, 0.0, p.mass, p.g)
-        return vx, vy, ax, ay, 0.0, 0.0, 0.0, 0.0, 0.0
+        return vx, vy, ax, ay, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    return point_mass_derivatives(stance_load(phase, c, p, s, extras), vx, vy, p, extras)
+
+
+@compiled
+def stance_load(
+    phase: int, c: float, p: Record, s: tuple[float, float, float, float], with_rate: bool
+) -> tuple[float, float, float, float, float]:
+    """The leg's (F, v_c,x, v_c,y, rho_c, d delta/dt) in stance, spring and damper
+    (rolling_stance_load, toe_stance_load); the rolling rate only if needed."""
+    xi, y, vx, vy = s
     if phase == ROLLING:
-        load = rolling_stance_load(xi, y, vx, vy, 0.0, c, p, extras)
-    else:
-        load = toe_stance_load(xi, y, vx, vy, 0.0, p.r0, p.EI, p.damping)
-    return point_mass_derivatives(load, vx, vy, p, extras)
+        return rolling_stance_load(xi, y, vx, vy, 0.0, c, p, with_rate)
+    return toe_stance_load(xi, y, vx, vy, 0.0, p.r0, p.EI, p.damping)
 
 
 @compiled
 def n_guards() -> int:
-    """Liftoff, switch, fall."""
+    """Liftoff, switch, fall, slip."""
     return N_GUARDS
 
 
 @compiled
 def guard_values(
-    phase: int, c: float, p: Record, fall_y: float, xi: float, y: float
-) -> tuple[float, float, float]:
-    """(liftoff, switch, fall) at hip position (xi, y): rolling, delta = rho_c0 - rho_c
-    and the toe's circle angle psi_T; toe stance, 2 r0 - rho_c and psi_T; y - fall_y."""
+    phase: int, c: float, p: Record, fall_y: float, s: tuple[float, float, float, float]
+) -> tuple[float, float, float, float]:
+    """(liftoff, switch, fall, slip) at stance motion s = (xi, y, vx, vy).
+
+    Liftoff: where the leg's force F falls to 0, for the undamped leg its deflection
+    (rolling delta = rho_c0 - rho_c, toe stance 2 r0 - rho_c), for the damped one
+    F = k delta + c delta' itself.  Switch: the toe's circle angle psi_T.  Fall:
+    y - fall_y.  Slip: the friction cone's margin (point_mass.stance_slip_margin),
+    +1 with no friction limit."""
+    xi, y = s[0], s[1]
     r0 = p.r0
     if phase == ROLLING:
         liftoff, switch = rolling_guard_values(xi, y, 0.0, c, r0)
     else:
         liftoff = 2.0 * r0 - math.hypot(xi, y)
         switch = toe_stance_toe_circle_angle(xi, y, 0.0, r0)
-    return liftoff, switch, y - fall_y
+    slip = 1.0
+    if p.damping != 0.0 or p.friction != math.inf:
+        load = stance_load(phase, c, p, s, False)
+        if p.damping != 0.0:
+            liftoff = load[0]
+        slip = stance_slip_margin(load, p)
+    return liftoff, switch, y - fall_y, slip
 
 
 @compiled
 def guard_rate(phase: int, k: int, c: float, p: Record, s) -> float:
     """Time derivative of guard ``k`` at stance state ``s`` (analytic, by implicit
-    differentiation of eq. 1 and of the toe equation)."""
+    differentiation of eq. 1 and of the toe equation).  The kernel asks for it only
+    where the guard is 0 by construction (protocol: zero_guards): never for slip nor
+    for the damped leg's liftoff guard F, whose rate this is not (0 and delta')."""
     if k == GUARD_FALL:
         return s[3]
+    if k == GUARD_SLIP:
+        return 0.0
     if phase == ROLLING:
         deflection_rate, psi_rate = rolling_stance_rates(s[0], s[1], s[2], s[3], 0.0, c, p.r0)
         return deflection_rate if k == GUARD_LIFTOFF else psi_rate
@@ -328,7 +366,7 @@ def guard_direction(phase: int, k: int) -> int:
 
 @compiled
 def guard_action(k: int) -> int:
-    """Liftoff, switch, fall (GuardAction's order)."""
+    """Liftoff, switch, fall, slip (GuardAction's order)."""
     return k
 
 
@@ -384,6 +422,19 @@ def leg_columns(
         angle, contact = toe_stance_leg_angle(virtual_leg_angle(x, y, x_ref, 0.0), s), x_ref
         force = toe_stance_load(x - x_ref, y, vx, vy, 0.0, p.r0, p.EI, p.damping)
     return angle, r, contact, force[0]
+
+
+@compiled
+def release_energy(phase: int, c: float, p: Record, s) -> float:
+    """W_release at liftoff [J]: 0 for the undamped leg (it lifts off at delta = 0);
+    for the damped one, whose force reaches 0 at delta > 0, toe stance's spring
+    energy exactly (toe_stance_spring_energy), rolling stance's k delta^2 / 2 at its
+    shape (rolling_stance_spring_energy)."""
+    if p.damping == 0.0:
+        return 0.0
+    if phase == ROLLING:
+        return rolling_stance_spring_energy(s[0], s[1], 0.0, c, p.r0, p.EI)
+    return toe_stance_spring_energy(math.hypot(s[0], s[1]), p.r0, p.EI)
 
 
 KERNEL = kernel_of(globals())

@@ -66,21 +66,112 @@ def friction_ratio(fx: float, fy: float, vc_x: float, vc_y: float) -> float:
 
 
 @compiled
+def bounded_by_half_plane(lo: float, hi: float, a: float, b: float) -> tuple[float, float]:
+    """The interval [lo, hi] of T cut to a T <= b (empty: lo > hi)."""
+    if a > 0.0:
+        return lo, min(hi, b / a)
+    if a < 0.0:
+        return max(lo, b / a), hi
+    if b < 0.0:
+        return math.inf, -math.inf
+    return lo, hi
+
+
+@compiled
+def friction_cone_bounds(
+    force: float, ux: float, uy: float, along: float, mu: float
+) -> tuple[float, float]:
+    """The tangential forces T in [min(0, T_hip), max(0, T_hip)] (T_hip = ``along`` =
+    tau / rho_c) that keep R = F u + T t in the friction cone |R_x| <= mu R_y
+    (docs/model.md, *Contact*): R_x = F u_x + T u_y, R_y = F u_y - T u_x, so the cone
+    is T (u_y + mu u_x) <= F (mu u_y - u_x) and T (u_y - mu u_x) >= -F (mu u_y + u_x);
+    with mu = inf, R_y >= 0: T u_x <= F u_y.  Returns (lo, hi), lo > hi if none."""
+    lo, hi = min(0.0, along), max(0.0, along)
+    if mu == math.inf:
+        return bounded_by_half_plane(lo, hi, ux, force * uy)
+    lo, hi = bounded_by_half_plane(lo, hi, uy + mu * ux, force * (mu * uy - ux))
+    return bounded_by_half_plane(lo, hi, mu * ux - uy, force * (mu * uy + ux))
+
+
+@compiled
+def slip_margin(force: float, ux: float, uy: float, along: float, mu: float) -> float:
+    """How far [rad] the reaction can stay inside the friction cone: atan(mu) minus the
+    smallest angle from the vertical of any R = F u + T t with T between 0 and the
+    hip's T_hip = ``along``; slip where it falls below 0.  R's angle from the vertical
+    is theta + atan2(T, F), theta = atan2(u_x, u_y), so the reachable angles are an
+    interval; with F >= 0 it stays defined as F falls to 0 (a guard that does not
+    vanish with F)."""
+    theta = math.atan2(ux, uy)
+    turn = math.atan2(along, max(force, 0.0))
+    low, high = theta + min(0.0, turn), theta + max(0.0, turn)
+    nearest = 0.0 if low <= 0.0 <= high else min(abs(low), abs(high))
+    return math.atan(mu) - nearest
+
+
+@compiled
+def traction_limited_torque(
+    force: float, vc_x: float, vc_y: float, rho_c: float, torque: float, mu: float
+) -> float:
+    """tau_eff [N m]: the hip torque in [min(0, tau), max(0, tau)] nearest to ``torque``
+    that keeps the ground reaction in the friction cone (friction_cone_bounds); the
+    motor loses torque to what the ground holds, never gains it.  Where no torque does
+    (slip), the bound nearest the cone."""
+    if torque == 0.0:
+        return 0.0
+    ux, uy = -vc_x / rho_c, -vc_y / rho_c
+    along = torque / rho_c
+    lo, hi = friction_cone_bounds(force, ux, uy, along, mu)
+    if lo <= along <= hi:
+        return torque
+    return min(max(along, lo), hi) * rho_c
+
+
+@compiled
+def stance_slip_margin(load: tuple[float, float, float, float, float], p) -> float:
+    """slip_margin of a model's stance ``load`` (F, v_c,x, v_c,y, rho_c, rate) with the
+    hip torque p.hip_torque and friction p.friction; +1 without a friction limit."""
+    if p.friction == math.inf:
+        return 1.0
+    force, vc_x, vc_y, rho_c, _ = load
+    ux, uy = -vc_x / rho_c, -vc_y / rho_c
+    return slip_margin(force, ux, uy, p.hip_torque / rho_c, p.friction)
+
+
+@compiled
 def point_mass_derivatives(
     load: tuple[float, float, float, float, float], vx: float, vy: float, p, extras: bool
-) -> tuple[float, float, float, float, float, float, float, float, float]:
-    """d/dt (xi, y, vx, vy, W_damping, W_torque) of a point mass on a leg whose
-    ``load`` is (F, v_c,x, v_c,y, rho_c, d delta/dt) (a model's stance load: force
-    along v_c, deflection rate) and the hip torque p.hip_torque, then, with
-    ``extras``, the normal force F_y, the friction ratio |F_x / F_y| and the rate;
-    without, those three are 0.  ``p`` has mass, g, damping, hip_torque."""
+) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float]:
+    """d/dt (xi, y, vx, vy) and of the ledger (W_damping, W_torque, the spring's and
+    the damper's power beyond W_damping, the time the torque is limited) of a point
+    mass on a leg whose ``load`` is (F, v_c,x, v_c,y, rho_c, d delta/dt) (a model's
+    stance load: force along v_c, spring and damper, deflection rate), with the hip
+    torque p.hip_torque cut to the friction cone of p.friction
+    (traction_limited_torque); then, with ``extras``, the normal force F_y, the
+    friction ratio |F_x / F_y| of the reaction applied (mu where the limit acts) and
+    the rate; without, those three are 0.  ``p`` has mass, g, damping, hip_torque,
+    friction.
+
+    The ledger's powers (docs/model.md, *Energy ledger*): with u . v the hip's speed
+    along the leg, the spring's (F - c delta') u . v and the damper's c delta' u . v
+    + c delta'^2, which is 0 where the contact is fixed (u . v = -delta')."""
     force, vc_x, vc_y, rho_c, rate = load
     torque = p.hip_torque
+    if torque != 0.0:
+        torque = traction_limited_torque(force, vc_x, vc_y, rho_c, torque, p.friction)
+    limited = 1.0 if torque != p.hip_torque else 0.0
     ax, ay = stance_acceleration(vc_x, vc_y, rho_c, force, torque, p.mass, p.g)
     fy = ratio = 0.0
     if extras:
         fx, fy = ground_reaction(vc_x, vc_y, rho_c, force, torque)
-        ratio = friction_ratio(fx, fy, vc_x, vc_y)
+        ratio = p.friction if limited != 0.0 else friction_ratio(fx, fy, vc_x, vc_y)
+        # (within the cone by construction, but for rounding where F reaches 0 and
+        # where a slip is located)
+        ratio, fy = min(ratio, p.friction), max(fy, 0.0)
     power = torque_power(vc_x, vc_y, rho_c, torque, vx, vy) if torque != 0.0 else 0.0
-    dissipation = p.damping * rate * rate if p.damping != 0.0 else 0.0
-    return vx, vy, ax, ay, dissipation, power, fy, ratio, rate
+    along_leg = -(vc_x * vx + vc_y * vy) / rho_c  # u . v
+    damper = p.damping * rate
+    dissipation = damper * rate if p.damping != 0.0 else 0.0
+    spring_power = (force - damper) * along_leg
+    damper_power = damper * along_leg + dissipation
+    return (vx, vy, ax, ay, dissipation, power, spring_power, damper_power, limited,
+            fy, ratio, rate)  # fmt: skip

@@ -8,11 +8,13 @@ branches.  Its Python face (the parameter class, the phases' names, table column
 CLI flags) is listed in docs/model.md, section 9, which is the protocol's contract.
 
 Every compiled function takes the model's parameter record ``p`` (a named tuple of
-floats, the fields of its parameter class in order; it has at least ``mass``, ``g``
-and ``hip_torque``) and, where options matter, the kernel's options record ``opts``
-(cpod.sim.options.KernelOptions).  A stance phase is a small integer of the model's
-(0 is flight), with one float of contact data ``c``; the stance state is
-(xi, y, vx, vy, W_damping, W_torque), xi = x - x_ref measured from the phase's contact.
+floats, the fields of its parameter class in order; it has at least ``mass``, ``g``,
+``damping``, ``hip_torque`` and ``friction``, which the kernel reads) and, where
+options matter, the kernel's options record ``opts`` (cpod.sim.options.KernelOptions).
+A stance phase is a small integer of the model's (0 is flight), with one float of
+contact data ``c``; the stance state is the motion (xi, y, vx, vy), xi = x - x_ref
+measured from the phase's contact, and the ledger's integrals (W_damping, W_torque,
+the spring's and the damper's work, the torque-limited time).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ class GuardAction(IntEnum):
     LIFTOFF = 0  # the stance ends: fly to the next apex
     SWITCH = 1  # the model changes stance phase (ModelKernel.switch_phase)
     FALL = 2  # the body has fallen: status fall
+    SLIP = 3  # the ground reaction left the friction cone: status slip
 
 
 def typed_once(cls: type) -> type:
@@ -100,17 +103,21 @@ class ModelKernel(NamedTuple):
     lossless(phase, p) -> bool
         Whether the phase's right-hand side is its spring's alone (no damper, no
         torque): the kernel then calls ``derivatives`` with ``full`` False.
-    derivatives(phase, c, p, s, full, extras) -> 9 floats
-        d/dt of the stance state at its motion s = (xi, y, vx, vy), then the normal
-        force, the friction ratio and the liftoff guard's rate (with ``extras``;
-        else 0).  ``full`` and ``extras`` are
-        compile-time constants where the kernel calls it.
+    derivatives(phase, c, p, s, full, extras) -> 12 floats
+        d/dt of the stance state (9 floats) at its motion s = (xi, y, vx, vy), then
+        the normal force, the friction ratio and the deflection rate (with
+        ``extras``; else 0).  ``full`` and ``extras`` are compile-time constants
+        where the kernel calls it.  cpod.models.point_mass.point_mass_derivatives
+        computes it from the leg's load, with the traction-limited torque.
     n_guards() -> int
         How many guards the model's phases have (at most 6).
-    guard_values(phase, c, p, fall_y, xi, y) -> tuple of n_guards floats
-        The guards at a hip position; each fires through 0 in guard_direction.
+    guard_values(phase, c, p, fall_y, s) -> tuple of n_guards floats
+        The guards at stance motion s = (xi, y, vx, vy); each fires through 0 in
+        guard_direction.  The liftoff guard is the leg's force F (or, for a leg
+        without damper, its deflection); a SLIP guard is the friction cone's margin.
     guard_rate(phase, k, c, p, s) -> float
-        Analytic time derivative of guard k at stance state ``s``.
+        Analytic time derivative of guard k at stance state ``s`` (asked only where
+        the guard is zero by construction).
     guard_direction(phase, k) -> int
         +1: guard k fires rising through 0; -1: falling.
     guard_action(k) -> int
@@ -126,6 +133,10 @@ class ModelKernel(NamedTuple):
     leg_columns(phase, c, p, x_ref, x, y, vx, vy) -> 4 floats
         For trajectories: leg angle [rad], leg radius [m] (NaN if none), contact x
         [m], leg force [N].
+    release_energy(phase, c, p, s) -> float
+        W_release [J]: the elastic energy the leg holds where it lifts off at stance
+        state ``s`` (lost to the body as the massless leg relaxes in flight); 0 for
+        a leg that lifts off at rest length.
     """
 
     record_of_row: Any
@@ -146,6 +157,7 @@ class ModelKernel(NamedTuple):
     leaves_boundary: Any
     scuffs: Any
     leg_columns: Any
+    release_energy: Any
 
 
 def kernel_of(namespace: Mapping[str, Any]) -> ModelKernel:

@@ -1,6 +1,6 @@
 """SLIP, the spring-loaded inverted pendulum: a point mass on a massless telescoping
 leg, the baseline the paper contrasts its half-circular leg with (docs/model.md,
-*SLIP*).  One stance phase; guards liftoff and fall; its leg is cpod.models.slip_leg's.
+*SLIP*).  One stance phase; guards liftoff, fall and slip; its leg is cpod.models.slip_leg's.
 This module is the whole model, as cpod.models.protocol lists.
 """
 
@@ -13,7 +13,11 @@ from typing import ClassVar, NamedTuple
 
 from cpod.models._jit import compiled
 from cpod.models.geometry import virtual_leg_angle
-from cpod.models.point_mass import mechanical_energy, point_mass_derivatives
+from cpod.models.point_mass import (
+    mechanical_energy,
+    point_mass_derivatives,
+    stance_slip_margin,
+)
 from cpod.models.protocol import (
     ModelParams,
     PhaseSwitch,
@@ -42,10 +46,10 @@ STANCE = int(Phase.STANCE)  # (a plain int for compiled code)
 N_PHASES = len(Phase)
 PHASE_NAMES = ("stance",)
 
-# Guards: liftoff (the leg back at rest length), fall.
-GUARD_LIFTOFF, GUARD_FALL = 0, 1
-N_GUARDS = 2
-_ACTIONS = (0, 2)  # GuardAction.LIFTOFF, GuardAction.FALL
+# Guards: liftoff (the leg's force falls to 0), fall, slip (out of the friction cone).
+GUARD_LIFTOFF, GUARD_FALL, GUARD_SLIP = 0, 1, 2
+N_GUARDS = 3
+_ACTIONS = (0, 2, 3)  # GuardAction.LIFTOFF, GuardAction.FALL, GuardAction.SLIP
 
 LENGTH_UNIT = "leg_length / 2"  # fall_height's unit: the C-Pod's r0 for the same leg
 SCALE_FIELD = "leg_length"  # the parameter a config's lengths may be given in units of
@@ -67,6 +71,7 @@ class Record(NamedTuple):
     g: float
     damping: float
     hip_torque: float
+    friction: float
 
 
 @dataclass(frozen=True)
@@ -90,6 +95,8 @@ class Params(ModelParams):
         Viscous damping c >= 0 along the leg [N s/m].
     hip_torque : float
         Constant hip torque during stance [N m], as for Params.
+    friction : float
+        Friction coefficient mu >= 0 of the foot on the ground (inf: no limit).
 
     Raises
     ------
@@ -105,6 +112,7 @@ class Params(ModelParams):
     g: float = 9.81
     damping: float = 0.0
     hip_torque: float = 0.0
+    friction: float = math.inf
 
     def __post_init__(self) -> None:
         check_fields(self, ("mass", "leg_length", "stiffness", "g"))
@@ -141,13 +149,13 @@ def stride_class(phases: str) -> str:
 @compiled
 def record_of_row(row) -> Record:
     """The record of a row of Params' fields in order (a sweep's parameter columns)."""
-    return Record(row[0], row[1], row[2], row[3], row[4], row[5])
+    return Record(row[0], row[1], row[2], row[3], row[4], row[5], row[6])
 
 
 @compiled
 def with_hip_torque(p: Record, torque: float) -> Record:
     """``p`` with another hip torque (a controller's, stride by stride)."""
-    return Record(p.mass, p.leg_length, p.stiffness, p.g, p.damping, torque)
+    return Record(p.mass, p.leg_length, p.stiffness, p.g, p.damping, torque, p.friction)
 
 
 @compiled
@@ -169,7 +177,7 @@ def touchdown(angle_deg: float, p: Record, opts) -> Touchdown:
         slip_foot_offset(phi, length),
         0.0,
         False,
-        1 << GUARD_LIFTOFF,
+        (1 << GUARD_LIFTOFF) if p.damping == 0.0 else 0,  # (c rho' is not 0 there)
     )
 
 
@@ -207,9 +215,9 @@ def derivatives(
     s: tuple[float, float, float, float],
     full: bool,
     extras: bool,
-) -> tuple[float, float, float, float, float, float, float, float, float]:
-    """d/dt (xi, y, vx, vy, W_damping, W_torque), then with ``extras`` the normal
-    force, the friction ratio and d delta/dt (cpod.models.point_mass); ``full`` is
+) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float]:
+    """d/dt of the stance state, then with ``extras`` the normal force, the friction
+    ratio and d delta/dt (cpod.models.point_mass.point_mass_derivatives); ``full`` is
     not needed (lossless is False); ``s`` is the stance state's motion (xi, y, vx, vy)."""
     xi, y, vx, vy = s
     load = slip_stance_load(xi, y, vx, vy, p.leg_length, p.stiffness, p.damping)
@@ -218,41 +226,55 @@ def derivatives(
 
 @compiled
 def n_guards() -> int:
-    """Liftoff, fall."""
+    """Liftoff, fall, slip."""
     return N_GUARDS
 
 
 @compiled
 def guard_values(
-    phase: int, c: float, p: Record, fall_y: float, xi: float, y: float
-) -> tuple[float, float]:
-    """(liftoff, fall): L - rho, rho = |hip - foot|, and y - fall_y."""
-    return p.leg_length - math.sqrt(xi * xi + y * y), y - fall_y
+    phase: int, c: float, p: Record, fall_y: float, s: tuple[float, float, float, float]
+) -> tuple[float, float, float]:
+    """(liftoff, fall, slip) at stance motion s = (xi, y, vx, vy): the leg's force
+    F = k delta + c delta' (without damper its deflection delta = L - rho, rho =
+    |hip - foot|), y - fall_y, and the friction cone's margin
+    (point_mass.stance_slip_margin; +1 with no friction limit)."""
+    xi, y = s[0], s[1]
+    liftoff, slip = p.leg_length - math.sqrt(xi * xi + y * y), 1.0
+    if p.damping != 0.0 or p.friction != math.inf:
+        load = slip_stance_load(xi, y, s[2], s[3], p.leg_length, p.stiffness, p.damping)
+        if p.damping != 0.0:
+            liftoff = load[0]
+        slip = stance_slip_margin(load, p)
+    return liftoff, y - fall_y, slip
 
 
 @compiled
 def guard_rate(phase: int, k: int, c: float, p: Record, s) -> float:
-    """Time derivative of guard ``k`` at stance state ``s``: -rho', vy."""
+    """Time derivative of guard ``k`` at stance state ``s``: -rho', vy (asked only
+    where the guard is 0 by construction: never for slip, 0, nor for the damped leg's
+    liftoff guard F, whose rate this is not)."""
     if k == GUARD_FALL:
         return s[3]
+    if k == GUARD_SLIP:
+        return 0.0
     return -slip_leg_length_rate(s[0], s[1], s[2], s[3])[1]
 
 
 @compiled
 def guard_direction(phase: int, k: int) -> int:
-    """Both fire falling through 0."""
+    """All fire falling through 0."""
     return -1
 
 
 @compiled
 def guard_action(k: int) -> int:
-    """Liftoff, fall."""
+    """Liftoff, fall, slip."""
     return _ACTIONS[k]
 
 
 @compiled
 def guard_active(phase: int, k: int, opts) -> bool:
-    """Both guards, always."""
+    """Every guard, always."""
     return True
 
 
@@ -282,6 +304,16 @@ def leg_columns(
     at a stance sample (absolute x)."""
     force = slip_stance_load(x - x_ref, y, vx, vy, p.leg_length, p.stiffness, p.damping)[0]
     return virtual_leg_angle(x, y, x_ref, 0.0), math.nan, x_ref, force
+
+
+@compiled
+def release_energy(phase: int, c: float, p: Record, s) -> float:
+    """W_release at liftoff [J]: the spring's k delta^2 / 2 at delta = L - rho (0 for
+    the undamped leg, which lifts off at rest length)."""
+    if p.damping == 0.0:
+        return 0.0
+    delta = p.leg_length - math.sqrt(s[0] * s[0] + s[1] * s[1])
+    return 0.5 * p.stiffness * delta * delta
 
 
 KERNEL = kernel_of(globals())

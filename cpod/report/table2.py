@@ -50,7 +50,8 @@ def table2(strides: pd.DataFrame, kind: str = "cpod") -> pd.DataFrame:
 
 def ledger_table(strides: pd.DataFrame, kind: str = "cpod") -> pd.DataFrame:
     """Per group of ok strides: n, then the mean, min and max of each ledger column
-    (W_damping, W_torque, E_model [J], min_normal_force [N], max_friction_ratio)."""
+    (cpod.sweep.tables.LEDGER_COLUMNS: energies [J], min_normal_force [N],
+    max_friction_ratio, torque_limited_time [s])."""
     rows = []
     for group, part in _groups(strides, kind):
         row: dict = {"group": group, "n": len(part)}

@@ -20,10 +20,11 @@ class Status(IntEnum):
     NO_LIFTOFF = 5
     ZENO = 6
     ERROR = 7
+    SLIP = 8
 
 
 # (plain ints for compiled code, which cannot store an IntEnum member in a float row)
-OK, INFEASIBLE, SCUFF, FALL, NO_APEX, NO_LIFTOFF, ZENO, ERROR = map(int, Status)
+OK, INFEASIBLE, SCUFF, FALL, NO_APEX, NO_LIFTOFF, ZENO, ERROR, SLIP = map(int, Status)
 STATUS_NAMES = tuple(status.name.lower() for status in Status)
 
 
@@ -87,10 +88,17 @@ ERR_TIME = 21
 N_STEPS = 22
 W_DAMPING = 23  # energy ledger of the stance [J]: dissipated by the damper
 W_TORQUE = 24  # work of the hip torque [J]
-E_MODEL = 25  # E1 - E0 + W_damping - W_torque: the model's own energy error [J]
+E_MODEL = 25  # E1 - E0 + W_damping - W_torque + W_release: the model's own error [J]
 MIN_NORMAL_FORCE = 26  # smallest vertical ground reaction in stance [N]
 MAX_FRICTION_RATIO = 27  # largest |F_x / F_y| in stance
-N_OUT = 28
+W_RELEASE = 28  # the leg's elastic energy at liftoff, lost in flight [J]
+E_SPRING = 29  # E_model's spring part: the spring's work + W_release [J]
+E_DAMPER = 30  # E_model's damper part: the damper's work + W_damping [J]
+TORQUE_LIMITED_TIME = 31  # stance time with the torque cut by the friction cone [s]
+N_OUT = 32
+
+# The stance state: the motion, then the ledger's integrals.
+S_W_DAMPING, S_W_TORQUE, S_SPRING_WORK, S_DAMPER_WORK, S_LIMITED_TIME = 4, 5, 6, 7, 8
 
 # Trajectory buffer columns.
 # (x_ref and c are the phase's contact data: x_c,td and l_td rolling, x_t toe.)

@@ -28,7 +28,7 @@ SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
 ERROR_EXPONENT = -1.0 / 8.0  # error estimator of order 7
-N_STATE = 6  # (xi, y, vx, vy) and the energy ledger's two integrals
+N_STATE = 9  # (xi, y, vx, vy) and the energy ledger's five integrals (codes.S_*)
 # The step size is controlled on the motion alone; the ledger rides along as a
 # quadrature (as CVODES's quadratures without error control), so a lossless stride
 # takes the steps it took before the ledger existed.
@@ -116,7 +116,9 @@ def _stage(
         d = model.derivatives(st.phase, st.c, st.p, (y0, y1, y2, y3), False, False)
     else:
         d = model.derivatives(st.phase, st.c, st.p, (y0, y1, y2, y3), True, False)
-    K[row, 0], K[row, 1], K[row, 2], K[row, 3], K[row, 4], K[row, 5] = d[:6]
+    # (the state's 9 rates; the lossless leg's ledger rates are 0)
+    K[row, 0], K[row, 1], K[row, 2], K[row, 3], K[row, 4] = d[:5]
+    K[row, 5], K[row, 6], K[row, 7], K[row, 8] = d[5:9]
 
 
 @compiled
@@ -141,7 +143,7 @@ def attempt_step(model, st: StancePhase, y: np.ndarray, h: float, opts, ws) -> f
     f_new = model.derivatives(st.phase, st.c, st.p, motion, True, True)
     for i in range(N_STATE):
         K[N_STAGES, i] = f_new[i]
-    reaction[0], reaction[1], reaction[2] = f_new[6], f_new[7], f_new[8]
+    reaction[0], reaction[1], reaction[2] = f_new[9], f_new[10], f_new[11]
     err5 = 0.0
     err3 = 0.0
     for i in range(N_CONTROLLED):

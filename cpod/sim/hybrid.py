@@ -69,10 +69,27 @@ def append_phase(
 
 
 @compiled
+def close_ledger(out: np.ndarray, s: np.ndarray, p) -> None:
+    """The model's energy error E_model = E1 - E0 + W_damping - W_torque + W_release
+    and its two parts (docs/model.md, *Energy ledger*): the spring's, its work on the
+    body + W_release, and the damper's, its work + W_damping.  Without damper and
+    torque the body's energy changes by the spring's work alone: E_spring = E_model."""
+    e_model = out[codes.E1] - out[codes.E0] + out[codes.W_DAMPING] - out[codes.W_TORQUE]
+    if out[codes.W_RELEASE] != 0.0:  # (0 for a leg that lifts off at rest length)
+        e_model += out[codes.W_RELEASE]
+    out[codes.E_MODEL] = e_model
+    if p.damping == 0.0 and p.hip_torque == 0.0:
+        out[codes.E_SPRING], out[codes.E_DAMPER] = e_model, 0.0
+    else:
+        out[codes.E_SPRING] = s[codes.S_SPRING_WORK] + out[codes.W_RELEASE]
+        out[codes.E_DAMPER] = s[codes.S_DAMPER_WORK]
+
+
+@compiled
 def finish_at_apex(model, out: np.ndarray, x_lo: float, s: np.ndarray, t_lo: float, p) -> None:
     """Liftoff state into ``out`` and, with vy > 0, the ballistic flight to the next
     apex, the apex-to-apex energy change PE = 100 |E_k - E_k+1| / E_k (section 4) and
-    the model's energy error E_model = E1 - E0 + W_damping - W_torque."""
+    the energy ledger (close_ledger; W_release must be in ``out``)."""
     out[codes.LO_X] = x_lo
     out[codes.LO_Y] = s[1]
     out[codes.LO_VX] = s[2]
@@ -85,7 +102,7 @@ def finish_at_apex(model, out: np.ndarray, x_lo: float, s: np.ndarray, t_lo: flo
     # Flight conserves E exactly, so E_k+1 is the liftoff energy.
     out[codes.E1] = model.energy(s[1], s[2], s[3], p)
     out[codes.PE] = 100.0 * abs(out[codes.E0] - out[codes.E1]) / out[codes.E0]
-    out[codes.E_MODEL] = out[codes.E1] - out[codes.E0] + out[codes.W_DAMPING] - out[codes.W_TORQUE]
+    close_ledger(out, s, p)
     out[codes.APEX_HEIGHT_NEXT] = s[1] + 0.5 * s[3] * t_rise
     out[codes.APEX_SPEED_NEXT] = s[2]
     out[codes.T_APEX_NEXT] = t_lo + t_rise
@@ -166,7 +183,7 @@ def begin_stride(
     s[1] = td.y
     s[2] = speed
     s[3] = vy_td
-    s[4] = s[5] = 0.0
+    s[4:] = 0.0  # (the ledger)
     at = Contact(td.phase, td.c, x_td + td.ahead, 0, td.zero_guards)
     # A leg held nearly horizontal meets the ground below the fall height.
     if not (td.y > model.fall_level(p, opts)):
@@ -182,7 +199,30 @@ def begin_stride(
     if model.scuffs(at.phase, at.c, s, p):
         out[codes.STATUS] = codes.SCUFF
         return NextPhase(True, at)
+    if lost_contact(model, at, s, p, opts, GuardAction.SLIP):
+        out[codes.STATUS] = codes.SLIP  # a landing beyond the friction cone slips at once
+        return NextPhase(True, at)
     return NextPhase(False, at)
+
+
+@compiled
+def lost_contact(model, at: Contact, s: np.ndarray, p, opts, action: int) -> bool:
+    """Whether a guard of ``action`` (GuardAction.LIFTOFF or SLIP) is at or past 0
+    where the stance phase ``at`` begins with state ``s``: the contact is lost there
+    (a damped leg's force that jumps to <= 0 at a switch; a landing or a switch with
+    the reaction outside the friction cone).  Guards 0 there by construction are
+    not asked."""
+    fall_y = model.fall_level(p, opts)
+    values = model.guard_values(at.phase, at.c, p, fall_y, (s[0], s[1], s[2], s[3]))
+    lost = False
+    for k in range(model.n_guards()):
+        if (
+            model.guard_action(k) == action
+            and not at.zero_guards & (1 << k)
+            and model.guard_active(at.phase, k, opts)
+        ):
+            lost = lost or values[k] <= 0.0
+    return lost
 
 
 @compiled
@@ -194,8 +234,9 @@ def record_stance(
     out[codes.PHASES] = code
     out[codes.N_STEPS] = steps
     out[codes.N_SWITCHES] = n_sw
-    out[codes.W_DAMPING] = s[4]
-    out[codes.W_TORQUE] = s[5]
+    out[codes.W_DAMPING] = s[codes.S_W_DAMPING]
+    out[codes.W_TORQUE] = s[codes.S_W_TORQUE]
+    out[codes.TORQUE_LIMITED_TIME] = s[codes.S_LIMITED_TIME]
     out[codes.MIN_NORMAL_FORCE] = ground[0] if ground[0] < math.inf else math.nan
     out[codes.MAX_FRICTION_RATIO] = ground[1]
 
@@ -217,13 +258,30 @@ def end_of_stance_phase(
     if action == GuardAction.FALL:
         out[codes.STATUS] = codes.FALL
         return NextPhase(True, at)
+    if action == GuardAction.SLIP:
+        out[codes.STATUS] = codes.SLIP
+        return NextPhase(True, at)
     if action == GuardAction.LIFTOFF:
-        out[codes.T_STANCE] = end.t - t_td
-        finish_at_apex(model, out, at.x_ref + s[0], s, end.t, p)
+        lift_off(model, out, at, s, end.t, t_td, p)
         return NextPhase(True, at)
     at = cross_boundary(model, at, s, p, opts)
     out[codes.N_SWITCHES] = at.n_switches
-    if at.n_switches <= opts.max_switches:
-        return NextPhase(False, at)
-    out[codes.STATUS] = codes.ZENO
-    return NextPhase(True, at)
+    if at.n_switches > opts.max_switches:
+        out[codes.STATUS] = codes.ZENO
+        return NextPhase(True, at)
+    if lost_contact(model, at, s, p, opts, GuardAction.SLIP):
+        out[codes.STATUS] = codes.SLIP
+        return NextPhase(True, at)
+    if lost_contact(model, at, s, p, opts, GuardAction.LIFTOFF):  # F jumped to <= 0
+        lift_off(model, out, at, s, end.t, t_td, p)
+        return NextPhase(True, at)
+    return NextPhase(False, at)
+
+
+@compiled
+def lift_off(model, out: np.ndarray, at: Contact, s: np.ndarray, t: float, t_td: float, p):
+    """The stance ends at time ``t`` in phase ``at``: its duration, the leg's W_release
+    and the flight to the next apex (finish_at_apex)."""
+    out[codes.T_STANCE] = t - t_td
+    out[codes.W_RELEASE] = model.release_energy(at.phase, at.c, p, s)
+    finish_at_apex(model, out, at.x_ref + s[0], s, t, p)

@@ -202,7 +202,8 @@ def start_phase(
     model, st: StancePhase, t0: float, y: np.ndarray, samples: Samples, n_traj: int, ws
 ) -> tuple[bool, int]:
     """f(y) into ws[ROW_F0], the guards' rates and values at the phase start, its
-    first sample and ground reaction: (whether f(y) is finite, n_traj)."""
+    first sample and ground reaction, the deflection rate into ws[ROW_REACTION][2]:
+    (whether f(y) is finite, n_traj)."""
     f, rate0, g_old = ws[ROW_F0], ws[ROW_RATE0], ws[ROW_G_OLD]
     stance_rhs(model, st, y, f)
     if not _all_finite(f):
@@ -212,7 +213,7 @@ def start_phase(
         g_old[k] = phase_guard(model, st, k, y, 0.0, rate0[k])
     if samples.dt > 0.0:
         n_traj = record_sample(samples, n_traj, t0, st, y)
-    note_reaction_at(model, st, y, ws[ROW_GROUND])
+    ws[ROW_REACTION, 2] = note_reaction_at(model, st, y, ws[ROW_GROUND])
     return True, n_traj
 
 
@@ -259,7 +260,7 @@ def take_step(model, st: StancePhase, y: np.ndarray, ws) -> None:
     note the ground reaction there."""
     f, K, y_new, reaction = ws[ROW_F0], ws[ROW_K:ROW_F], ws[ROW_Y_NEW], ws[ROW_REACTION]
     g_old, g_new = ws[ROW_G_OLD], ws[ROW_G_NEW]
-    note_ground_reaction(ws[ROW_GROUND], reaction[0], reaction[1], st.p.hip_torque)
+    note_ground_reaction(ws[ROW_GROUND], reaction[0], reaction[1])
     for i in range(y.shape[0]):
         y[i] = y_new[i]
         f[i] = K[12, i]
@@ -287,7 +288,7 @@ def integrate_stance(
     F, tmp = ws[ROW_F:ROW_TMP], ws[ROW_TMP]
     t = t0
     steps = 0
-    lift_rate = ws[ROW_RATE0, liftoff_guard(model)]  # d delta/dt at the step's start
+    lift_rate = ws[ROW_REACTION, 2]  # d delta/dt at the step's start
     while True:
         if t >= t_end:
             return PhaseEnd(Ending.REACHED_END, -1, t, steps, n_traj, ERR_NONE)

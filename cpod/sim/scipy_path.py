@@ -63,8 +63,8 @@ def _note_reactions(model, st: StancePhase, states, ground: np.ndarray) -> None:
     states = [_state(state) for state in states]
     reaction = entry_point(stance_ground_reaction, (model, st, states[0]))
     for state in states:
-        fy, ratio = reaction(model, st, state)
-        note_ground_reaction(ground, fy, ratio, st.p.hip_torque)
+        fy, ratio, _ = reaction(model, st, state)
+        note_ground_reaction(ground, fy, ratio)
 
 
 def _integrate_stance_scipy(
@@ -96,7 +96,7 @@ def _integrate_stance_scipy(
         dense_output=True,
     )
     lift = int(liftoff_guard(model))
-    dip = _liftoff_dip(sol, events[which.index(lift)], model, st, lift)
+    dip = _liftoff_dip(sol, events[which.index(lift)], model, st)
     if dip is not None:  # a liftoff inside a step, before whatever solve_ivp stopped at
         t_dip, steps = dip
         s[:n] = sol.sol(t_dip)
@@ -116,12 +116,14 @@ def _integrate_stance_scipy(
     return PhaseEnd(Ending.GUARD, fired[1], fired[0], steps, 0, 0)
 
 
-def _liftoff_dip(sol, guard, model, st: StancePhase, lift: int) -> tuple[float, int] | None:
+def _liftoff_dip(sol, guard, model, st: StancePhase) -> tuple[float, int] | None:
     """The first zero of the liftoff guard inside a step whose ends are both above
     zero (delta's rate turning from < 0 to > 0 shows a minimum there), found as the
     compiled path finds it (cpod.sim.events.first_dip): (time, index of the step)."""
     times = sol.t
-    rates = [model.guard_rate(st.phase, lift, st.c, st.p, y) for y in sol.y.T]
+    states = [_state(y) for y in sol.y.T]
+    reaction = entry_point(stance_ground_reaction, (model, st, states[0]))
+    rates = [reaction(model, st, y)[2] for y in states]
     for i in range(len(times) - 1):
         a, b = float(times[i]), float(times[i + 1])
         if not (rates[i] < 0.0 < rates[i + 1]):

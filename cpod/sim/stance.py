@@ -1,8 +1,8 @@
 """A stance phase as an ODE, over any model: right-hand side and guard functions.
 
-During stance the state is (xi, y, vx, vy, W_damping, W_torque), xi = x - x_ref, where
-x_ref is the phase's contact (the model's touchdown contact, its toe, its foot); the
-last two are the energy ledger's integrals.  Measuring x from the contact makes every
+During stance the state is (xi, y, vx, vy) and the energy ledger's integrals
+(cpod.sim.codes.S_*), xi = x - x_ref, where x_ref is the phase's contact (the model's
+touchdown contact, its toe, its foot).  Measuring x from the contact makes every
 stance computation independent of where the stride started, and keeps the tolerance
 scale (atol + rtol |xi|) the same for every stride.  Every function takes the model's
 compiled face ``model`` (cpod.models.protocol.ModelKernel) and the phase as a
@@ -17,7 +17,6 @@ t0 is the guard's analytic rate (the model's guard_rate), strictly on the quiet 
 
 from __future__ import annotations
 
-import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -42,49 +41,45 @@ class StancePhase(NamedTuple):
 
 @compiled
 def stance_rhs(model, st: StancePhase, s: np.ndarray, out: np.ndarray) -> None:
-    """d/dt of the stance state into ``out[:6]`` (the model's derivatives on arrays)."""
+    """d/dt of the stance state into ``out[:9]`` (the model's derivatives on arrays)."""
     motion = (s[0], s[1], s[2], s[3])
-    out[0], out[1], out[2], out[3], out[4], out[5], _, _, _ = model.derivatives(
-        st.phase, st.c, st.p, motion, True, False
-    )
+    d = model.derivatives(st.phase, st.c, st.p, motion, True, False)
+    out[0], out[1], out[2], out[3], out[4] = d[:5]
+    out[5], out[6], out[7], out[8] = d[5:9]
 
 
 @compiled
-def stance_ground_reaction(model, st: StancePhase, s: np.ndarray) -> tuple[float, float]:
-    """The normal force F_y [N] and the friction ratio at stance state ``s``."""
+def stance_ground_reaction(model, st: StancePhase, s: np.ndarray) -> tuple[float, float, float]:
+    """The normal force F_y [N], the friction ratio and the deflection rate [m/s] at
+    stance state ``s``."""
     d = model.derivatives(st.phase, st.c, st.p, (s[0], s[1], s[2], s[3]), True, True)
-    return d[6], d[7]
+    return d[9], d[10], d[11]
 
 
 @compiled
-def note_ground_reaction(ground: np.ndarray, fy: float, ratio: float, torque: float) -> None:
+def note_ground_reaction(ground: np.ndarray, fy: float, ratio: float) -> None:
     """Keep the smallest normal force F_y in ground[0] and the largest friction ratio
-    in ground[1]; ground[2] is the last F_y noted.
-
-    Without torque F_x / F_y = u_x / u_y is the virtual leg's slope whatever the
-    force (so the lossless leg's F = 0 at liftoff is no singularity).  With a torque
-    F_x does not vanish with F_y: where F_y changes sign the ratio is unbounded, inf.
-    """
+    in ground[1] (of the reaction applied: the torque is cut to the friction cone, so
+    F_y >= 0 and the ratio is at most mu)."""
     if fy < ground[0]:
         ground[0] = fy
-    if torque != 0.0 and ground[2] * fy < 0.0:
-        ratio = math.inf
-    ground[2] = fy
     if ratio > ground[1]:
         ground[1] = ratio
 
 
 @compiled
-def note_reaction_at(model, st: StancePhase, s: np.ndarray, ground: np.ndarray) -> None:
-    """note_ground_reaction of the reaction at stance state ``s``."""
-    fy, ratio = stance_ground_reaction(model, st, s)
-    note_ground_reaction(ground, fy, ratio, st.p.hip_torque)
+def note_reaction_at(model, st: StancePhase, s: np.ndarray, ground: np.ndarray) -> float:
+    """note_ground_reaction of the reaction at stance state ``s``; returns the
+    deflection rate there."""
+    fy, ratio, rate = stance_ground_reaction(model, st, s)
+    note_ground_reaction(ground, fy, ratio)
+    return rate
 
 
 @compiled
 def stance_guards(model, st: StancePhase, s: np.ndarray, out: np.ndarray) -> None:
     """The model's guards at state ``s`` into ``out[:n_guards]``."""
-    values = model.guard_values(st.phase, st.c, st.p, st.fall_y, s[0], s[1])
+    values = model.guard_values(st.phase, st.c, st.p, st.fall_y, (s[0], s[1], s[2], s[3]))
     for k in range(model.n_guards()):
         out[k] = values[k]
 
@@ -92,7 +87,7 @@ def stance_guards(model, st: StancePhase, s: np.ndarray, out: np.ndarray) -> Non
 @compiled
 def stance_guard(model, st: StancePhase, k: int, s: np.ndarray) -> float:
     """Value of guard ``k`` at state ``s``."""
-    return model.guard_values(st.phase, st.c, st.p, st.fall_y, s[0], s[1])[k]
+    return model.guard_values(st.phase, st.c, st.p, st.fall_y, (s[0], s[1], s[2], s[3]))[k]
 
 
 @compiled

@@ -56,8 +56,9 @@ class StrideResult:
     ----------
     status : str
         How it ended (cpod.sim.codes.STATUS_NAMES): ``ok`` (reached the next apex),
-        ``infeasible``, ``scuff``, ``fall``, ``no_apex``, ``no_liftoff``, ``zeno`` or
-        ``error`` (the solver failed; see ``message``).
+        ``infeasible``, ``scuff``, ``fall``, ``no_apex``, ``no_liftoff``, ``zeno``,
+        ``error`` (the solver failed; see ``message``) or ``slip`` (the ground
+        reaction left the friction cone).
     phases : str
         The stance phases in order, e.g. ``rolling>toe``; empty without touchdown.
     stride_class : str or None
@@ -72,16 +73,25 @@ class StrideResult:
     W_torque : float
         Work of the hip torque in stance, the integral of ``(tau / rho_c) t . v``
         [J] (0 without torque).
+    W_release : float
+        The leg's elastic energy where it lifted off [J], lost as the massless leg
+        relaxes in flight (> 0 only where the damper's force ends the stance early).
     E_model : float
-        ``E1 - E0 + W_damping - W_torque`` [J]: the energy the model itself makes or
-        loses (the rolling stance's, docs/model.md); 0 to integration accuracy for
-        toe stance and SLIP.
+        ``E1 - E0 + W_damping - W_torque + W_release`` [J]: the energy the model
+        itself makes or loses (the rolling stance's, docs/model.md); 0 to
+        integration accuracy for toe stance and SLIP.
+    E_spring, E_damper : float
+        E_model's two parts [J]: the spring's work on the body plus W_release (the
+        rolling leg's energy error), and the damper's work plus W_damping (0 where
+        the contact does not move).
     min_normal_force : float
-        Smallest vertical ground reaction during stance [N]; negative where the
-        ground would have had to pull.
+        Smallest vertical ground reaction during stance [N], >= 0.
     max_friction_ratio : float
-        Largest ``|F_x / F_y|`` of the ground reaction during stance (the friction
-        coefficient the stance needs where F_y > 0).
+        Largest ``|F_x / F_y|`` of the ground reaction applied during stance: the
+        friction coefficient the stance needs; ``friction`` where the torque was
+        cut to the friction cone (inf with no friction limit: F_y = 0 there).
+    torque_limited_time : float
+        Stance time during which the hip torque was cut to the friction cone [s].
     apex_height_next : float
         Hip height at the next apex [m].
     apex_speed_next : float
@@ -111,9 +121,13 @@ class StrideResult:
     PE: float
     W_damping: float
     W_torque: float
+    W_release: float
     E_model: float
+    E_spring: float
+    E_damper: float
     min_normal_force: float
     max_friction_ratio: float
+    torque_limited_time: float
     apex_height_next: float
     apex_speed_next: float
     t_stance: float
@@ -165,6 +179,8 @@ def stride_message(row: np.ndarray, options: StrideOptions) -> str:
         return "lifted off moving downwards (vy <= 0): no next apex"
     if status == codes.NO_LIFTOFF:
         return f"no liftoff within t_max = {options.t_max:g} s of stance"
+    if status == codes.SLIP:
+        return "the ground reaction left the friction cone: the foot slips"
     if status == codes.ZENO:
         return f"more than {options.max_switches} rolling/toe switches in one stance"
     error = codes.ERROR_MESSAGES.get(int(row[codes.ERR_CODE]), "solver failed")
@@ -193,7 +209,11 @@ def result_from_row(
         PE=v[codes.PE],
         W_damping=v[codes.W_DAMPING],
         W_torque=v[codes.W_TORQUE],
+        W_release=v[codes.W_RELEASE],
         E_model=v[codes.E_MODEL],
+        E_spring=v[codes.E_SPRING],
+        E_damper=v[codes.E_DAMPER],
+        torque_limited_time=v[codes.TORQUE_LIMITED_TIME],
         min_normal_force=v[codes.MIN_NORMAL_FORCE],
         max_friction_ratio=v[codes.MAX_FRICTION_RATIO],
         apex_height_next=v[codes.APEX_HEIGHT_NEXT],

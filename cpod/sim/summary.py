@@ -58,8 +58,10 @@ def format_stride(height: float, speed: float, angle: float, result: StrideResul
     if result.liftoff is not None or result.status == "ok":
         lines += [
             f"ledger      W_damping {_number(result.W_damping, 'J')}, "
-            f"W_torque {_number(result.W_torque, 'J')}, E_model {result.E_model:.3g} J",
+            f"W_torque {_number(result.W_torque, 'J')}, "
+            f"W_release {_number(result.W_release, 'J')}, E_model {result.E_model:.3g} J",
             f"ground      min normal force {_number(result.min_normal_force, 'N')}, "
-            f"max |Fx/Fy| {result.max_friction_ratio:.6g}",
+            f"max |Fx/Fy| {result.max_friction_ratio:.6g}, "
+            f"torque cut {_number(result.torque_limited_time, 's')}",
         ]
     return "\n".join(lines)

@@ -180,7 +180,8 @@ def _first_bad(name: str, values: np.ndarray, scaled: str = "") -> tuple[int, st
     if name == "angle":
         bad, rule = ~((values > -90.0) & (values < 90.0)), "angle must be within (-90, 90) degrees"
     else:  # the bound the records check (cpod.params.bound_of)
-        bound, within = bound_of(name), np.isfinite(values)
+        bound = bound_of(name)
+        within = np.isfinite(values) | ((values == np.inf) if bound.get("infinite") else False)
         if "above" in bound:
             within &= values > bound["above"]
             rule = f"{name} must be > {bound['above']:g}"
@@ -196,7 +197,8 @@ def _first_bad(name: str, values: np.ndarray, scaled: str = "") -> tuple[int, st
     value = float(values[i])
     if name == "E0":
         return i, f"{_E0_RULE}, got {value!r} J"
-    rule = rule if math.isfinite(value) else f"{name} must be finite"
+    if not math.isfinite(value) and not (bound_of(name).get("infinite") and value == math.inf):
+        rule = f"{name} must be finite"
     unit = _UNITS.get(name, "")
     return i, f"{rule}, got {value!r}{unit}{f' once scaled by {scaled}' if scaled else ''}"
 

@@ -18,7 +18,17 @@ from cpod.sim.options import StrideOptions
 from cpod.sim.stride import stride_message
 from cpod.sweep.initial_conditions import input_columns
 
-LEDGER_COLUMNS = ("W_damping", "W_torque", "E_model", "min_normal_force", "max_friction_ratio")
+LEDGER_COLUMNS = (
+    "W_damping",
+    "W_torque",
+    "W_release",
+    "E_model",
+    "E_spring",
+    "E_damper",
+    "min_normal_force",
+    "max_friction_ratio",
+    "torque_limited_time",
+)
 _FLOATS = ("E0", "E1", "PE", "apex_height_next", "apex_speed_next", "t_stance", *LEDGER_COLUMNS)
 FLOAT_OUTPUTS = {name: getattr(codes, name.upper()) for name in _FLOATS}  # name: codes' column
 STRING_COLUMNS = ("status", "phases", "stride_class", "message")
@@ -49,7 +59,7 @@ SCHEMA = schema_for("cpod")
 SCHEMAS = {(kind, run): schema_for(kind, run) for kind in MODEL_NAMES for run in (0, 1)}
 ROW_GROUP_ROWS = 16_384  # rows per Parquet row group
 # Raise when the tables' bytes change (columns, Parquet settings): results are recomputed.
-TABLES_VERSION = 4
+TABLES_VERSION = 5
 
 
 def _floats(values: np.ndarray) -> pa.Array:
