@@ -192,3 +192,16 @@ def test_the_scipy_path_agrees_on_the_cut_torque_and_the_slip(params, args):
         assert getattr(fast, name) == want
     # an indicator's integral: exact to the step in which the limit starts or ends
     assert fast.torque_limited_time == pytest.approx(slow.torque_limited_time, abs=2e-4)
+
+
+def test_a_sweep_may_take_friction_as_an_axis_with_no_limit_among_its_values():
+    from cpod.sweep.config import ConfigError, parse_config
+    from cpod.sweep.initial_conditions import expand_inputs, input_columns
+
+    grid = {"height": [0.37], "speed": [0.5], "angle": [20.0], "friction": [0.2, math.inf]}
+    config = parse_config({"name": "f", "grid": grid}, "f.yaml")
+    column = input_columns("cpod").index("friction")
+    assert expand_inputs(config)[:, column].tolist() == [0.2, math.inf]
+    grid["friction"] = [-0.1]
+    with pytest.raises(ConfigError, match="grid.friction: friction must be >= 0"):
+        parse_config({"name": "f", "grid": grid}, "f.yaml")

@@ -25,6 +25,7 @@ from cpod.config_file import (
 )
 from cpod.gait.stride_config import checked_names, options_from, resolve_stride_sections
 from cpod.models import MODEL_NAMES, model_module
+from cpod.params import UNBOUNDED_NAMES
 from cpod.sim.options import StrideOptions
 
 IC_NAMES = ("height", "speed", "angle")
@@ -100,16 +101,21 @@ def _apart(key: str, start: float, stop: float) -> None:
 
 
 def _axis(key: str, name: str, spec: Any, kind: str) -> dict:
-    """One grid axis, canonical: {"values": [...]} or {"start", "stop", "num"}, + "scale"."""
+    """One grid axis, canonical: {"values": [...]} or {"start", "stop", "num"}, + "scale".
+    Listed values of a parameter with no upper bound (UNBOUNDED_NAMES: friction) may be
+    inf."""
+    infinite = name in UNBOUNDED_NAMES
     if isinstance(spec, list):
         if not spec:
             raise Refused(key, "must list at least one value")
         return {
-            "values": [checked_number(join_key(key, i), v) for i, v in enumerate(spec)],
+            "values": [
+                checked_number(join_key(key, i), v, infinite=infinite) for i, v in enumerate(spec)
+            ],
             "scale": None,
         }
     if isinstance(spec, bool | int | float):
-        return {"values": [checked_number(key, spec)], "scale": None}
+        return {"values": [checked_number(key, spec, infinite=infinite)], "scale": None}
     if not isinstance(spec, dict):
         shapes = "a list of values, a number or {start, stop, num or step}"
         raise Refused(key, f"must be {shapes}, got {shown_value(spec)}")
@@ -183,7 +189,12 @@ def _points(points: Any, kind: str) -> list[dict]:
         key = join_key("points", i)
         _names(key, point, kind, "missing")
         # ranges are checked once expanded, with the params the point does not set
-        resolved.append({k: checked_number(join_key(key, k), v) for k, v in point.items()})
+        resolved.append(
+            {
+                k: checked_number(join_key(key, k), v, infinite=k in UNBOUNDED_NAMES)
+                for k, v in point.items()
+            }
+        )
     return resolved
 
 
