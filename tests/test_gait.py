@@ -19,7 +19,8 @@ from cpod.gait import (
     simulate_run,
 )
 from cpod.gait.controllers import controller_from
-from cpod.gait.families import FamilySpec, follow_family
+from cpod.gait.families import FamilyRefused, FamilySpec, follow_family
+from cpod.gait.periodic import RESIDUAL_TOL
 from cpod.sim import codes, run_kernel
 from cpod.sim.batch import run_rows
 from cpod.sim.options import StrideOptions
@@ -180,7 +181,7 @@ def test_a_gait_family_passes_its_fold_where_stability_changes():
     assert len(folds) == 1 and "stability change" in folds[0]["event"]
     assert abs(folds[0]["abs_eigenvalue_max"] - 1.0) < 0.1
     assert points[0]["stable"] and not points[-1]["stable"]
-    assert all(p["residual"] <= 1e-10 for p in points)
+    assert all(p["residual"] <= RESIDUAL_TOL for p in points)
     fold_angle = folds[0]["value"]
     assert 23.5 < fold_angle < 23.8  # alpha0 about 66.3 deg, the window's flat end
 
@@ -294,10 +295,12 @@ def test_cpod_gaits_writes_the_family(capsys, tmp_path):
     "change, key",
     [
         (("family: {parameter: angle", "family: {parameter: colour"), "family.parameter"),
-        (("guess: 0.94", "guess: [0.94, 5.0]"), "gait.guess"),
+        (("guess: 0.94", "guess: [0.94, 5.0, 1.0]"), "gait.guess"),
         (("stiffness: 20000", "r0: 0.2"), "params.r0"),
         (("step: 0.25", "step: -1"), "family.step"),
-        (("guess: 0.94", "guess: 3.0"), "gait"),
+        (("guess: 0.94", "guess: 3.0"), "gait.guess"),  # no gait near it
+        (("start: 22.0", "start: 95.0"), "family.start"),  # refused before anything runs
+        (("{mass: 80,", "{damping: 1.0, mass: 80,"), "params"),  # no energy levels
     ],
 )
 def test_bad_gaits_configs_are_one_line(capsys, tmp_path, change, key):
@@ -358,12 +361,12 @@ def test_find_periodic_gait_checks_its_arguments(kwargs, words):
         find_periodic_gait(20.0, SlipParams(), **kwargs)
 
 
-def test_a_family_can_start_at_a_parameters_bound():
-    """damping from 0: its differences are one-sided there, not below the bound."""
+def test_a_family_on_energy_levels_cannot_follow_damping():
+    """Damping changes a stride's energy: no family of one energy level follows it."""
     spec = FamilySpec("damping", 0.0, 20.0, 5.0, 22.0, SEYFARTH_ENERGY, None, (0.9403,))
-    points = follow_family(spec, SEYFARTH)
-    assert points[0]["value"] == 0.0 and len(points) > 2
-    assert all(p["residual"] <= 1e-10 for p in points)
+    with pytest.raises(FamilyRefused, match="cannot follow damping") as info:
+        follow_family(spec, SEYFARTH)
+    assert info.value.key == "family.parameter"
 
 
 def test_a_family_says_why_it_ends():

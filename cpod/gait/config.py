@@ -8,9 +8,11 @@
     family: {parameter: angle, start: 22.0, stop: 26.0, step: 0.25}
 
 ``gait`` holds the fixed touchdown ``angle`` [deg] and either an ``energy`` [J] or a
-``speed`` [m/s] for a conservative model (the height map on that level), or neither
-(the full map); ``guess`` is an apex height, or ``[height, speed]`` for the full map.
-``family.parameter`` is ``angle``, ``energy``, ``speed`` or a parameter of the model.
+``speed`` [m/s] for a leg without damper or hip torque (the height map on that
+level), or neither (the full map); ``guess`` is ``[height, speed]``, or on a level
+an apex height (running forward) or ``[height, speed]`` (the speed's sign gives the
+direction).  ``family.parameter`` is ``angle``, ``energy``, ``speed`` or a parameter
+of the model; ``family.start`` must be a value it can take.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from cpod.config_file import (
 from cpod.gait.families import FAMILY_PARAMETERS, FamilySpec
 from cpod.gait.stride_config import PARAM_DEFAULTS, options_from, resolve_stride_sections
 from cpod.models import model_module
-from cpod.params import ANGLE, ParameterError
+from cpod.params import ANGLE, ParameterError, checked_float
 
 TOP_KEYS = ("name", "params", "model", "solver", "gait", "family")
 GAIT_KEYS = ("angle", "energy", "speed", "guess")
@@ -87,15 +89,29 @@ def _spec(gait: dict, family: dict, guess: list, kind: str) -> FamilySpec:
     if energy is not None and speed is not None:
         raise Refused("gait", "give energy or speed (a conservative model's level), not both")
     level = energy is not None or speed is not None or parameter in ("energy", "speed")
-    wanted = 1 if level else 2
-    if len(guess) != wanted:
-        shape = "an apex height" if level else "[height, speed] (the full map)"
+    if len(guess) not in ((1, 2) if level else (2,)):
+        shape = "an apex height or [height, speed]" if level else "[height, speed] (the full map)"
         raise Refused("gait.guess", f"must be {shape}")
     values = [checked_number(f"gait.guess[{i}]", v) for i, v in enumerate(guess)]
     if not values[0] > 0.0:
         raise Refused("gait.guess", f"the apex height must be > 0, got {values[0]!r}")
     angle = checked_number("gait.angle", gait["angle"], inside=ANGLE)
+    _check_start(parameter, start, kind)
     return FamilySpec(parameter, start, stop, step, angle, energy, speed, tuple(values))
+
+
+def _check_start(parameter: str, start: float, kind: str) -> None:
+    """Refused unless the family's parameter can take the value ``start``: a touchdown
+    angle within (-90, 90) deg, an energy > 0, a model parameter within its bound."""
+    try:
+        if parameter == "angle":
+            checked_float(start, "angle", inside=ANGLE)
+        elif parameter == "energy":
+            checked_float(start, "energy", above=0.0)
+        elif parameter != "speed":
+            model_module(kind).Params(**{parameter: start})
+    except ParameterError as error:
+        raise Refused("family.start", str(error)) from None
 
 
 def format_gaits(table: pd.DataFrame) -> str:

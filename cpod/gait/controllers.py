@@ -34,6 +34,14 @@ class Controller(Protocol):
     def __call__(self, apex: Apex) -> tuple[float | None, float | None]: ...
 
 
+def checked_controller(controller: object) -> Controller | None:
+    """``controller`` if it is None or callable, else ParameterError naming it."""
+    if controller is not None and not callable(controller):
+        raise ParameterError(f"controller must be callable (apex -> (angle, torque)), got "
+                             f"{type(controller).__name__}")  # fmt: skip
+    return controller  # type: ignore[return-value]
+
+
 class _BuiltIn:
     """A controller that also runs compiled: its row of run_kernel's controller."""
 

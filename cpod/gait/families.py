@@ -6,6 +6,10 @@ fixed apex speed) or the apex (height, speed) (the full map), and the parameter 
 the touchdown angle, the energy, the apex speed or any model parameter.  Following
 the curve by arclength rather than by the parameter passes folds, where the family
 turns back; a fold is where the parameter's share of the tangent changes sign.
+
+Every point is a gait: its whole apex state repeats (the speed with its sign, also
+on an energy level) to RESIDUAL_TOL, or the family ends there and says why.  The
+linear algebra is cpod.gait.small_linalg's: the same bits on any CPU.
 """
 
 from __future__ import annotations
@@ -17,13 +21,18 @@ from collections.abc import Callable
 
 import numpy as np
 
+from cpod.gait import small_linalg
 from cpod.gait.periodic import (
+    CONVERGE_TOL,
     RESIDUAL_TOL,
     _length_scale,
     _level_speed,
     apex_map,
+    check_energy_levels,
     conserves_energy,
+    state_residual,
 )
+from cpod.models import model_of
 from cpod.models.cpod import Params
 from cpod.models.slip import Params as SlipParams
 from cpod.params import ParameterError
@@ -48,12 +57,22 @@ FAMILY_COLUMNS = (
 )
 
 
+class FamilyRefused(ParameterError):
+    """A family that cannot be followed as asked, naming the config ``key`` to blame
+    (``gait.guess``, ``gait.energy``, ``family.parameter``...)."""
+
+    def __init__(self, key: str, message: str) -> None:
+        super().__init__(message)
+        self.key = key
+
+
 @dataclasses.dataclass(frozen=True)
 class FamilySpec:
     """What to follow: ``parameter`` from ``start`` towards ``stop`` in steps of about
     ``step``, at touchdown ``angle`` [deg] (unless it is the parameter), on apex
-    ``energy`` [J] or at apex ``speed`` [m/s] for a conservative model (None for the
-    full map), from ``guess`` (height, or (height, speed))."""
+    ``energy`` [J] or at apex ``speed`` [m/s] for a leg without damper or torque (None
+    for the full map), from ``guess``: (height, speed), or on a level (height,), the
+    running direction then the level speed's or forward."""
 
     parameter: str
     start: float
@@ -71,16 +90,38 @@ def _is_conservative(spec: FamilySpec, params) -> bool:
     model_fields = [f.name for f in dataclasses.fields(params)]
     if spec.parameter not in FAMILY_PARAMETERS and spec.parameter not in model_fields:
         choices = ", ".join((*FAMILY_PARAMETERS, *model_fields))
-        raise ParameterError(f"family parameter must be one of {choices}, got {spec.parameter!r}")
+        raise FamilyRefused(
+            "family.parameter", f"family parameter must be one of {choices}, got {spec.parameter!r}"
+        )
     conservative = spec.energy is not None or spec.speed is not None or spec.parameter in (
         "energy", "speed")  # fmt: skip
     if not conservative and conserves_energy(params):
-        raise ParameterError(
+        raise FamilyRefused(
+            "gait",
             "SLIP without damping or hip torque conserves energy: its gaits come in "
             "families on energy levels (give an energy or a speed), and its full map "
-            "has an eigenvalue of exactly 1"
+            "has an eigenvalue of exactly 1",
         )
+    if conservative:
+        level = "speed" if spec.speed is not None or spec.parameter == "speed" else "energy"
+        try:
+            check_energy_levels(params, level)
+        except ParameterError as error:
+            raise FamilyRefused("params", str(error)) from None
+        if spec.parameter in ("damping", "hip_torque"):
+            raise FamilyRefused(
+                "family.parameter",
+                f"a family on {level} levels cannot follow {spec.parameter}: the strides "
+                "would change their energy",
+            )
     return conservative
+
+
+def _direction(spec: FamilySpec) -> float:
+    """+1 forward, -1 backward: the sign of the guess's speed, or of the level's."""
+    if len(spec.guess) == 2 and spec.guess[1] < 0.0:
+        return -1.0
+    return -1.0 if spec.speed is not None and spec.speed < 0.0 else 1.0
 
 
 def _setting(spec: FamilySpec, params, value: float):
@@ -101,25 +142,27 @@ def _residual_function(spec: FamilySpec, params, opts) -> tuple[Callable, int]:
     """G(x, value) = map(x) - x for the unknowns x, and their number."""
     conservative = _is_conservative(spec, params)
     setting = functools.partial(_setting, spec, params)
+    sign = _direction(spec)
+    nowhere = np.full(1 if conservative else 2, np.nan)
 
     def G(x: np.ndarray, value: float) -> np.ndarray:
         try:
             angle, energy, speed, p = setting(value)
-        except ParameterError:  # (beyond the parameter's range: damping < 0, ...)
-            return np.full(1 if conservative else 2, np.nan)
-        if conservative:
-            h = x[0]
-            v = speed if speed is not None else _level_speed(energy, h, p, 1.0)
+            h = float(x[0])
+            v = float(x[1]) if not conservative else (
+                speed if speed is not None else _level_speed(energy, h, p, sign))  # fmt: skip
+            # (a trial point beyond any stride's range: an angle past 90 deg, a height
+            # <= 0, damping < 0, is no gait of the family)
             step = apex_map(h, v, angle, p, **opts) if math.isfinite(v) else None
-            if step is None or step.status != "ok":
-                return np.full(1, np.nan)
-            return np.array([step.height - h])
-        step = apex_map(x[0], x[1], angle, p, **opts)
-        if step.status != "ok":
-            return np.full(2, np.nan)
-        return np.array([step.height - x[0], step.speed - x[1]])
+        except ParameterError:
+            return nowhere
+        if step is None or step.status != "ok":
+            return nowhere
+        if conservative:  # (the speed must not turn round)
+            return np.array([step.height - h]) if step.speed * v > 0.0 else nowhere
+        return np.array([step.height - h, step.speed - v])
 
-    G.setting, G.opts = setting, opts  # type: ignore[attr-defined]
+    G.setting, G.opts, G.sign = setting, opts, sign  # type: ignore[attr-defined]
     return G, 1 if conservative else 2
 
 
@@ -146,12 +189,11 @@ def _split(z: np.ndarray) -> tuple[np.ndarray, float]:
     return z[:-1], float(z[-1])
 
 
-def _tangent(jac: np.ndarray, previous: np.ndarray | None, scales: np.ndarray) -> np.ndarray:
+def _tangent(jac: np.ndarray, previous: np.ndarray | None, scales: np.ndarray) -> np.ndarray | None:
     """Unit null vector of the n x (n+1) Jacobian (in scaled variables), oriented as
-    the previous tangent."""
-    _, _, vt = np.linalg.svd(jac * scales)
-    t = vt[-1]
-    if previous is not None and np.dot(t, previous) < 0:
+    the previous tangent; None where the Jacobian is not of full rank."""
+    t = small_linalg.null_vector(jac * scales)
+    if t is not None and previous is not None and small_linalg.dot(t, previous) < 0:
         t = -t
     return t
 
@@ -164,15 +206,15 @@ def _correct(G, z_pred, t, scales, steps) -> tuple[np.ndarray, float] | None:
         if not np.all(np.isfinite(g)):
             return None
         residual = float(np.max(np.abs(g)))
-        if residual <= RESIDUAL_TOL:
+        if residual <= CONVERGE_TOL:
             return z, residual
         jac = _jacobian(G, z, steps)
         if not np.all(np.isfinite(jac)):
             return None
         system = np.vstack([jac * scales, t])
-        rhs = np.concatenate([-g, [-np.dot(t, (z - z_pred) / scales)]])
+        rhs = np.concatenate([-g, [-small_linalg.dot(t, (z - z_pred) / scales)]])
         try:
-            dz = np.linalg.solve(system, rhs) * scales
+            dz = small_linalg.solve(system, rhs) * scales
         except np.linalg.LinAlgError:
             return None
         z = z + dz
@@ -183,7 +225,7 @@ def _map_eigenvalues(G, z: np.ndarray, steps: np.ndarray) -> np.ndarray:
     """Eigenvalues of the return map at the fixed point z: those of I + dG/dx."""
     n = len(z) - 1
     jac = _jacobian(G, z, steps)[:, :n]
-    return np.linalg.eigvals(np.eye(n) + jac)
+    return small_linalg.eigenvalues(np.eye(n) + jac)
 
 
 def follow_family(
@@ -193,6 +235,7 @@ def follow_family(
     leaves [start, stop] (either way round), the continuation fails, or MAX_POINTS.
     ``event`` marks a ``fold``, a ``stability change`` or why the family ``ended``."""
     params = Params() if params is None else params
+    model_of(params)  # (ParameterError for what is no model's parameters)
     G, n = _residual_function(spec, params, opts)
     scale = _length_scale(params)
     span = abs(spec.stop - spec.start)
@@ -202,17 +245,23 @@ def follow_family(
     low, high = sorted((spec.start, spec.stop))
     x0 = np.array(spec.guess[:n], dtype=float)
     first = _correct_fixed(G, x0, spec.start, steps[:n])
-    if first is None:
-        raise ParameterError(
+    point = None if first is None else _point(G, spec, np.append(first, spec.start), steps, "")
+    if point is None or point["residual"] > RESIDUAL_TOL:
+        raise FamilyRefused(
+            "gait.guess",
             f"no periodic gait near the guess {tuple(spec.guess)} at {spec.parameter} = "
             f"{spec.start:g}"
+            + ("" if point is None else f" (the apex does not repeat: {point['residual']:.2g})"),
         )
     z = np.append(first, spec.start)
     direction = np.zeros(n + 1)
     direction[-1] = math.copysign(1.0, spec.stop - spec.start)
     t = _tangent(_jacobian(G, z, steps), direction, scales)
     ds = 0.5
-    points = [_point(G, spec, z, steps, "")]
+    points = [point]
+    if t is None:
+        _ended(points, "ended: the family's tangent is not defined here")
+        return points
     while True:
         if len(points) >= MAX_POINTS:
             _ended(points, f"ended: {MAX_POINTS} points (a larger step goes further)")
@@ -229,6 +278,9 @@ def follow_family(
             _ended(points, "ended: left the range")
             break
         point = _point(G, spec, z_new, steps, "fold" if t_new[-1] * t[-1] < 0 else "")
+        if point["residual"] > RESIDUAL_TOL:
+            _ended(points, f"ended: the next apex does not repeat ({point['residual']:.2g})")
+            break
         if point["stable"] != points[-1]["stable"]:
             point["event"] = (point["event"] + ", " if point["event"] else "") + "stability change"
         points.append(point)
@@ -245,10 +297,12 @@ def _arclength_step(G, z, t, ds, scales, steps) -> tuple[np.ndarray, np.ndarray]
     if result is None:
         return None
     t_new = _tangent(_jacobian(G, result[0], steps), t, scales)
+    if t_new is None:
+        return None
     # a step that turns the curve sharply or lands far from its prediction may have
     # jumped to another branch: shorten it
-    moved = np.linalg.norm((result[0] - z_pred) / scales)
-    if np.dot(t_new, t) < math.cos(math.radians(15.0)) or moved > 0.3 * ds:
+    moved = small_linalg.norm((result[0] - z_pred) / scales)
+    if small_linalg.dot(t_new, t) < math.cos(math.radians(15.0)) or moved > 0.3 * ds:
         return None
     return result[0], t_new
 
@@ -265,7 +319,7 @@ def _correct_fixed(G, x0, value, steps) -> np.ndarray | None:
         g = G(x, value)
         if not np.all(np.isfinite(g)):
             return None
-        if np.max(np.abs(g)) <= RESIDUAL_TOL:
+        if np.max(np.abs(g)) <= CONVERGE_TOL:
             return x
         cols = []
         for j in range(len(x)):
@@ -273,7 +327,7 @@ def _correct_fixed(G, x0, value, steps) -> np.ndarray | None:
             dx[j] = steps[j]
             cols.append((G(x + dx, value) - G(x - dx, value)) / (2 * steps[j]))
         try:
-            x = x + np.linalg.solve(np.column_stack(cols), -g)
+            x = x + small_linalg.solve(np.column_stack(cols), -g)
         except np.linalg.LinAlgError:
             return None
     return None
@@ -286,7 +340,7 @@ def _point(G, spec: FamilySpec, z: np.ndarray, steps: np.ndarray, event: str) ->
     if len(x) == 2:
         speed = float(x[1])
     elif speed is None:
-        speed = _level_speed(energy, height, p, 1.0)
+        speed = _level_speed(energy, height, p, G.sign)
     step = apex_map(height, speed, angle, p, **G.opts)
     eigen = _map_eigenvalues(G, z, steps)
     eigen = np.append(eigen, complex(np.nan, np.nan)) if len(eigen) == 1 else eigen
@@ -303,7 +357,7 @@ def _point(G, spec: FamilySpec, z: np.ndarray, steps: np.ndarray, event: str) ->
         "eigenvalue_2_im": float(np.imag(eigen[1])),
         "abs_eigenvalue_max": largest,
         "stable": largest < 1.0,
-        "residual": float(np.max(np.abs(G(x, value)))),
+        "residual": state_residual(step, height, speed),  # (the whole apex state)
         "phases": step.phases,
         "event": event,
     }

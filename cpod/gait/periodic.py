@@ -7,10 +7,15 @@ height' (the speed follows from the energy), and its slope is the gait's eigenva
 Otherwise the map (height, speed) -> (height', speed') has isolated fixed points and
 two eigenvalues.  The eigenvalues come from the map's Jacobian by central
 differences, taken with two steps and reported with their difference.
+
+A gait is a gait when the whole apex state repeats: height and speed, with its sign
+(a stride that bounces back with its speed reversed is none), to RESIDUAL_TOL.  The
+linear algebra is cpod.gait.small_linalg's, the same bits on any CPU.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -18,6 +23,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import brentq
 
+from cpod.gait import small_linalg
+from cpod.gait.controllers import checked_controller
 from cpod.models import model_of
 from cpod.models.cpod import Params
 from cpod.models.slip import Params as SlipParams
@@ -30,7 +37,12 @@ from cpod.params import (
 )
 from cpod.sim.stride import simulate_stride
 
-RESIDUAL_TOL = 1e-10  # |height' - height| [m] (and |speed' - speed| [m/s]) at a fixed point
+# A gait's whole apex state repeats to RESIDUAL_TOL: |height' - height| [m] and
+# |speed' - speed| [m/s].  The searches converge their unknowns to CONVERGE_TOL, but on
+# an energy level the speed repeats only as well as a stride keeps its energy: at
+# rtol 1e-10, up to about 1e-9 m/s (Seyfarth's 80 kg runner).
+RESIDUAL_TOL = 1e-8
+CONVERGE_TOL = 1e-10
 FD_STEP = 1e-5  # the difference step, in units of the leg's length scale (r0, L / 2)
 SCAN_POINTS = 120  # apex heights tried on an energy level
 
@@ -66,7 +78,7 @@ class PeriodicGait:
     phases : str
         The stance phases of its stride.
     found : bool
-        Whether a fixed point was converged to RESIDUAL_TOL; if not, the other fields
+        Whether the whole apex state repeats to RESIDUAL_TOL; if not, the other fields
         are the best point reached (or NaN) and ``message`` says why.
     eigenvalue_error : float
         The difference between the eigenvalues of two difference steps (their
@@ -123,6 +135,28 @@ def conserves_energy(params: Params | SlipParams) -> bool:
     return model_of(params).conserves_energy(params)
 
 
+def check_energy_levels(params: Params | SlipParams, what: str = "energy") -> None:
+    """ParameterError unless apex states of one energy are a meaningful search for
+    ``params``: a leg with neither damper nor hip torque (SLIP's every stride keeps
+    its energy, and so does the C-Pod's toe stance; a gait found there is checked to
+    repeat its whole apex state).  With either, a stride's energy changes: its gaits
+    are the full map's."""
+    if params.damping != 0.0 or params.hip_torque != 0.0:
+        raise ParameterError(
+            f"{what} levels need a leg without damping or hip torque (damping "
+            f"{params.damping:g} N s/m, hip_torque {params.hip_torque:g} N m): its strides "
+            "change their energy; find its gaits on the full map, with guess=(height, speed)"
+        )
+
+
+def state_residual(step: ApexStep, height: float, speed: float) -> float:
+    """How far the next apex is from (height, speed): max(|height' - height|,
+    |speed' - speed|) [m, m/s], the speed with its sign; inf if there is none."""
+    if step.status != "ok":
+        return math.inf
+    return max(abs(step.height - height), abs(step.speed - speed))
+
+
 def _length_scale(params: Params | SlipParams) -> float:
     return model_of(params).length_unit_m(params)
 
@@ -151,9 +185,10 @@ def find_periodic_gait(
     params : Params or SlipParams, optional
     energy : float, optional
         Apex energy [J]: find the fixed point of the height map on that energy level
-        (for conservative models), forward running (speed > 0) unless ``guess`` is a
-        (height, speed) pair with speed < 0.  Without it, the fixed point of the full
-        map (height, speed) -> (height', speed').
+        (for a leg without damping or hip torque; ParameterError otherwise), in the
+        running direction of ``guess`` if it is a (height, speed) pair, else both
+        (the found one nearest the guess height, or the lowest).  Without it, the
+        fixed point of the full map (height, speed) -> (height', speed').
     guess : float or (float, float), optional
         An apex height [m], or (height, speed).  The energy level is scanned for sign
         changes of height' - height: the one nearest the guess is taken, without a
@@ -164,9 +199,18 @@ def find_periodic_gait(
     Returns
     -------
     PeriodicGait
-        ``found`` False (with ``message``) where no fixed point was converged.
+        ``found`` False (with ``message``) where no fixed point was converged; where
+        found, the whole apex state repeats: ``residual`` <= RESIDUAL_TOL.
+
+    Raises
+    ------
+    ParameterError
+        A bad argument (naming it), or an energy level for a leg with damping or
+        hip torque.
     """
     params = Params() if params is None else params
+    model_of(params)  # (ParameterError for what is no model's parameters)
+    controller = checked_controller(controller)
     angle = checked_float(angle, "angle", inside=ANGLE)
     if guess is not None:
         values = [guess] if np.ndim(guess) == 0 else list(guess)
@@ -176,9 +220,9 @@ def find_periodic_gait(
         guess = guess[0] if len(guess) == 1 else guess
     opts = {**opts, "controller": controller}
     if energy is not None:
-        return _on_energy_level(
-            angle, params, require_positive_finite("energy", energy), guess, opts
-        )
+        energy = require_positive_finite("energy", energy)
+        check_energy_levels(params)
+        return _on_energy_level(angle, params, energy, guess, opts)
     if guess is None or np.ndim(guess) != 1 or len(guess) != 2:
         raise ParameterError("without energy, give guess=(height, speed) for the full map")
     if conserves_energy(params):
@@ -195,41 +239,62 @@ def _not_found(angle: float, energy: float, message: str, dims: int = 1) -> Peri
 
 
 def _on_energy_level(angle, params, energy, guess, opts) -> PeriodicGait:
-    sign = 1.0
+    """The gait on the energy level: in the guess's running direction, or in both
+    (the found one nearest the guess height, else the lowest)."""
+    signs = (1.0, -1.0)
     if guess is not None and np.ndim(guess) == 1:
-        sign = -1.0 if guess[1] < 0 else 1.0
+        signs = (-1.0,) if guess[1] < 0 else (1.0,)
         guess = float(guess[0])
     top = energy / (params.mass * params.g)  # the apex with no speed left
+    low = touchdown_height_of(angle, params, opts)
+    if not low < top:
+        return _not_found(angle, energy, "the energy level lies below the touchdown height")
+    gaits = [_level_gait(angle, params, energy, guess, opts, sign, low, top) for sign in signs]
+    found = [g for g in gaits if g.found]
+    if not found:
+        why = "; ".join(f"{'forward' if s > 0 else 'backward'}: {g.message}"
+                        for s, g in zip(signs, gaits, strict=True))  # fmt: skip
+        best = min(gaits, key=lambda g: g.residual if math.isfinite(g.residual) else math.inf)
+        return dataclasses.replace(best, message=why)
+    return min(found, key=lambda g: abs(g.height - guess) if guess is not None else g.height)
+
+
+def _level_gait(angle, params, energy, guess, opts, sign, low, top) -> PeriodicGait:
+    """The fixed point of the height map on the energy level running in direction
+    ``sign``: a stride whose speed turns round there is no point of it."""
 
     def excess(h: float) -> float:
         speed = _level_speed(energy, h, params, sign)
         if not math.isfinite(speed):
             return math.nan
         step = apex_map(h, speed, angle, params, **opts)
-        return step.height - h if step.status == "ok" else math.nan
+        if step.status != "ok" or not step.speed * sign > 0.0:
+            return math.nan
+        return step.height - h
 
     scale = _length_scale(params)
-    low = touchdown_height_of(angle, params, opts)
-    if not low < top:
-        return _not_found(angle, energy, "the energy level lies below the touchdown height")
     # denser near the touchdown height, where the lowest gaits are
     heights = low + (top - low) * np.linspace(0.0, 1.0, SCAN_POINTS + 2)[1:-1] ** 2
     if guess is not None:  # near the guess first
-        heights = heights[np.argsort(np.abs(heights - guess))]
-    h, residual = _level_root(excess, heights, guess is not None)
+        heights = heights[np.argsort(np.abs(heights - guess), kind="stable")]
+    h, _ = _level_root(excess, heights, guess is not None)
     if not math.isfinite(h):  # (a sign change across a jump of the map is no fixed point)
         return _not_found(angle, energy, "no sign change of height' - height on the energy level")
-    step = apex_map(h, _level_speed(energy, h, params, sign), angle, params, **opts)
+    speed = _level_speed(energy, h, params, sign)
+    step = apex_map(h, speed, angle, params, **opts)
+    residual = state_residual(step, h, speed)
 
     def height_map(x: float) -> float:
         return apex_map(x, _level_speed(energy, x, params, sign), angle, params, **opts).height
 
     slopes = [_central(height_map, h, FD_STEP * scale * f) for f in (1.0, 0.5)]
-    eigen = (complex(slopes[1]),)
+    found = residual <= RESIDUAL_TOL
+    message = "converged" if found else (
+        f"the apex does not repeat: next speed {step.speed:.6g} m/s from {speed:.6g} m/s"
+        if abs(step.height - h) <= RESIDUAL_TOL else f"residual {residual:.2g}")  # fmt: skip
     return PeriodicGait(
-        h, _level_speed(energy, h, params, sign), angle, energy, eigen, abs(slopes[1]) < 1.0,
-        residual, step.phases, residual <= RESIDUAL_TOL, abs(slopes[0] - slopes[1]),
-        "converged" if residual <= RESIDUAL_TOL else f"residual {residual:.2g} m",
+        h, speed, angle, energy, (complex(slopes[1]),), abs(slopes[1]) < 1.0, residual,
+        step.phases, found, abs(slopes[0] - slopes[1]), message,
     )  # fmt: skip
 
 
@@ -244,7 +309,7 @@ def _level_root(excess, heights, near_guess: bool) -> tuple[float, float]:
             continue
         if abs(excess(root)) < residual:
             h, residual = root, abs(excess(root))
-        if residual <= RESIDUAL_TOL:
+        if residual <= CONVERGE_TOL:
             break
     return h, residual
 
@@ -294,29 +359,31 @@ def _full_map(angle, params, guess, opts) -> PeriodicGait:
         return np.column_stack(cols)
 
     z = np.array(guess, dtype=float)
-    residual = math.inf
+    residual = previous = math.inf
     for _ in range(50):
         image = step_of(z)
         if not np.all(np.isfinite(image)):
             return _not_found(angle, math.nan, "a Newton step left the running region", 2)
         f = image - z
         residual = float(np.max(np.abs(f)))
-        if residual <= RESIDUAL_TOL:
+        # (converged, or within the tolerance and no longer gaining: the strides' noise)
+        if residual <= CONVERGE_TOL or previous <= 2.0 * residual <= 2.0 * RESIDUAL_TOL:
             break
+        previous = residual
         jac = jacobian(z, 1.0) - np.eye(2)
         if not np.all(np.isfinite(jac)):
             return _not_found(angle, math.nan, "the map is not differentiable here", 2)
         try:
-            dz = np.linalg.solve(jac, -f)
+            dz = small_linalg.solve(jac, -f)
         except np.linalg.LinAlgError:
             return _not_found(angle, math.nan, "singular Jacobian (a conservative model?)", 2)
         z = z + _damped(step_of, z, dz, residual)
+    s = apex_map(z[0], z[1], angle, params, **opts)
+    residual = state_residual(s, float(z[0]), float(z[1]))  # (of the point returned)
     found = residual <= RESIDUAL_TOL
     coarse, fine = jacobian(z, 1.0), jacobian(z, 0.5)
-    eigen = tuple(complex(v) for v in np.linalg.eigvals(fine))
-    error = float(np.max(np.abs(np.sort_complex(np.linalg.eigvals(coarse)) - np.sort_complex(
-        np.linalg.eigvals(fine)))))  # fmt: skip
-    s = apex_map(z[0], z[1], angle, params, **opts)
+    eigen = tuple(complex(v) for v in small_linalg.eigenvalues(fine))
+    error = float(np.max(np.abs(small_linalg.eigenvalues(coarse) - np.array(eigen))))
     energy = float(params.mass * (0.5 * z[1] ** 2 + params.g * z[0]))
     return PeriodicGait(
         float(z[0]), float(z[1]), angle, energy, eigen, all(abs(e) < 1.0 for e in eigen),

@@ -6,7 +6,14 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from cpod.config_file import Refused, checked_choice, checked_mapping, checked_number, checked_whole
+from cpod.config_file import (
+    Refused,
+    checked_choice,
+    checked_mapping,
+    checked_number,
+    checked_whole,
+    shown_value,
+)
 from cpod.gait.controllers import CONTROLLERS, controller_from
 from cpod.params import ParameterError
 
@@ -22,8 +29,16 @@ def resolve_run(run: Any, solver: dict) -> dict:
     Refused (key, problem) for anything else."""
     checked_mapping("run", run, RUN_KEYS, ("strides",))
     strides = checked_whole("run.strides", run["strides"], 1, MAX_SWEEP_RUN_STRIDES)
-    spec = run.get("controller") or "fixed"
-    spec = {"kind": spec} if isinstance(spec, str) else spec
+    spec = run.get("controller")  # (absent or null: fixed; 0, false, "", [] are no controller)
+    spec = "fixed" if spec is None else spec
+    if isinstance(spec, str) and spec:
+        spec = {"kind": spec}
+    elif not isinstance(spec, dict) or not spec:
+        raise Refused(
+            "run.controller",
+            f"must be a controller's kind ({', '.join(CONTROLLERS)}) or a mapping with "
+            f"its kind and settings, got {shown_value(spec)}",
+        )
     checked_mapping("run.controller", spec, ("kind", *SETTINGS), ("kind",))
     kind = checked_choice("run.controller.kind", spec["kind"], tuple(CONTROLLERS))
     settings = {k: checked_number(f"run.controller.{k}", v) for k, v in spec.items() if k != "kind"}

@@ -8,7 +8,7 @@ import numbers
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from cpod.gait.controllers import Apex, Controller, FixedAngle
+from cpod.gait.controllers import Apex, Controller, FixedAngle, checked_controller
 from cpod.models import model_of
 from cpod.models.cpod import Params
 from cpod.models.point_mass import mechanical_energy
@@ -163,11 +163,8 @@ def _checked_model(params, controller) -> tuple[Params | SlipParams, Controller]
     """simulate_run's ``params`` and ``controller``, checked (None: the default)."""
     params = Params() if params is None else params
     model_of(params)  # (ParameterError for what is no model's parameters)
-    controller = FixedAngle() if controller is None else controller
-    if not callable(controller):
-        raise ParameterError(f"controller must be callable (apex -> (angle, torque)), got "
-                             f"{type(controller).__name__}")  # fmt: skip
-    return params, controller
+    controller = checked_controller(controller)
+    return params, FixedAngle() if controller is None else controller
 
 
 def _chained(

@@ -9,7 +9,7 @@ import pandas as pd
 
 from cpod.config_file import ConfigError
 from cpod.gait.config import GaitsConfig
-from cpod.gait.families import FAMILY_COLUMNS, follow_family
+from cpod.gait.families import FAMILY_COLUMNS, FamilyRefused, follow_family
 from cpod.params import ParameterError
 
 GAITS_FILES = ("gaits.csv", "gaits.png")
@@ -30,6 +30,8 @@ def run_gaits(config: GaitsConfig, out_dir: Path) -> tuple[pd.DataFrame, list[Pa
         check_recorded(out_dir, GAITS, names)
     try:
         points = follow_family(config.spec, config.params, **config.options)
+    except FamilyRefused as error:
+        raise ConfigError(config.source, error.key, str(error)) from None
     except ParameterError as error:
         raise ConfigError(config.source, "gait", str(error)) from None
     table = pd.DataFrame(points, columns=list(FAMILY_COLUMNS))
