@@ -78,7 +78,10 @@ _RUN_PLOT = "Draw the path and the apex per stride into this .png, .pdf or .svg 
 _ANIMATE = "Animate the run into this .gif file (30 frames per second, up to 100 s)."
 _CONTROLLER = (
     "fixed, raibert:angle0=A,gain=G,target_speed=V[,max_angle=M] (it sets each stride's "
-    "angle) or energy:torque0=T,gain=G,target_energy=E (its hip torque); deg, m/s, N m, J."
+    "angle), energy:torque0=T,gain=G,target_energy=E (its hip torque), raibert_energy "
+    "(both: raibert's and energy_gain, torque0, target_energy) or linear:height0=...,"
+    "speed0,angle0,torque0,k_angle_height,k_angle_speed[,k_torque_height,"
+    "k_torque_speed] (cpod.gait.feedback designs one); deg, m, m/s, N m, J."
 )
 
 

@@ -18,7 +18,7 @@ from cpod.gait import (
     find_periodic_gait,
     simulate_run,
 )
-from cpod.gait.controllers import controller_from
+from cpod.gait.controllers import LinearFeedback, RaibertEnergy, controller_from
 from cpod.gait.families import FamilyRefused, FamilySpec, follow_family
 from cpod.gait.periodic import RESIDUAL_TOL
 from cpod.sim import codes, run_kernel
@@ -157,7 +157,10 @@ def test_a_user_controller_is_any_callable():
 
 
 @pytest.mark.parametrize("controller", [FixedAngle(), RaibertSpeed(15.0, 4.0, 1.0),
-                                        EnergyRegulator(0.0, 0.02, 6.2)])  # fmt: skip
+                                        EnergyRegulator(0.0, 0.02, 6.2),
+                                        RaibertEnergy(15.0, 4.0, 1.0, 0.0, 0.02, 6.2),
+                                        LinearFeedback(0.4, 0.9, 15.0, 0.0, 30.0, 4.0, 0.1,
+                                                       0.02)])  # fmt: skip
 def test_the_compiled_run_is_the_python_run(controller):
     params = SlipParams(damping=0.2)
     python = simulate_run(0.4, 0.9, 15.0, 8, params, controller)

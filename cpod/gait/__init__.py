@@ -11,7 +11,15 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from cpod.gait.controllers import Apex, EnergyRegulator, FixedAngle, RaibertSpeed
+    from cpod.gait.controllers import (
+        Apex,
+        EnergyRegulator,
+        FixedAngle,
+        LinearFeedback,
+        RaibertEnergy,
+        RaibertSpeed,
+    )
+    from cpod.gait.feedback import FeedbackDesign, design_feedback, observed_decay_rate
     from cpod.gait.periodic import ApexStep, PeriodicGait, apex_map, find_periodic_gait
     from cpod.gait.runs import RunResult, simulate_run
 
@@ -19,12 +27,17 @@ __all__ = [
     "Apex",
     "ApexStep",
     "EnergyRegulator",
+    "FeedbackDesign",
     "FixedAngle",
+    "LinearFeedback",
     "PeriodicGait",
+    "RaibertEnergy",
     "RaibertSpeed",
     "RunResult",
     "apex_map",
+    "design_feedback",
     "find_periodic_gait",
+    "observed_decay_rate",
     "simulate_run",
 ]
 
@@ -32,6 +45,11 @@ _LAZY = {
     "Apex": "cpod.gait.controllers",
     "EnergyRegulator": "cpod.gait.controllers",
     "FixedAngle": "cpod.gait.controllers",
+    "LinearFeedback": "cpod.gait.controllers",
+    "RaibertEnergy": "cpod.gait.controllers",
+    "FeedbackDesign": "cpod.gait.feedback",
+    "design_feedback": "cpod.gait.feedback",
+    "observed_decay_rate": "cpod.gait.feedback",
     "RaibertSpeed": "cpod.gait.controllers",
     "ApexStep": "cpod.gait.periodic",
     "PeriodicGait": "cpod.gait.periodic",

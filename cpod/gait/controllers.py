@@ -4,7 +4,9 @@ the apex it starts from.
 A controller is any callable ``controller(apex) -> (angle, hip_torque)`` taking an
 Apex and returning the touchdown angle [deg] and hip torque [N m] of the stride
 (``None`` for either keeps the run's own).  The built-in ones also run compiled, in
-sweeps (``as_array``): FixedAngle, RaibertSpeed and EnergyRegulator.
+sweeps (``as_array``): FixedAngle, RaibertSpeed, EnergyRegulator, RaibertEnergy (the
+two composed) and LinearFeedback (designed from the apex map's Jacobians by
+cpod.gait.feedback).
 """
 
 from __future__ import annotations
@@ -45,8 +47,24 @@ def checked_controller(controller: object) -> Controller | None:
 class _BuiltIn:
     """A controller that also runs compiled: its row of run_kernel's controller."""
 
-    def as_array(self) -> np.ndarray:
+    def settings(self) -> tuple[float, ...]:
+        """The compiled row after its kind (run_kernel's layout)."""
         raise NotImplementedError
+
+    KIND: int = run_kernel.FIXED_ANGLE
+
+    def as_array(self) -> np.ndarray:
+        """The controller's compiled row: its kind, its settings, zeros."""
+        row = np.zeros(run_kernel.N_CONTROLLER)
+        values = (self.KIND, *self.settings())
+        row[: len(values)] = values
+        return row
+
+    def spec(self) -> str:
+        """The controller as `cpod run --controller` takes it."""
+        kind = next(k for k, c in CONTROLLERS.items() if c is type(self))
+        values = dataclasses.asdict(self)  # type: ignore[call-overload]
+        return ":".join(filter(None, (kind, ",".join(f"{k}={v!r}" for k, v in values.items()))))
 
     def __call__(self, apex: Apex) -> tuple[float, float]:
         """The compiled control law itself, on this apex."""
@@ -59,8 +77,8 @@ class _BuiltIn:
 class FixedAngle(_BuiltIn):
     """The run's own touchdown angle and hip torque every stride (the default)."""
 
-    def as_array(self) -> np.ndarray:
-        return np.array([run_kernel.FIXED_ANGLE, 0.0, 0.0, 0.0, 0.0])
+    def settings(self) -> tuple[float, ...]:
+        return ()
 
 
 @dataclass(frozen=True)
@@ -91,9 +109,10 @@ class RaibertSpeed(_BuiltIn):
         checked_float(self.max_angle, "max_angle", inside=(0.0, 90.0))
         checked_float(self.angle0, "angle0", inside=ANGLE)
 
-    def as_array(self) -> np.ndarray:
-        row = (run_kernel.RAIBERT_SPEED, self.angle0, self.gain, self.target_speed)
-        return np.array([*row, self.max_angle])
+    KIND = run_kernel.RAIBERT_SPEED
+
+    def settings(self) -> tuple[float, ...]:
+        return (self.angle0, self.gain, self.target_speed, self.max_angle)
 
 
 @dataclass(frozen=True)
@@ -121,12 +140,92 @@ class EnergyRegulator(_BuiltIn):
         if not self.target_energy > 0.0:
             raise ParameterError(f"target_energy must be > 0, got {self.target_energy!r}")
 
-    def as_array(self) -> np.ndarray:
-        row = (run_kernel.ENERGY_REGULATOR, self.torque0, self.gain, self.target_energy)
-        return np.array([*row, 0.0])
+    KIND = run_kernel.ENERGY_REGULATOR
+
+    def settings(self) -> tuple[float, ...]:
+        return (self.torque0, self.gain, self.target_energy)
 
 
-CONTROLLERS = {"fixed": FixedAngle, "raibert": RaibertSpeed, "energy": EnergyRegulator}
+@dataclass(frozen=True)
+class RaibertEnergy(_BuiltIn):
+    """Raibert's speed control for the angle and the energy regulator for the torque:
+    angle = angle0 + gain (speed - target_speed) within +-max_angle, hip torque =
+    torque0 + energy_gain (target_energy - E).  Parameters as RaibertSpeed's and
+    EnergyRegulator's (``energy_gain`` [N m per J])."""
+
+    angle0: float
+    gain: float
+    target_speed: float
+    torque0: float
+    energy_gain: float
+    target_energy: float
+    max_angle: float = 60.0
+
+    KIND = run_kernel.RAIBERT_ENERGY
+
+    def __post_init__(self) -> None:
+        RaibertSpeed(self.angle0, self.gain, self.target_speed, self.max_angle)
+        EnergyRegulator(self.torque0, self.energy_gain, self.target_energy)
+        for name in dataclasses.asdict(self):
+            object.__setattr__(self, name, float(getattr(self, name)))
+
+    def settings(self) -> tuple[float, ...]:
+        return (self.angle0, self.gain, self.target_speed, self.max_angle, self.torque0,
+                self.energy_gain, self.target_energy)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class LinearFeedback(_BuiltIn):
+    """Linear stride-to-stride feedback about a gait: (angle, hip torque) =
+    (angle0, torque0) - K ((height, speed) - (height0, speed0)), the angle within
+    +-max_angle.  cpod.gait.feedback.design_feedback designs K (LQR or pole
+    placement) from the apex map's Jacobians.
+
+    Parameters
+    ----------
+    height0, speed0 : float
+        The gait's apex [m, m/s].
+    angle0, torque0 : float
+        Its touchdown angle [deg] and hip torque [N m].
+    k_angle_height, k_angle_speed : float
+        The angle's gains [deg per m, deg per m/s].
+    k_torque_height, k_torque_speed : float
+        The torque's gains [N m per m, N m per m/s] (0: the torque stays torque0).
+    max_angle : float
+        The angle saturates at +-max_angle [deg], within (0, 90).
+    """
+
+    height0: float
+    speed0: float
+    angle0: float
+    torque0: float
+    k_angle_height: float
+    k_angle_speed: float
+    k_torque_height: float = 0.0
+    k_torque_speed: float = 0.0
+    max_angle: float = 60.0
+
+    KIND = run_kernel.LINEAR_FEEDBACK
+
+    def __post_init__(self) -> None:
+        for name in dataclasses.asdict(self):
+            object.__setattr__(self, name, require_number(name, getattr(self, name)))
+        checked_float(self.max_angle, "max_angle", inside=(0.0, 90.0))
+        checked_float(self.angle0, "angle0", inside=ANGLE)
+        if not self.height0 > 0.0:
+            raise ParameterError(f"height0 must be > 0, got {self.height0!r}")
+
+    def settings(self) -> tuple[float, ...]:
+        return tuple(dataclasses.asdict(self).values())
+
+
+CONTROLLERS = {
+    "fixed": FixedAngle,
+    "raibert": RaibertSpeed,
+    "energy": EnergyRegulator,
+    "raibert_energy": RaibertEnergy,
+    "linear": LinearFeedback,
+}
 
 
 def controller_from(spec: str | dict | None) -> _BuiltIn:

@@ -20,7 +20,13 @@ from cpod.sim.kernel import run_stride_in
 FIXED_ANGLE = 0  # the given angle and torque every stride
 RAIBERT_SPEED = 1  # angle = a + b (speed - c), within +-max_angle [deg]
 ENERGY_REGULATOR = 2  # hip torque = a + b (c - E), E the apex energy
-N_CONTROLLER = 5
+# (angle, torque) = (a0, t0) - K ((height, speed) - (h0, v0)), the angle within
+# +-max_angle: [kind, h0, v0, a0, t0, K_ah, K_av, K_th, K_tv, max_angle]
+LINEAR_FEEDBACK = 3
+# Raibert's angle and the energy regulator's torque:
+# [kind, angle0, gain, target_speed, max_angle, torque0, energy_gain, target_energy]
+RAIBERT_ENERGY = 4
+N_CONTROLLER = 10  # a controller row's length (zeros beyond its settings)
 
 # Columns of a run's summary row.
 RUN_N_OK = 0  # strides that reached their next apex
@@ -45,12 +51,20 @@ def control(
     (height [m], speed [m/s], energy [J]); ``angle`` and ``torque`` are the run's own,
     which FIXED_ANGLE keeps (and each controller keeps the one it does not set)."""
     kind = int(controller[0])
-    if kind == RAIBERT_SPEED:
+    if kind in (RAIBERT_SPEED, RAIBERT_ENERGY):
         limit = controller[4]
         wanted = controller[1] + controller[2] * (speed - controller[3])
+        if kind == RAIBERT_ENERGY:
+            torque = controller[5] + controller[6] * (controller[7] - energy)
         return min(max(wanted, -limit), limit), torque
     if kind == ENERGY_REGULATOR:
         return angle, controller[1] + controller[2] * (controller[3] - energy)
+    if kind == LINEAR_FEEDBACK:
+        dh, dv = height - controller[1], speed - controller[2]
+        wanted = controller[3] - (controller[5] * dh + controller[6] * dv)
+        limit = controller[9]
+        torque = controller[4] - (controller[7] * dh + controller[8] * dv)
+        return min(max(wanted, -limit), limit), torque
     return angle, torque
 
 
