@@ -40,6 +40,8 @@ reproduce: $(STAMP)
 	$(CPOD) gaits configs/gaits-cpod-damped.yaml > /dev/null
 	$(CPOD) sweep configs/survival-cpod-raibert.yaml --force --quiet
 	$(CPOD) report results/survival-cpod-raibert > /dev/null
+	$(CPOD) sweep configs/survival-cpod-placed.yaml --force --quiet
+	$(CPOD) report results/survival-cpod-placed > /dev/null
 
 reproduce-quick: $(STAMP)
 	$(CPOD) sweep configs/quick.yaml --force --quiet

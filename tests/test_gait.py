@@ -372,10 +372,13 @@ def test_a_family_on_energy_levels_cannot_follow_damping():
     assert info.value.key == "family.parameter"
 
 
-def test_a_family_says_why_it_ends():
+def test_a_family_says_why_it_ends(monkeypatch):
+    from cpod.gait import families
+
+    monkeypatch.setattr(families, "MAX_POINTS", 40)  # (2000 by default: the same path)
     spec = FamilySpec("angle", 22.0, 26.0, 1e-9, 22.0, SEYFARTH_ENERGY, None, (0.9403,))
     points = follow_family(spec, SEYFARTH)
-    assert points[-1]["event"].startswith("ended: 2000 points")
+    assert len(points) == 40 and points[-1]["event"].startswith("ended: 40 points")
     with pytest.raises(ParameterError, match="conserves energy"):
         follow_family(FamilySpec("angle", 22.0, 24.0, 0.5, 22.0, None, None, (0.94, 5.1)),
                       SEYFARTH)  # fmt: skip

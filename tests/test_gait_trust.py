@@ -4,8 +4,8 @@ what it found; typed inputs."""
 
 import math
 
+import numpy as np
 import pytest
-import yaml
 
 from cpod import ParameterError, Params, SlipParams
 from cpod.gait import find_periodic_gait
@@ -84,23 +84,17 @@ def test_energy_levels_are_refused_where_strides_change_their_energy(params):
         follow_family(spec, params)
 
 
-def test_a_family_that_runs_out_of_angles_keeps_what_it_found(tmp_path, capsys):
-    from cpod.cli import main
+def test_a_trial_point_beyond_every_strides_range_is_no_gait_not_an_error():
+    """The continuation's predictor may step past 90 deg or below a height of 0: such a
+    point is no gait of the family (NaN), so the family keeps what it found and ends
+    there with its reason, where it used to abort and write nothing."""
+    from cpod.gait.families import _residual_function
 
-    config = {
-        "name": "edge",
-        "model": {"kind": "slip"},
-        "params": {"mass": 80, "leg_length": 1.0, "stiffness": 20000, "damping": 20.0,
-                   "hip_torque": 10.0},
-        "gait": {"angle": 22.0, "guess": [0.9379, 5.2177]},
-        "family": {"parameter": "angle", "start": 22.0, "stop": 89.99, "step": 5.0},
-    }  # fmt: skip
-    (tmp_path / "g.yaml").write_text(yaml.safe_dump(config))
-    with pytest.raises(SystemExit) as info:
-        main(["gaits", str(tmp_path / "g.yaml"), "--out", str(tmp_path / "out")])
-    assert info.value.code == 0, capsys.readouterr().err
-    text = (tmp_path / "out" / "gaits.csv").read_text().splitlines()
-    assert len(text) > 2 and "ended" in text[-1]
+    spec = FamilySpec("angle", 30.0, 89.99, 5.0, 30.0, None, None, (0.4046, 0.6264))
+    G, n = _residual_function(spec, Params(damping=1.0, hip_torque=0.02), {})
+    assert n == 2 and np.all(np.isfinite(G(np.array([0.4046, 0.6264]), 30.0)))
+    assert np.all(np.isnan(G(np.array([0.4046, 0.6264]), 95.0)))  # past 90 deg
+    assert np.all(np.isnan(G(np.array([-0.1, 0.6264]), 30.0)))  # below the ground
 
 
 @pytest.mark.parametrize("value", [0, False, [], "", {}, 1.5])
