@@ -205,3 +205,25 @@ def test_a_sweep_may_take_friction_as_an_axis_with_no_limit_among_its_values():
     grid["friction"] = [-0.1]
     with pytest.raises(ConfigError, match="grid.friction: friction must be >= 0"):
         parse_config({"name": "f", "grid": grid}, "f.yaml")
+
+
+@pytest.mark.parametrize("vy, lost", [(3.0, True), (-3.0, False)])
+def test_a_damped_force_that_starts_a_phase_at_or_below_zero_lifts_off_there(vy, lost):
+    """After a switch the kernel asks the new phase's liftoff guard: the damped leg's
+    F = k delta + c delta' starts below 0 where the hip leaves the toe fast enough
+    (delta' < -k delta / c), and the stance ends there (hybrid.lost_contact)."""
+    import numpy as np
+
+    from cpod.models import cpod as model
+    from cpod.models.protocol import GuardAction
+    from cpod.sim.hybrid import Contact, lost_contact
+    from cpod.sim.options import StrideOptions
+
+    p = Params(damping=2.0)
+    opts = StrideOptions(toe_to_rolling=True).as_record()
+    y = 2 * p.r0 - 1e-4  # a toe stance with the toe below the hip, delta = 1e-4 m
+    s = np.array([0.0, y, 0.0, vy, 0.0, 0.0, 0.0, 0.0, 0.0])
+    at = Contact(model.TOE, 0.0, 0.0, 1, 1 << model.GUARD_SWITCH)
+    force = toe_stance_load(0.0, y, 0.0, vy, 0.0, p.r0, p.EI, p.damping)[0]
+    assert (force <= 0.0) == lost
+    assert lost_contact(model.KERNEL, at, s, p.record(), opts, GuardAction.LIFTOFF) == lost

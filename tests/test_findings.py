@@ -121,3 +121,15 @@ def test_the_equivalent_slip_is_unstable_on_its_energy_levels():
     for energy, angle in ((6.0, 10.0), (7.0, 30.0)):
         gait = find_periodic_gait(angle, SlipParams(), energy=energy)
         assert gait.found and gait.speed > 0 and gait.eigenvalues[0].real > 3.5
+
+
+def test_seyfarths_self_stable_gait_decays_at_its_eigenvalue():
+    """docs/gaits.md's one stable gait without control: Seyfarth et al.'s runner at an
+    angle of attack of 68 deg (eigenvalue -0.161)."""
+    runner = SlipParams(mass=80.0, leg_length=1.0, stiffness=20e3)
+    energy = 80.0 * (0.5 * 5.0**2 + 9.81 * 1.0)
+    gait = find_periodic_gait(22.0, runner, energy=energy, guess=0.94)
+    assert gait.found and gait.stable
+    assert gait.eigenvalues[0].real == pytest.approx(-0.161, abs=0.002)
+    rate, lasted = observed_decay_rate(gait, runner)
+    assert lasted == 50 and rate == pytest.approx(abs(gait.eigenvalues[0]), rel=0.02)

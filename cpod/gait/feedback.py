@@ -19,7 +19,7 @@ import numpy as np
 
 from cpod.gait import small_linalg
 from cpod.gait.controllers import LinearFeedback
-from cpod.gait.periodic import PeriodicGait, _length_scale, apex_map
+from cpod.gait.periodic import PeriodicGait, _length_scale, _level_speed, apex_map
 from cpod.models import model_of
 from cpod.params import ParameterError
 
@@ -160,7 +160,8 @@ def observed_decay_rate(
 ) -> tuple[float, int]:
     """The rate at which a run from the gait perturbed by ``perturbation`` (of the
     leg's length scale on the height, and of sqrt(g scale) on the speed) returns to
-    it, and the strides the run lasted.
+    it, and the strides the run lasted.  A gait of an energy level (one eigenvalue)
+    is perturbed along its level: its height, the speed following from the energy.
 
     The rate is the geometric mean of |d_k+1| / |d_k| over the second half of the
     apexes whose deviation d_k from the gait (the larger of the two, each in units of
@@ -174,8 +175,10 @@ def observed_decay_rate(
     scale = _length_scale(params)
     dh = perturbation * scale
     dv = perturbation * math.sqrt(params.g * scale)
-    run = simulate_run(gait.height + dh, gait.speed + dv, gait.angle, strides, params,
-                       controller, **opts)  # fmt: skip
+    speed = gait.speed + dv
+    if len(gait.eigenvalues) == 1:  # a gait of an energy level: perturbed along it
+        speed = _level_speed(gait.energy, gait.height + dh, params, math.copysign(1, gait.speed))
+    run = simulate_run(gait.height + dh, speed, gait.angle, strides, params, controller, **opts)
     rows = run.strides
     heights = [*rows.height, *rows.apex_height_next.iloc[-1:]]
     speeds = [*rows.speed, *rows.apex_speed_next.iloc[-1:]]
