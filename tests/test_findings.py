@@ -133,3 +133,16 @@ def test_seyfarths_self_stable_gait_decays_at_its_eigenvalue():
     assert gait.eigenvalues[0].real == pytest.approx(-0.161, abs=0.002)
     rate, lasted = observed_decay_rate(gait, runner)
     assert lasted == 50 and rate == pytest.approx(abs(gait.eigenvalues[0]), rel=0.02)
+
+
+@pytest.mark.parametrize("case_name", ["forward", "toe"])
+def test_both_gaits_take_the_placed_radius_of_0_3(case_name, forward, toe):
+    gait, case = (forward, FORWARD) if case_name == "forward" else (toe, TOE)
+    design = design_feedback(gait, case[1], method="place", poles=(0.3, 0.3001), **case[3])
+    rate, lasted = observed_decay_rate(gait, case[1], design.controller, **case[3])
+    assert lasted == 50 and rate == pytest.approx(0.3, rel=0.02)
+    alone = design_feedback(gait, case[1], method="place", poles=(0.3, 0.3001),
+                            inputs=("angle",), **case[3])  # fmt: skip
+    rate, lasted = observed_decay_rate(gait, case[1], alone.controller, **case[3])
+    # (two nearly equal poles: the transient k 0.3^k slows the measured rate)
+    assert lasted == 50 and 0.3 <= rate <= 0.35
