@@ -42,6 +42,8 @@ reproduce: $(STAMP)
 	$(CPOD) report results/survival-cpod-raibert > /dev/null
 	$(CPOD) sweep configs/survival-cpod-placed.yaml --force --quiet
 	$(CPOD) report results/survival-cpod-placed > /dev/null
+	$(CPOD) sweep configs/survival-cpod-toe-placed.yaml --force --quiet
+	$(CPOD) report results/survival-cpod-toe-placed > /dev/null
 
 reproduce-quick: $(STAMP)
 	$(CPOD) sweep configs/quick.yaml --force --quiet
