@@ -146,3 +146,15 @@ def test_both_gaits_take_the_placed_radius_of_0_3(case_name, forward, toe):
     rate, lasted = observed_decay_rate(gait, case[1], alone.controller, **case[3])
     # (two nearly equal poles: the transient k 0.3^k slows the measured rate)
     assert lasted == 50 and 0.3 <= rate <= 0.35
+
+
+@pytest.mark.parametrize("case_name", ["forward", "toe"])
+def test_left_alone_no_run_near_either_gait_lasts_24_strides(case_name, forward, toe):
+    from cpod.gait import simulate_run
+
+    gait, case = (forward, FORWARD) if case_name == "forward" else (toe, TOE)
+    for dh in (-0.01, 0.0, 0.01):
+        for dv in (-0.1, 0.0, 0.1) if dh else (-0.1, 0.1):  # (not the gait itself)
+            run = simulate_run(gait.height + dh, gait.speed + dv, gait.angle, 24, case[1],
+                               **case[3])  # fmt: skip
+            assert run.n_ok < 24
