@@ -57,6 +57,8 @@ def checked_float(
         number, written = _as_float(value, start, text, shown)
     if infinite and number == math.inf:
         return number
+    if infinite and math.isnan(number):
+        raise ParameterError(f"{start}must be a number or inf, got nan")
     if not math.isfinite(number):  # (a number written beyond float range: echoed as written)
         got = repr(number) if not written or written.group(3) else shown(value)
         raise ParameterError(f"{start}must be finite, got {got}")

@@ -163,7 +163,7 @@ def test_without_damping_and_torque_the_spring_is_the_whole_error():
     assert r.E_spring == r.E_model and r.E_damper == 0.0 and r.W_release == 0.0
 
 
-@pytest.mark.parametrize("value", [-0.1, math.nan, "x", True])
+@pytest.mark.parametrize("value", [-0.1, math.nan, "x", True, -math.inf])
 def test_a_bad_friction_is_a_parameter_error(value):
     for cls in (Params, SlipParams):
         with pytest.raises(ParameterError, match="friction must be"):
@@ -227,3 +227,13 @@ def test_a_damped_force_that_starts_a_phase_at_or_below_zero_lifts_off_there(vy,
     force = toe_stance_load(0.0, y, 0.0, vy, 0.0, p.r0, p.EI, p.damping)[0]
     assert (force <= 0.0) == lost
     assert lost_contact(model.KERNEL, at, s, p.record(), opts, GuardAction.LIFTOFF) == lost
+
+
+def test_a_vertical_hop_on_ice_needs_no_friction():
+    """SLIP's vertical hop: its reaction is vertical, on the edge of a cone of mu = 0.
+    (The C-Pod's is not: its contact rolls as the leg compresses.)"""
+    params = SlipParams(friction=0.0)
+    r = simulate_stride(0.42, 0.0, 0.0, params)
+    assert r.status == "ok" and r.max_friction_ratio == 0.0
+    assert simulate_stride(0.42, 0.0, 5.0, params).status == "slip"
+    assert simulate_stride(0.45, 0.0, 0.0, Params(friction=1e-9)).status == "slip"

@@ -207,11 +207,11 @@ def begin_stride(
 
 @compiled
 def lost_contact(model, at: Contact, s: np.ndarray, p, opts, action: int) -> bool:
-    """Whether a guard of ``action`` (GuardAction.LIFTOFF or SLIP) is at or past 0
-    where the stance phase ``at`` begins with state ``s``: the contact is lost there
-    (a damped leg's force that jumps to <= 0 at a switch; a landing or a switch with
-    the reaction outside the friction cone).  Guards 0 there by construction are
-    not asked."""
+    """Whether a guard of ``action`` (GuardAction.LIFTOFF or SLIP) is past 0 where the
+    stance phase ``at`` begins with state ``s``: the contact is lost there (a damped
+    leg's force that jumps to <= 0 at a switch; a landing or a switch with the
+    reaction outside the friction cone, not on its edge: a vertical hop on ice,
+    mu = 0, does not slip).  Guards 0 there by construction are not asked."""
     fall_y = model.fall_level(p, opts)
     values = model.guard_values(at.phase, at.c, p, fall_y, (s[0], s[1], s[2], s[3]))
     lost = False
@@ -221,7 +221,8 @@ def lost_contact(model, at: Contact, s: np.ndarray, p, opts, action: int) -> boo
             and not at.zero_guards & (1 << k)
             and model.guard_active(at.phase, k, opts)
         ):
-            lost = lost or values[k] <= 0.0
+            outside = values[k] < 0.0 if action == GuardAction.SLIP else values[k] <= 0.0
+            lost = lost or outside
     return lost
 
 
