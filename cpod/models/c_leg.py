@@ -46,9 +46,10 @@ def rolling_leg_shape(
 @compiled(inline=True)
 def rolling_spring(
     x: float, y: float, x_ctd: float, l_td: float, r0: float, EI: float
-) -> tuple[float, float, float, float, float, float, float]:
+) -> tuple[float, float, float, float, float, float, float, float, float]:
     """The spring's force in rolling stance and its virtual leg v_c = contact - hip,
-    with the half arc u of eq. (1): (F, v_c,x, v_c,y, rho_c, u, sin u, cos u).
+    with the half arc u of eq. (1) and the arc's radius and length:
+    (F, v_c,x, v_c,y, rho_c, u, sin u, cos u, r, l).
 
     F = k(r, l) delta with delta = rho_c0(l) - rho_c, eqs. (2)-(3), and the compressed
     arc's central angle l / r = 2u; the contact lies on the ground below the circle's
@@ -58,7 +59,24 @@ def rolling_spring(
     sin_t, cos_t = double_angle(sin_u, cos_u)
     k = castigliano_stiffness_trig(r, 2.0 * u, sin_t, cos_t, EI)
     force = leg_force(k, rest_leg_length(l, r0), rho_c)
-    return force, rolling_contact_offset(r, sin_u, cos_u), -y, rho_c, u, sin_u, cos_u
+    return force, rolling_contact_offset(r, sin_u, cos_u), -y, rho_c, u, sin_u, cos_u, r, l
+
+
+@compiled(inline=True)
+def rolling_load_on_arc(
+    x: float, y: float, vx: float, vy: float, x_ctd: float, l_td: float, p, with_rate: bool
+) -> tuple[tuple[float, float, float, float, float], float, float, float]:
+    """rolling_stance_load's load, then the half arc u, radius r and length l it was
+    computed on."""
+    damping = p.damping
+    force, vc_x, vc_y, rho_c, u, sin_u, cos_u, r, l = rolling_spring(x, y, x_ctd, l_td, p.r0, p.EI)
+    rate = 0.0
+    if damping != 0.0 or with_rate:
+        arc = (u, sin_u, cos_u)
+        rate = rolling_rates_on_arc(x, y, vx, vy, x_ctd, l_td, p.r0, arc)[0]
+    if damping != 0.0:
+        force += damping * rate
+    return (force, vc_x, vc_y, rho_c, rate), u, r, l
 
 
 @compiled
@@ -72,15 +90,17 @@ def rolling_stance_load(
     c = damping from ``p`` (the C-Pod's parameter record).  The rate is computed
     (through eq. 1) for a damped leg or ``with_rate``; it is 0 otherwise.
     """
-    damping = p.damping
-    force, vc_x, vc_y, rho_c, u, sin_u, cos_u = rolling_spring(x, y, x_ctd, l_td, p.r0, p.EI)
-    rate = 0.0
-    if damping != 0.0 or with_rate:
-        arc = (u, sin_u, cos_u)
-        rate = rolling_rates_on_arc(x, y, vx, vy, x_ctd, l_td, p.r0, arc)[0]
-    if damping != 0.0:
-        force += damping * rate
-    return force, vc_x, vc_y, rho_c, rate
+    return rolling_load_on_arc(x, y, vx, vy, x_ctd, l_td, p, with_rate)[0]
+
+
+@compiled
+def rolling_load_and_guards(
+    x: float, y: float, vx: float, vy: float, x_ctd: float, l_td: float, p
+) -> tuple[tuple[float, float, float, float, float], float, float]:
+    """rolling_stance_load (with its rate) and the two rolling-stance guards of
+    rolling_guard_values, from one solve of eq. (1): (load, delta, psi_T)."""
+    load, u, r, l = rolling_load_on_arc(x, y, vx, vy, x_ctd, l_td, p, True)
+    return load, rest_leg_length(l, p.r0) - load[3], rolling_toe_circle_angle_half(u, r, PI * p.r0)
 
 
 @compiled

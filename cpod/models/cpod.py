@@ -18,6 +18,7 @@ from cpod.models._jit import compiled
 from cpod.models.c_leg import (
     rolling_guard_values,
     rolling_leg_shape,
+    rolling_load_and_guards,
     rolling_stance_force,
     rolling_stance_load,
     rolling_stance_rates,
@@ -326,17 +327,41 @@ def guard_values(
     xi, y = s[0], s[1]
     r0 = p.r0
     if phase == ROLLING:
-        liftoff, switch = rolling_guard_values(xi, y, 0.0, c, r0)
+        deflection, switch = rolling_guard_values(xi, y, 0.0, c, r0)
     else:
-        liftoff = 2.0 * r0 - math.hypot(xi, y)
+        deflection = 2.0 * r0 - math.hypot(xi, y)
         switch = toe_stance_toe_circle_angle(xi, y, 0.0, r0)
-    slip = 1.0
+    liftoff, slip = deflection, 1.0
     if p.damping != 0.0 or p.friction != math.inf:
-        load = stance_load(phase, c, p, s, False)
-        if p.damping != 0.0:
-            liftoff = load[0]
-        slip = stance_slip_margin(load, p)
+        liftoff, slip = contact_guards(stance_load(phase, c, p, s, False), deflection, p)
     return liftoff, switch, y - fall_y, slip
+
+
+@compiled(inline=True)
+def contact_guards(load, deflection: float, p: Record) -> tuple[float, float]:
+    """(liftoff, slip) of a leg with damping or friction: F (or, undamped, the
+    deflection) and the friction cone's margin."""
+    liftoff = load[0] if p.damping != 0.0 else deflection
+    return liftoff, stance_slip_margin(load, p)
+
+
+@compiled
+def step_end(phase: int, c: float, p: Record, fall_y: float, s):
+    """(derivatives(phase, c, p, s, True, True), guard_values(phase, c, p, fall_y, s)),
+    the same values, from one solve of eq. (1) in rolling stance: the kernel asks
+    both at every step's end."""
+    xi, y, vx, vy = s
+    if phase == ROLLING:
+        load, deflection, switch = rolling_load_and_guards(xi, y, vx, vy, 0.0, c, p)
+    else:
+        load = toe_stance_load(xi, y, vx, vy, 0.0, p.r0, p.EI, p.damping)
+        deflection = 2.0 * p.r0 - math.hypot(xi, y)
+        switch = toe_stance_toe_circle_angle(xi, y, 0.0, p.r0)
+    liftoff, slip = deflection, 1.0
+    if p.damping != 0.0 or p.friction != math.inf:
+        liftoff, slip = contact_guards(load, deflection, p)
+    d = point_mass_derivatives(load, vx, vy, p, True)
+    return d, (liftoff, switch, y - fall_y, slip)
 
 
 @compiled

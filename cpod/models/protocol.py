@@ -111,6 +111,10 @@ class ModelKernel(NamedTuple):
         computes it from the leg's load, with the traction-limited torque.
     n_guards() -> int
         How many guards the model's phases have (at most 6).
+    step_end(phase, c, p, fall_y, s) -> (12 floats, n_guards floats)
+        derivatives(phase, c, p, s, True, True) and guard_values(phase, c, p,
+        fall_y, s), bit for bit, at once: a model may share work between them (the
+        C-leg's solve of eq. 1).
     guard_values(phase, c, p, fall_y, s) -> tuple of n_guards floats
         The guards at stance motion s = (xi, y, vx, vy); each fires through 0 in
         guard_direction.  The liftoff guard is the leg's force F (or, for a leg
@@ -148,6 +152,7 @@ class ModelKernel(NamedTuple):
     lossless: Any
     derivatives: Any
     n_guards: Any
+    step_end: Any
     guard_values: Any
     guard_rate: Any
     guard_direction: Any

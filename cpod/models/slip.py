@@ -307,6 +307,13 @@ def leg_columns(
 
 
 @compiled
+def step_end(phase: int, c: float, p: Record, fall_y: float, s):
+    """(derivatives(phase, c, p, s, True, True), guard_values(phase, c, p, fall_y, s)):
+    the kernel asks both at every step's end (SLIP's leg needs no solve to share)."""
+    return derivatives(phase, c, p, s, True, True), guard_values(phase, c, p, fall_y, s)
+
+
+@compiled
 def release_energy(phase: int, c: float, p: Record, s) -> float:
     """W_release at liftoff [J]: the spring's k delta^2 / 2 at delta = L - rho (0 for
     the undamped leg, which lifts off at rest length)."""

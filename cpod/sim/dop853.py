@@ -125,25 +125,39 @@ def _stage(
 def attempt_step(model, st: StancePhase, y: np.ndarray, h: float, opts, ws) -> float:
     """One DOP853 step of size h from (y, ws[ROW_F0]): writes ws[ROW_Y_NEW], its
     derivative in K[12], the normal force, friction ratio and deflection rate there in
-    ws[ROW_REACTION][:3], and returns the scaled error norm of the motion (< 1 means the
-    step is accepted)."""
-    rtol, atol = opts.rtol, opts.atol
+    ws[ROW_REACTION][:3], the guards there in ws[ROW_G_NEW], and returns the scaled
+    error norm of the motion (< 1 means the step is accepted)."""
     f, K, y_new, reaction = ws[ROW_F0], ws[ROW_K:ROW_F], ws[ROW_Y_NEW], ws[ROW_REACTION]
     for i in range(N_STATE):
         K[0, i] = f[i]
     spring = model.lossless(st.phase, st.p)
     for s in range(1, N_STAGES):
         _stage(model, st, y, h, K, s, spring)
-    for i in range(N_STATE):
+    integrated = N_CONTROLLED if spring else N_STATE  # (the lossless leg's ledger is 0)
+    for i in range(integrated):
         acc = 0.0
         for j in range(N_STAGES):
             acc += B[j] * K[j, i]
         y_new[i] = y[i] + h * acc
+    for i in range(integrated, N_STATE):
+        y_new[i] = y[i]
     motion = (y_new[0], y_new[1], y_new[2], y_new[3])
-    f_new = model.derivatives(st.phase, st.c, st.p, motion, True, True)
+    f_new, guards = model.step_end(st.phase, st.c, st.p, st.fall_y, motion)
     for i in range(N_STATE):
         K[N_STAGES, i] = f_new[i]
     reaction[0], reaction[1], reaction[2] = f_new[9], f_new[10], f_new[11]
+    g_new = ws[ROW_G_NEW]  # (the guards at y_new, for the event check if it is accepted)
+    for k in range(model.n_guards()):
+        g_new[k] = guards[k]
+    return error_norm(K, y, y_new, h, opts.rtol, opts.atol)
+
+
+@compiled(inline=True)
+def error_norm(
+    K: np.ndarray, y: np.ndarray, y_new: np.ndarray, h: float, rtol: float, atol: float
+) -> float:
+    """The step's scaled error norm on the motion, DOP853's blend of its 5th- and
+    3rd-order estimates (as scipy's)."""
     err5 = 0.0
     err3 = 0.0
     for i in range(N_CONTROLLED):
@@ -183,6 +197,11 @@ def dense_coefficients(model, st: StancePhase, y_old: np.ndarray, h: float, ws) 
     spring = model.lossless(st.phase, st.p)
     for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
         _stage(model, st, y_old, h, K, s, spring)
+    if spring:  # (the lossless leg's ledger stays 0 over the step)
+        n = N_CONTROLLED
+        for i in range(N_CONTROLLED, y_old.shape[0]):
+            for k in range(N_DENSE):
+                F[k, i] = 0.0
     for i in range(n):
         dy = y_new[i] - y_old[i]
         F[0, i] = dy
@@ -196,9 +215,9 @@ def dense_coefficients(model, st: StancePhase, y_old: np.ndarray, h: float, ws) 
 
 
 @compiled
-def dense_state(F: np.ndarray, y_old: np.ndarray, x: float, out: np.ndarray) -> None:
-    """Interpolated state at the fraction x in [0, 1] of the step."""
-    n = y_old.shape[0]
+def dense_state(F: np.ndarray, y_old: np.ndarray, x: float, out: np.ndarray, n: int) -> None:
+    """Interpolated state at the fraction x in [0, 1] of the step, its first ``n``
+    components (N_CONTROLLED: the motion, all a guard or a sample reads)."""
     for i in range(n):
         acc = 0.0
         for m in range(N_DENSE):

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from cpod.models._jit import compiled
-from cpod.sim.dop853 import dense_state
+from cpod.sim.dop853 import N_CONTROLLED, dense_state
 from cpod.sim.stance import StancePhase, phase_guard
 
 _XTOL = 4.0 * 2.220446049250313e-16
@@ -40,7 +40,7 @@ def guard_on_step(
     model, st: StancePhase, k: int, step: Step, x: float, rate_at_start: float
 ) -> float:
     """Guard k (as cpod.sim.stance.phase_guard) at the fraction x of the step."""
-    dense_state(step.F, step.y_old, x, step.tmp)
+    dense_state(step.F, step.y_old, x, step.tmp, N_CONTROLLED)
     return phase_guard(model, st, k, step.tmp, step.since + x * step.h, rate_at_start)
 
 

@@ -24,6 +24,7 @@ from cpod.sim.codes import (
     Ending,
 )
 from cpod.sim.dop853 import (
+    N_CONTROLLED,
     ROW_CROSSED,
     ROW_F,
     ROW_F0,
@@ -49,7 +50,6 @@ from cpod.sim.stance import (
     note_ground_reaction,
     note_reaction_at,
     phase_guard,
-    stance_guards,
     stance_rhs,
 )
 
@@ -139,13 +139,12 @@ def accepted_step(
 
 @compiled
 def crossed_guards(model, st: StancePhase, elapsed: float, opts, ws) -> bool:
-    """The guards at the accepted step's end into ws[ROW_G_NEW] (as the locator sees
-    them), and in ws[ROW_CROSSED] 1 for each that crossed in its direction over the
-    step; whether any did."""
+    """The guards at the accepted step's end (in ws[ROW_G_NEW] from attempt_step) as
+    the locator sees them, and in ws[ROW_CROSSED] 1 for each that crossed in its
+    direction over the step; whether any did."""
     g_old, g_new = ws[ROW_G_OLD], ws[ROW_G_NEW]
     rate0, crossed = ws[ROW_RATE0], ws[ROW_CROSSED]
     any_crossed = False
-    stance_guards(model, st, ws[ROW_Y_NEW], g_new)
     for k in range(model.n_guards()):
         g_new[k] = as_seen(g_new[k], k, elapsed, st.zero_guards, rate0[k])
         hit = model.guard_active(st.phase, k, opts) and guard_crossed(
@@ -191,7 +190,7 @@ def record_step_samples(
     dt = samples.dt
     k0 = math.floor(t / dt) + 1.0
     while k0 * dt < t_stop:
-        dense_state(step.F, step.y_old, (k0 * dt - t) / step.h, step.tmp)
+        dense_state(step.F, step.y_old, (k0 * dt - t) / step.h, step.tmp, N_CONTROLLED)
         n_traj = record_sample(samples, n_traj, k0 * dt, st, step.tmp)
         k0 += 1.0
     return n_traj
@@ -245,7 +244,7 @@ def end_at_event(
     at step fraction ``x_fire`` (time ``t_stop`` [s]), note the ground reaction and
     record the sample; returns the trajectory rows written (< 0: it is full)."""
     y = step.y_old
-    dense_state(step.F, y, x_fire, step.tmp)
+    dense_state(step.F, y, x_fire, step.tmp, y.shape[0])
     for i in range(y.shape[0]):
         y[i] = step.tmp[i]
     note_reaction_at(model, st, y, ws[ROW_GROUND])

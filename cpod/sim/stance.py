@@ -77,14 +77,6 @@ def note_reaction_at(model, st: StancePhase, s: np.ndarray, ground: np.ndarray) 
 
 
 @compiled
-def stance_guards(model, st: StancePhase, s: np.ndarray, out: np.ndarray) -> None:
-    """The model's guards at state ``s`` into ``out[:n_guards]``."""
-    values = model.guard_values(st.phase, st.c, st.p, st.fall_y, (s[0], s[1], s[2], s[3]))
-    for k in range(model.n_guards()):
-        out[k] = values[k]
-
-
-@compiled
 def stance_guard(model, st: StancePhase, k: int, s: np.ndarray) -> float:
     """Value of guard ``k`` at state ``s``."""
     return model.guard_values(st.phase, st.c, st.p, st.fall_y, (s[0], s[1], s[2], s[3]))[k]
