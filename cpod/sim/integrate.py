@@ -49,7 +49,6 @@ from cpod.sim.stance import (
     guard_crossed,
     note_ground_reaction,
     note_reaction_at,
-    phase_guard,
     stance_rhs,
 )
 
@@ -200,16 +199,19 @@ def record_step_samples(
 def start_phase(
     model, st: StancePhase, t0: float, y: np.ndarray, samples: Samples, n_traj: int, ws
 ) -> tuple[bool, int]:
-    """f(y) into ws[ROW_F0], the guards' rates and values at the phase start, its
-    first sample and ground reaction, the deflection rate into ws[ROW_REACTION][2]:
-    (whether f(y) is finite, n_traj)."""
+    """f(y) into ws[ROW_F0], the guards' values (and rates, where they are 0 by
+    construction) at the phase start, its first sample and ground reaction, the
+    deflection rate into ws[ROW_REACTION][2]: (whether f(y) is finite, n_traj)."""
     f, rate0, g_old = ws[ROW_F0], ws[ROW_RATE0], ws[ROW_G_OLD]
     stance_rhs(model, st, y, f)
     if not _all_finite(f):
         return False, n_traj
+    values = model.guard_values(st.phase, st.c, st.p, st.fall_y, (y[0], y[1], y[2], y[3]))
     for k in range(model.n_guards()):
-        rate0[k] = model.guard_rate(st.phase, k, st.c, st.p, y)
-        g_old[k] = phase_guard(model, st, k, y, 0.0, rate0[k])
+        # (a guard's rate is asked only where it is 0 by construction: desingularized)
+        zero = st.zero_guards & (1 << k)
+        rate0[k] = model.guard_rate(st.phase, k, st.c, st.p, y) if zero else 0.0
+        g_old[k] = as_seen(values[k], k, 0.0, st.zero_guards, rate0[k])
     if samples.dt > 0.0:
         n_traj = record_sample(samples, n_traj, t0, st, y)
     ws[ROW_REACTION, 2] = note_reaction_at(model, st, y, ws[ROW_GROUND])
