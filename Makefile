@@ -13,10 +13,13 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
-	@# Compile the kernel's machine code once (numba caches it; about 30 s).
+	@# Compile the kernels' machine code once (numba caches it; about a minute): each
+	@# model's stride, the scipy path's functions, a sweep's and a sweep of runs' loops.
 	$(CPOD) stride --height 0.36 --speed 0.7 --angle 35 --plot $(VENV)/warm-up.png > /dev/null
 	$(CPOD) stride --height 0.36 --speed 0.7 --angle 35 --integrator scipy > /dev/null
+	$(CPOD) stride --model slip --height 0.42 --speed 0.7 --angle 15 > /dev/null
 	$(CPOD) sweep configs/quick.yaml --out $(VENV)/warm-up --force --quiet > /dev/null
+	$(CPOD) sweep configs/survival-cpod-raibert.yaml --out $(VENV)/warm-up-runs --force --quiet > /dev/null
 	touch $(STAMP)
 
 test: $(STAMP)
