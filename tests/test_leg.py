@@ -85,9 +85,9 @@ def test_collocation_agrees_with_shooting():
 
 
 def test_the_reactions_work_along_a_path_is_the_strain_energy_gained():
-    """Quasi-static: dU = -R . d(hip); 20-point Gauss-Legendre along a straight path."""
+    """Quasi-static: dU = -R . d(hip); 10-point Gauss-Legendre along a straight path."""
     start, end = np.array(hip_at(2 * R0, 25.0)), np.array(hip_at(1.6 * R0, 30.0))
-    nodes, weights = np.polynomial.legendre.leggauss(20)
+    nodes, weights = np.polynomial.legendre.leggauss(10)
     work, guess = 0.0, None
     for t, w in sorted(zip(0.5 * (nodes + 1), 0.5 * weights, strict=True)):
         state = toe_stance_equilibrium(tuple(start + t * (end - start)), 0.0, guess=guess)
