@@ -37,7 +37,22 @@ def _stop_now(signum: int, frame: object) -> None:
     sweep = sys.modules.get("cpod.sweep.schedule")
     if sweep is not None and sweep.STOPPED_BY:  # (the sweep took the first: it says so)
         return
+    if _in_stop(frame):  # (a second signal, run inside the first's handler: it ends)
+        return
     _end("interrupted", signum)
+
+
+def _in_stop(frame) -> bool:
+    """Whether ``frame`` (the code a signal interrupted) runs inside this module's own
+    stop: CPython runs a signal's handler at the next bytecode, also inside the handler
+    of one that came before it (seen on a loaded machine: SIGINT, then SIGTERM 10 ms
+    later, ended with SIGTERM's code), which then ends with its own code."""
+    ending = (_stop_now.__code__, _end.__code__)
+    while frame is not None:
+        if frame.f_code in ending:
+            return True
+        frame = frame.f_back
+    return False
 
 
 def end_now(line: str, signum: int) -> None:
