@@ -14,6 +14,7 @@ from cpod.models.cpod import Params
 from cpod.models.point_mass import mechanical_energy
 from cpod.models.slip import Params as SlipParams
 from cpod.params import ANGLE, ParameterError, checked_float
+from cpod.sim.codes import LEDGER_COLUMNS
 from cpod.sim.options import check_initial_condition
 from cpod.sim.stride import StrideResult, simulate_stride
 from cpod.sim.trajectory import MAX_TRAJECTORY_SAMPLES, TRAJECTORY_DT, TrajectoryTooLong
@@ -32,15 +33,7 @@ STRIDE_COLUMNS = (
     "E0",
     "E1",
     "PE",
-    "W_damping",
-    "W_torque",
-    "W_release",
-    "E_model",
-    "E_spring",
-    "E_damper",
-    "min_normal_force",
-    "max_friction_ratio",
-    "torque_limited_time",
+    *LEDGER_COLUMNS,
     "apex_height_next",
     "apex_speed_next",
     "t_stance",
@@ -249,8 +242,7 @@ def _action(controller: Controller, apex: Apex) -> tuple[float, float]:
 def _row(k: int, height: float, speed: float, angle: float, torque: float, r: StrideResult):
     return (
         k, float(height), float(speed), angle, torque, r.status, r.phases, r.E0, r.E1, r.PE,
-        r.W_damping, r.W_torque, r.W_release, r.E_model, r.E_spring, r.E_damper,
-        r.min_normal_force, r.max_friction_ratio, r.torque_limited_time,
+        *(getattr(r, name) for name in LEDGER_COLUMNS),
         r.apex_height_next, r.apex_speed_next, r.t_stance, r.message,
     )  # fmt: skip
 

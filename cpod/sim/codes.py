@@ -96,6 +96,19 @@ E_SPRING = 29  # E_model's spring part: the spring's work + W_release [J]
 E_DAMPER = 30  # E_model's damper part: the damper's work + W_damping [J]
 TORQUE_LIMITED_TIME = 31  # stance time with the torque cut by the friction cone [s]
 N_OUT = 32
+# The energy ledger and the ground reaction as a results table names them (the row's
+# columns of those names): a sweep's table, a run's strides, a report's ledger table.
+LEDGER_COLUMNS = (
+    "W_damping",
+    "W_torque",
+    "W_release",
+    "E_model",
+    "E_spring",
+    "E_damper",
+    "min_normal_force",
+    "max_friction_ratio",
+    "torque_limited_time",
+)
 
 # The stance state: the motion, then the ledger's integrals.
 S_W_DAMPING, S_W_TORQUE, S_SPRING_WORK, S_DAMPER_WORK, S_LIMITED_TIME = 4, 5, 6, 7, 8

@@ -152,7 +152,7 @@ def reset_row(out: np.ndarray, energy: float, ground: np.ndarray) -> None:
     out[codes.ERR_CODE] = codes.ERR_NONE
     out[codes.N_STEPS] = 0.0
     out[codes.E0] = energy
-    ground[0], ground[1], ground[2] = math.inf, 0.0, math.nan
+    ground[0], ground[1] = math.inf, 0.0
 
 
 @compiled

@@ -145,7 +145,7 @@ def run_stride_scipy(model, apex: tuple[float, float, float, float], p, opts, ou
     """cpod.sim.kernel.run_stride with solve_ivp for the stance phases."""
     check_row(out)
     s = np.empty(N_STATE)
-    ground = np.empty(3)
+    ground = np.empty(2)
     start = begin_stride(model, apex, p, opts, out, s, ground)
     if start.done:
         return

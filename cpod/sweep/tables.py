@@ -18,17 +18,7 @@ from cpod.sim.options import StrideOptions
 from cpod.sim.stride import stride_message
 from cpod.sweep.initial_conditions import input_columns
 
-LEDGER_COLUMNS = (
-    "W_damping",
-    "W_torque",
-    "W_release",
-    "E_model",
-    "E_spring",
-    "E_damper",
-    "min_normal_force",
-    "max_friction_ratio",
-    "torque_limited_time",
-)
+LEDGER_COLUMNS = codes.LEDGER_COLUMNS
 _FLOATS = ("E0", "E1", "PE", "apex_height_next", "apex_speed_next", "t_stance", *LEDGER_COLUMNS)
 FLOAT_OUTPUTS = {name: getattr(codes, name.upper()) for name in _FLOATS}  # name: codes' column
 STRING_COLUMNS = ("status", "phases", "stride_class", "message")
