@@ -323,18 +323,17 @@ def guard_values(
     (rolling delta = rho_c0 - rho_c, toe stance 2 r0 - rho_c), for the damped one
     F = k delta + c delta' itself.  Switch: the toe's circle angle psi_T.  Fall:
     y - fall_y.  Slip: the friction cone's margin (point_mass.stance_slip_margin),
-    +1 with no friction limit."""
-    xi, y = s[0], s[1]
-    r0 = p.r0
-    if phase == ROLLING:
-        deflection, switch = rolling_guard_values(xi, y, 0.0, c, r0)
-    else:
-        deflection = 2.0 * r0 - math.hypot(xi, y)
-        switch = toe_stance_toe_circle_angle(xi, y, 0.0, r0)
-    liftoff, slip = deflection, 1.0
+    +1 with no friction limit.  With a damper or friction the force is needed too:
+    step_end's, from the same solve of eq. (1) as the deflection."""
     if p.damping != 0.0 or p.friction != math.inf:
-        liftoff, slip = contact_guards(stance_load(phase, c, p, s, False), deflection, p)
-    return liftoff, switch, y - fall_y, slip
+        return step_end(phase, c, p, fall_y, s)[1]
+    xi, y = s[0], s[1]
+    if phase == ROLLING:
+        deflection, switch = rolling_guard_values(xi, y, 0.0, c, p.r0)
+    else:
+        deflection = 2.0 * p.r0 - math.hypot(xi, y)
+        switch = toe_stance_toe_circle_angle(xi, y, 0.0, p.r0)
+    return deflection, switch, y - fall_y, 1.0
 
 
 @compiled(inline=True)
